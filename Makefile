@@ -1,0 +1,35 @@
+# diabench — the two commands are `make bench` (main job) and `make test` (every test).
+# Both go through `make build`, which is idempotent and cheap when nothing changed.
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+VENV_STAMP := $(VENV)/.requirements-installed
+CARGO ?= cargo
+
+.PHONY: build bench test demo lint clean
+
+build: $(VENV_STAMP)
+	$(CARGO) build --release --locked --bin diabench
+
+# The venv holds the pinned SUMO wheels; pyo3 builds against its interpreter
+# (PYO3_PYTHON in .cargo/config.toml), so it must exist before cargo runs.
+$(VENV_STAMP): requirements.txt
+	@test -n "$(PYTHON)" || { echo "error: no python3.11 or python3 on PATH (install Python 3.11 with pip)"; exit 1; }
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	touch $@
+
+bench: build demo
+
+demo:
+	./target/release/diabench simulate --scenario sumo_nets/t_priority_stop --end 600
+
+test: build
+	$(CARGO) test --release --locked --workspace
+
+lint: $(VENV_STAMP)
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --release --locked --all-targets -- -D warnings
+
+clean:
+	rm -rf target $(VENV)

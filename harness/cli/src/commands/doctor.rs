@@ -1,0 +1,123 @@
+//! `diabench doctor`: is everything the harness needs present and consistent?
+
+use std::path::Path;
+use std::process::{Command, ExitCode};
+
+use sim_api::install::SumoInstall;
+
+/// The SUMO release the requirements file pins; anything else is a mismatch.
+pub const PINNED_SUMO: &str = "1.28.0";
+
+#[derive(Debug, clap::Args)]
+pub struct Args {}
+
+struct Check {
+    name: &'static str,
+    outcome: Result<String, String>,
+}
+
+pub fn run(_args: &Args) -> anyhow::Result<ExitCode> {
+    let checks = checks();
+    let mut failed = false;
+    for check in &checks {
+        match &check.outcome {
+            Ok(detail) => println!("ok    {:<14} {detail}", check.name),
+            Err(fix) => {
+                failed = true;
+                println!("FAIL  {:<14} {fix}", check.name);
+            }
+        }
+    }
+    if failed {
+        println!("\nSome checks failed; each line above names its fix.");
+        Ok(ExitCode::FAILURE)
+    } else {
+        Ok(ExitCode::SUCCESS)
+    }
+}
+
+fn checks() -> Vec<Check> {
+    let install = SumoInstall::locate().map_err(|e| e.to_string());
+    let mut checks = vec![Check {
+        name: "venv",
+        outcome: install.as_ref().map(|i| i.venv().display().to_string()).map_err(Clone::clone),
+    }];
+    let Ok(install) = install else {
+        return checks;
+    };
+    checks.extend(python_checks());
+    checks.push(Check {
+        name: "sumo",
+        outcome: binary_version(&install.sumo_binary()),
+    });
+    checks.push(Check {
+        name: "netconvert",
+        outcome: binary_version(&install.netconvert()),
+    });
+    checks.push(Check {
+        name: "model backend",
+        outcome: Ok("none in this build (the SGN crate is not part of it yet)".into()),
+    });
+    checks
+}
+
+fn python_checks() -> Vec<Check> {
+    let info = match sumo_bridge::python_info() {
+        Ok(info) => info,
+        Err(e) => {
+            return vec![Check {
+                name: "python",
+                outcome: Err(format!("{e} — fix: `make build` (recreates the venv)")),
+            }];
+        }
+    };
+    let libpython = match (&info.loaded_libpython, sumo_bridge::BUILD_LIBPYTHON_DIR) {
+        (Some(loaded), Some(dir)) if Path::new(loaded).starts_with(dir) => Ok(loaded.clone()),
+        (Some(loaded), Some(dir)) => Err(format!(
+            "loaded {loaded}, but the build linked against {dir} (another sys.prefix) — fix: `make build` (sets the rpath)"
+        )),
+        (loaded, _) => Ok(loaded.clone().unwrap_or_else(|| "statically linked".into())),
+    };
+    let libsumo = if info.libsumo_version == PINNED_SUMO {
+        Ok(format!("{} ({})", info.libsumo_version, info.libsumo_path))
+    } else {
+        Err(format!(
+            "libsumo {} at {}, but {PINNED_SUMO} is pinned — fix: `make build`",
+            info.libsumo_version, info.libsumo_path
+        ))
+    };
+    vec![
+        Check {
+            name: "python",
+            outcome: Ok(format!(
+                "{} (prefix {}, base {})",
+                info.version, info.prefix, info.base_prefix
+            )),
+        },
+        Check {
+            name: "libpython",
+            outcome: libpython,
+        },
+        Check {
+            name: "libsumo",
+            outcome: libsumo,
+        },
+    ]
+}
+
+fn binary_version(binary: &Path) -> Result<String, String> {
+    let output = Command::new(binary)
+        .arg("--version")
+        .output()
+        .map_err(|e| format!("{}: cannot run ({e}) — fix: `make build`", binary.display()))?;
+    let text = String::from_utf8_lossy(&output.stdout);
+    let first = text.lines().next().unwrap_or("").trim().to_owned();
+    if first.contains(PINNED_SUMO) {
+        Ok(format!("{first} ({})", binary.display()))
+    } else {
+        Err(format!(
+            "{} reports `{first}`, but SUMO {PINNED_SUMO} is pinned — fix: `make build`",
+            binary.display()
+        ))
+    }
+}

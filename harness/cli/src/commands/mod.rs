@@ -1,0 +1,31 @@
+//! The subcommands. Each module has one `run` taking its parsed arguments.
+
+use std::process::ExitCode;
+
+use clap::Subcommand;
+
+mod bench_bridge;
+mod doctor;
+mod net;
+mod simulate;
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Check Python, libsumo, SUMO, netconvert and the model backend; exit 1 naming the fix.
+    Doctor(doctor::Args),
+    /// Parse a .net.xml or .net.xml.gz and print its summary as JSON.
+    Net(net::Args),
+    /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
+    Simulate(simulate::Args),
+    /// Benchmark the bridge: SUMO step and state read per vehicle, against plain Python.
+    BenchBridge(bench_bridge::Args),
+}
+
+pub fn run(command: Command) -> anyhow::Result<ExitCode> {
+    match command {
+        Command::Doctor(args) => doctor::run(&args),
+        Command::Net(args) => net::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
+        Command::BenchBridge(args) => bench_bridge::run(&args),
+    }
+}

@@ -1,0 +1,28 @@
+//! `diabench`: the command line. Each subcommand lives in `commands/` and wires stages
+//! together; the stages themselves are library crates (see ARCHITECTURE.md).
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+mod commands;
+mod scene_dir;
+
+/// Simulation-in-the-loop benchmark for interaction-aware behaviour prediction.
+#[derive(Debug, Parser)]
+#[command(name = "diabench", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: commands::Command,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match commands::run(cli.command) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,33 @@
+//! sim-api: what the harness sees of a running traffic simulation.
+//!
+//! Every later stage (extraction, detection, scoring) consumes [`StepSnapshot`]s through the
+//! [`Simulation`] trait, so a live SUMO session (crate `sumo-bridge`) and a recorded
+//! [`trace::RecordedTrace`] are interchangeable. This crate knows nothing of Python.
+//!
+//! Glossary:
+//! - **snapshot**: the whole dynamic state after one simulation step (all vehicles, all signals).
+//! - **ego**: the vehicle a prediction is made for.
+//! - **fingerprint**: a 64-bit hash of a snapshot sequence; equal seeds must give equal hashes.
+
+pub mod install;
+pub mod state;
+pub mod trace;
+
+pub use state::{
+    DepartedVehicle, Fingerprint, LaneId, NextSignal, SignalState, StepSnapshot, VehicleId,
+    VehicleState,
+};
+
+/// A simulation that can be advanced one step at a time.
+///
+/// Implementations: `sumo_bridge::SumoSession` (libsumo) and [`trace::RecordedTrace`].
+pub trait Simulation {
+    /// The error a step can fail with.
+    type Error: std::error::Error + Send + Sync + 'static;
+
+    /// Advances one step (the step length is fixed at start) and returns the new state.
+    fn step(&mut self) -> Result<&StepSnapshot, Self::Error>;
+
+    /// Whether vehicles are still running or waiting to depart (SUMO's "min expected number").
+    fn has_pending_vehicles(&self) -> bool;
+}

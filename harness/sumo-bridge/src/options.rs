@@ -1,0 +1,174 @@
+//! How a session starts: the inputs and SUMO's deterministic option set (notes §4.1).
+
+use std::path::{Path, PathBuf};
+
+use crate::BridgeError;
+
+/// What to simulate.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimInput {
+    /// A `.sumocfg` (its own options apply, then ours override).
+    Config(PathBuf),
+    /// A network plus route files.
+    NetRoutes { net: PathBuf, routes: Vec<PathBuf> },
+}
+
+/// Start options. `Default` is the harness's deterministic set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StartOptions {
+    pub input: SimInput,
+    pub seed: u64,
+    /// Seconds per step; the harness runs at 10 Hz like INTERACTION.
+    pub step_length: f64,
+    /// Extra SUMO arguments, appended last.
+    pub extra_args: Vec<String>,
+}
+
+impl StartOptions {
+    pub fn new(input: SimInput) -> Self {
+        Self {
+            input,
+            seed: 42,
+            step_length: 0.1,
+            extra_args: Vec::new(),
+        }
+    }
+
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// The full libsumo argument list. Teleports are off and junction collisions are
+    /// checked, so a run that goes wrong shows up in the counts rather than vanishing.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = vec!["sumo".to_owned()];
+        match &self.input {
+            SimInput::Config(cfg) => args.extend(["-c".to_owned(), path_arg(cfg)]),
+            SimInput::NetRoutes { net, routes } => {
+                args.extend(["-n".to_owned(), path_arg(net)]);
+                if !routes.is_empty() {
+                    let joined: Vec<String> = routes.iter().map(|r| path_arg(r)).collect();
+                    args.extend(["-r".to_owned(), joined.join(",")]);
+                }
+            }
+        }
+        for (key, value) in [
+            ("--step-length", format!("{}", self.step_length)),
+            ("--seed", self.seed.to_string()),
+            ("--no-step-log", "true".to_owned()),
+            ("--no-warnings", "true".to_owned()),
+            ("--time-to-teleport", "-1".to_owned()),
+            ("--collision.action", "warn".to_owned()),
+            ("--collision.check-junctions", "true".to_owned()),
+        ] {
+            args.extend([key.to_owned(), value]);
+        }
+        args.extend(self.extra_args.iter().cloned());
+        args
+    }
+
+    /// Checks that every input file exists before SUMO sees it: libsumo reports a
+    /// missing net only as "Process Error".
+    pub fn check_inputs(&self) -> Result<(), BridgeError> {
+        match &self.input {
+            SimInput::Config(cfg) => {
+                exists(cfg, "the SUMO configuration")?;
+                let base = cfg.parent().unwrap_or(Path::new("."));
+                for (file, what) in config_inputs(cfg)? {
+                    exists(&base.join(file), what)?;
+                }
+                Ok(())
+            }
+            SimInput::NetRoutes { net, routes } => {
+                exists(net, "the network file")?;
+                routes.iter().try_for_each(|r| exists(r, "the route file"))
+            }
+        }
+    }
+}
+
+fn path_arg(path: &Path) -> String {
+    path.to_string_lossy().into_owned()
+}
+
+fn exists(path: &Path, what: &'static str) -> Result<(), BridgeError> {
+    if path.is_file() {
+        Ok(())
+    } else {
+        Err(BridgeError::MissingInput {
+            path: path.to_path_buf(),
+            what,
+        })
+    }
+}
+
+/// The net and route files a `.sumocfg` names (`<net-file value=…>`, `<route-files value=…>`).
+fn config_inputs(cfg: &Path) -> Result<Vec<(String, &'static str)>, BridgeError> {
+    let bad = |message: String| BridgeError::BadConfig {
+        path: cfg.to_path_buf(),
+        message,
+    };
+    let text = std::fs::read_to_string(cfg).map_err(|e| bad(e.to_string()))?;
+    let mut inputs = Vec::new();
+    for (tag, what) in [
+        ("net-file", "the network file named by the configuration"),
+        ("route-files", "a route file named by the configuration"),
+        ("additional-files", "an additional file named by the configuration"),
+    ] {
+        if let Some(value) = attribute_of(&text, tag) {
+            inputs.extend(
+                value
+                    .split(',')
+                    .map(str::trim)
+                    .filter(|f| !f.is_empty())
+                    .map(|f| (f.to_owned(), what)),
+            );
+        }
+    }
+    if !text.contains("<configuration") {
+        return Err(bad("no <configuration> element".into()));
+    }
+    Ok(inputs)
+}
+
+/// The `value` of the first `<tag value="…"/>`: a .sumocfg is flat enough for this.
+fn attribute_of(text: &str, tag: &str) -> Option<String> {
+    let start = text.find(&format!("<{tag} "))?;
+    let rest = &text[start..];
+    let end = rest.find('>')?;
+    let element = &rest[..end];
+    let value_at = element.find("value=")? + "value=".len();
+    let quote = element[value_at..].chars().next()?;
+    let value = &element[value_at + 1..];
+    Some(value[..value.find(quote)?].to_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_values_are_found() {
+        let cfg = r#"<configuration><input><net-file value="a.net.xml"/>
+            <route-files value='r1.rou.xml, r2.rou.xml'/></input></configuration>"#;
+        assert_eq!(attribute_of(cfg, "net-file").as_deref(), Some("a.net.xml"));
+        assert_eq!(
+            attribute_of(cfg, "route-files").as_deref(),
+            Some("r1.rou.xml, r2.rou.xml")
+        );
+        assert_eq!(attribute_of(cfg, "additional-files"), None);
+    }
+
+    #[test]
+    fn deterministic_options_are_always_passed() {
+        let args = StartOptions::new(SimInput::Config("x.sumocfg".into()))
+            .with_seed(7)
+            .to_args();
+        let joined = args.join(" ");
+        assert!(joined.contains("--seed 7"));
+        assert!(joined.contains("--time-to-teleport -1"));
+        assert!(joined.contains("--collision.check-junctions true"));
+        assert!(joined.contains("--step-length 0.1"));
+    }
+}

@@ -1,0 +1,275 @@
+//! One running SUMO simulation, stepped and read from Rust.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use pyo3::prelude::*;
+use pyo3::types::{PyModule, PyTuple};
+use sim_api::{
+    DepartedVehicle, LaneId, NextSignal, SignalState, Simulation, StepSnapshot, VehicleId,
+    VehicleState,
+};
+
+use crate::python::{bridge_module, describe};
+use crate::{BridgeError, StartOptions};
+
+/// Set while a session exists: libsumo silently *replaces* a running simulation on a
+/// second start (notes §3), so the bridge refuses instead.
+static SESSION_ACTIVE: AtomicBool = AtomicBool::new(false);
+
+/// Wall time of the last step, split as the benchmark reports it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepTiming {
+    /// `simulationStep()` alone, ns.
+    pub sumo_step_ns: u64,
+    /// Reading and converting the state, ns.
+    pub read_ns: u64,
+}
+
+#[derive(Debug)]
+enum Health {
+    Running,
+    /// A call failed; SUMO's state is unknown, so the session refuses further steps.
+    Failed(String),
+    Closed,
+}
+
+/// A running libsumo simulation. At most one exists per process.
+#[derive(Debug)]
+pub struct SumoSession {
+    module: Py<PyModule>,
+    snapshot: StepSnapshot,
+    health: Health,
+    pending: bool,
+    timing: StepTiming,
+}
+
+impl SumoSession {
+    /// Starts SUMO. Fails with [`BridgeError::AlreadyRunning`] while another session lives.
+    pub fn start(options: &StartOptions) -> Result<Self, BridgeError> {
+        options.check_inputs()?;
+        if SESSION_ACTIVE
+            .compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire)
+            .is_err()
+        {
+            return Err(BridgeError::AlreadyRunning);
+        }
+        let started = Python::attach(|py| -> Result<Py<PyModule>, BridgeError> {
+            let module = bridge_module(py)?;
+            match module.call_method1("start", (options.to_args(),)) {
+                Ok(_) => Ok(module.unbind()),
+                Err(e) => {
+                    // A failed start may leave libsumo half-loaded; close it so the next
+                    // start begins clean (errors from that close carry no news).
+                    let _ = module.call_method0("close");
+                    Err(sumo_error(py, "start", &e))
+                }
+            }
+        });
+        match started {
+            Ok(module) => Ok(Self {
+                module,
+                snapshot: StepSnapshot::default(),
+                health: Health::Running,
+                pending: true,
+                timing: StepTiming::default(),
+            }),
+            Err(e) => {
+                SESSION_ACTIVE.store(false, Ordering::Release);
+                Err(e)
+            }
+        }
+    }
+
+    /// The state after the last step (empty before the first).
+    pub fn snapshot(&self) -> &StepSnapshot {
+        &self.snapshot
+    }
+
+    pub fn last_timing(&self) -> StepTiming {
+        self.timing
+    }
+
+    /// A vehicle's route (edge ids). Unknown vehicles are a typed SUMO error.
+    pub fn vehicle_route(&mut self, vehicle: &VehicleId) -> Result<Vec<String>, BridgeError> {
+        self.check_health()?;
+        // An unknown id is the caller's mistake, not a broken simulation: stay healthy.
+        Python::attach(|py| {
+            let module = self.module.bind(py);
+            module
+                .call_method1("route", (vehicle.as_str(),))
+                .and_then(|r| r.extract::<Vec<String>>())
+                .map_err(|e| sumo_error(py, "vehicle.getRoute", &e))
+        })
+    }
+
+    /// Closes SUMO and frees the process's session slot.
+    pub fn close(mut self) -> Result<(), BridgeError> {
+        self.shutdown()
+    }
+
+    fn shutdown(&mut self) -> Result<(), BridgeError> {
+        let result = Python::attach(|py| {
+            self.module
+                .bind(py)
+                .call_method0("close")
+                .map(|_| ())
+                .map_err(|e| sumo_error(py, "close", &e))
+        });
+        self.health = Health::Closed;
+        SESSION_ACTIVE.store(false, Ordering::Release);
+        result
+    }
+
+    fn check_health(&self) -> Result<(), BridgeError> {
+        match &self.health {
+            Health::Running => Ok(()),
+            Health::Failed(why) => Err(BridgeError::Failed(why.clone())),
+            Health::Closed => Err(BridgeError::Failed("the session was closed".into())),
+        }
+    }
+
+    fn step_and_read(&mut self) -> Result<(), BridgeError> {
+        Python::attach(|py| {
+            let module = self.module.bind(py);
+            let t0 = Instant::now();
+            module
+                .call_method0("step")
+                .map_err(|e| sumo_error(py, "simulationStep", &e))?;
+            let t1 = Instant::now();
+            let state = module
+                .call_method0("read")
+                .map_err(|e| sumo_error(py, "read", &e))?;
+            self.pending = fill_snapshot(&state, &mut self.snapshot)?;
+            let t2 = Instant::now();
+            self.timing = StepTiming {
+                sumo_step_ns: nanos(t1 - t0),
+                read_ns: nanos(t2 - t1),
+            };
+            Ok(())
+        })
+    }
+}
+
+impl Simulation for SumoSession {
+    type Error = BridgeError;
+
+    fn step(&mut self) -> Result<&StepSnapshot, BridgeError> {
+        self.check_health()?;
+        if let Err(e) = self.step_and_read() {
+            self.health = Health::Failed(e.to_string());
+            return Err(e);
+        }
+        Ok(&self.snapshot)
+    }
+
+    fn has_pending_vehicles(&self) -> bool {
+        self.pending
+    }
+}
+
+impl Drop for SumoSession {
+    fn drop(&mut self) {
+        if !matches!(self.health, Health::Closed) {
+            // Drop cannot report; an explicit `close` does.
+            let _ = self.shutdown();
+        }
+    }
+}
+
+fn nanos(d: std::time::Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
+}
+
+fn sumo_error(py: Python<'_>, call: &'static str, err: &PyErr) -> BridgeError {
+    let (kind, message) = describe(py, err);
+    BridgeError::Sumo {
+        call,
+        kind,
+        message,
+    }
+}
+
+fn protocol(e: PyErr) -> BridgeError {
+    BridgeError::Protocol {
+        call: "read",
+        message: e.to_string(),
+    }
+}
+
+type NextTls = Option<(String, i32, f64, String)>;
+
+/// Converts `diabench_bridge.read()`'s columns into the snapshot, reusing its buffers.
+/// Returns whether vehicles are still running or pending.
+fn fill_snapshot(state: &Bound<'_, PyAny>, out: &mut StepSnapshot) -> Result<bool, BridgeError> {
+    let state = state.cast::<PyTuple>().map_err(|e| BridgeError::Protocol {
+        call: "read",
+        message: e.to_string(),
+    })?;
+    let item = |i: usize| state.get_item(i).map_err(protocol);
+    out.time = item(0)?.extract().map_err(protocol)?;
+
+    let columns = item(1)?;
+    let col = |i: usize| columns.get_item(i).map_err(protocol);
+    let ids: Vec<String> = col(0)?.extract().map_err(protocol)?;
+    let positions: Vec<(f64, f64)> = col(1)?.extract().map_err(protocol)?;
+    let angles: Vec<f64> = col(2)?.extract().map_err(protocol)?;
+    let speeds: Vec<f64> = col(3)?.extract().map_err(protocol)?;
+    let accels: Vec<f64> = col(4)?.extract().map_err(protocol)?;
+    let lanes: Vec<String> = col(5)?.extract().map_err(protocol)?;
+    let lane_pos: Vec<f64> = col(6)?.extract().map_err(protocol)?;
+    let lateral: Vec<f64> = col(7)?.extract().map_err(protocol)?;
+    let route_index: Vec<i32> = col(8)?.extract().map_err(protocol)?;
+    let next_tls: Option<Vec<NextTls>> = col(9)?.extract().map_err(protocol)?;
+
+    out.vehicles.clear();
+    out.vehicles.reserve(ids.len());
+    for (i, id) in ids.into_iter().enumerate() {
+        let (x, y) = positions[i];
+        let next_signal = next_tls
+            .as_ref()
+            .and_then(|n| n[i].clone())
+            .map(|(tls_id, link_index, distance, state)| NextSignal {
+                tls_id,
+                link_index,
+                distance,
+                state: state.chars().next().unwrap_or('O'),
+            });
+        out.vehicles.push(VehicleState {
+            id: VehicleId::new(id),
+            x,
+            y,
+            heading_deg: angles[i],
+            speed: speeds[i],
+            accel: accels[i],
+            lane: LaneId::new(lanes[i].clone()),
+            lane_pos: lane_pos[i],
+            lateral_offset: lateral[i],
+            route_index: route_index[i],
+            next_signal,
+        });
+    }
+
+    let departed: Vec<(String, String, f64, Vec<String>)> =
+        item(2)?.extract().map_err(protocol)?;
+    out.departed = departed
+        .into_iter()
+        .map(|(id, type_id, length, route)| DepartedVehicle {
+            id: VehicleId::new(id),
+            type_id,
+            length,
+            route,
+        })
+        .collect();
+    let arrived: Vec<String> = item(3)?.extract().map_err(protocol)?;
+    out.arrived = arrived.into_iter().map(VehicleId::new).collect();
+    let signals: Vec<(String, String)> = item(4)?.extract().map_err(protocol)?;
+    out.signals = signals
+        .into_iter()
+        .map(|(tls_id, state)| SignalState { tls_id, state })
+        .collect();
+    out.collisions = item(5)?.extract().map_err(protocol)?;
+    out.teleports = item(6)?.extract().map_err(protocol)?;
+    let pending: i64 = item(7)?.extract().map_err(protocol)?;
+    Ok(pending > 0)
+}

@@ -1,0 +1,25 @@
+//! sumo-net: a pure-Rust reader for SUMO `.net.xml` and `.net.xml.gz` networks.
+//!
+//! It keeps what the harness needs for reference paths and regulation: lanes with their
+//! shapes and lengths, internal lanes, connections with their `via` chains and link index
+//! order, the `<request>` foes/response bit strings (stored un-reversed), junction types,
+//! traffic-light programs and roundabouts. libsumo exposes none of the junction logic, so
+//! this parser is the only source of the static structure (notes: sumo-1.28.md §2).
+//!
+//! Glossary:
+//! - **link**: a connection from a normal incoming lane through a junction; its *link index*
+//!   is its position in the junction's request table.
+//! - **via chain**: the internal lanes a link drives through (`from → via → via … → to`).
+//! - **foes / response**: link i conflicts with / must yield to link j.
+
+mod error;
+mod model;
+mod parse;
+mod summary;
+
+pub use error::NetError;
+pub use model::{
+    Connection, Edge, EdgeFunction, Junction, Lane, Location, Net, Phase, Point2, Request,
+    Roundabout, TlLogic,
+};
+pub use summary::NetSummary;

@@ -1,0 +1,1 @@
+//! Shared helpers live in support.rs.
