@@ -1,1 +1,3 @@
-//! Shared helpers live in support.rs.
+//! Helpers shared by the integration tests (see main.rs for the table of contents).
+
+pub mod support;

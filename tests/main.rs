@@ -1,1 +1,12 @@
+//! The integration tests: one binary, against the real SUMO from the pinned wheels.
+//!
+//! Table of contents:
+//! - `net_parser` — every network shipped with SUMO parses; counts agree with an
+//!   independent reader and with hand counts; broken files give positioned errors.
+//! - `bridge`     — libsumo in-process: start/step/read/close, determinism, restart, and
+//!   typed errors (missing net, bad route, unknown vehicle, a second session).
+//! - `cli`        — the `diabench` binary: doctor, net, simulate, exit codes and messages.
 
+mod bridge;
+mod cli;
+mod net_parser;

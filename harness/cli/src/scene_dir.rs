@@ -9,7 +9,10 @@ use sumo_bridge::SimInput;
 /// `*.net.xml` with every `*.rou.xml` beside it (external scenes, DESIGN.md).
 pub fn sim_input(dir: &Path) -> anyhow::Result<SimInput> {
     if !dir.is_dir() {
-        bail!("{}: not a scenario folder (it does not exist or is not a folder)", dir.display());
+        bail!(
+            "{}: not a scenario folder (it does not exist or is not a folder)",
+            dir.display()
+        );
     }
     let preferred = dir.join("scene.sumocfg");
     if preferred.is_file() {
@@ -41,7 +44,10 @@ pub fn sim_input(dir: &Path) -> anyhow::Result<SimInput> {
             net: net.clone(),
             routes,
         }),
-        [] => bail!("{}: no .sumocfg and no .net.xml: not a scenario folder", dir.display()),
+        [] => bail!(
+            "{}: no .sumocfg and no .net.xml: not a scenario folder",
+            dir.display()
+        ),
         _ => bail!("{}: several .net.xml files and no .sumocfg", dir.display()),
     }
 }

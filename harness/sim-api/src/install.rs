@@ -12,9 +12,13 @@ pub const VENV_ENV_VAR: &str = "DIABENCH_VENV";
 /// What is missing from a SUMO installation, with the fix.
 #[derive(Debug, thiserror::Error)]
 pub enum InstallError {
-    #[error("no Python venv at {0} (run `make build`, or set {VENV_ENV_VAR} to a venv with the pinned SUMO wheels)")]
+    #[error(
+        "no Python venv at {0} (run `make build`, or set {VENV_ENV_VAR} to a venv with the pinned SUMO wheels)"
+    )]
     NoVenv(PathBuf),
-    #[error("{0} has no lib/python3.*/site-packages (a broken venv: delete it and run `make build`)")]
+    #[error(
+        "{0} has no lib/python3.*/site-packages (a broken venv: delete it and run `make build`)"
+    )]
     NoSitePackages(PathBuf),
     #[error("the eclipse-sumo wheel is not installed in {0} (run `make build`)")]
     NoSumoHome(PathBuf),
@@ -117,6 +121,9 @@ mod tests {
             .err()
             .map(|e| e.to_string())
             .unwrap_or_default();
-        assert!(err.contains("/nonexistent/venv") && err.contains("make build"), "{err}");
+        assert!(
+            err.contains("/nonexistent/venv") && err.contains("make build"),
+            "{err}"
+        );
     }
 }

@@ -114,7 +114,10 @@ fn config_inputs(cfg: &Path) -> Result<Vec<(String, &'static str)>, BridgeError>
     for (tag, what) in [
         ("net-file", "the network file named by the configuration"),
         ("route-files", "a route file named by the configuration"),
-        ("additional-files", "an additional file named by the configuration"),
+        (
+            "additional-files",
+            "an additional file named by the configuration",
+        ),
     ] {
         if let Some(value) = attribute_of(&text, tag) {
             inputs.extend(

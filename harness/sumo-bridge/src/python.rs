@@ -30,8 +30,11 @@ fn load(py: Python<'_>) -> Result<Py<PyModule>, BridgeError> {
         message: describe(py, &e).1,
     };
     let site = py.import("site").map_err(python_err)?;
-    site.call_method1("addsitedir", (install.site_packages().to_string_lossy().as_ref(),))
-        .map_err(python_err)?;
+    site.call_method1(
+        "addsitedir",
+        (install.site_packages().to_string_lossy().as_ref(),),
+    )
+    .map_err(python_err)?;
     let code = CString::new(BRIDGE_PY).map_err(|e| BridgeError::Python {
         message: e.to_string(),
     })?;

@@ -226,15 +226,14 @@ fn fill_snapshot(state: &Bound<'_, PyAny>, out: &mut StepSnapshot) -> Result<boo
     out.vehicles.reserve(ids.len());
     for (i, id) in ids.into_iter().enumerate() {
         let (x, y) = positions[i];
-        let next_signal = next_tls
-            .as_ref()
-            .and_then(|n| n[i].clone())
-            .map(|(tls_id, link_index, distance, state)| NextSignal {
+        let next_signal = next_tls.as_ref().and_then(|n| n[i].clone()).map(
+            |(tls_id, link_index, distance, state)| NextSignal {
                 tls_id,
                 link_index,
                 distance,
                 state: state.chars().next().unwrap_or('O'),
-            });
+            },
+        );
         out.vehicles.push(VehicleState {
             id: VehicleId::new(id),
             x,
@@ -250,8 +249,7 @@ fn fill_snapshot(state: &Bound<'_, PyAny>, out: &mut StepSnapshot) -> Result<boo
         });
     }
 
-    let departed: Vec<(String, String, f64, Vec<String>)> =
-        item(2)?.extract().map_err(protocol)?;
+    let departed: Vec<(String, String, f64, Vec<String>)> = item(2)?.extract().map_err(protocol)?;
     out.departed = departed
         .into_iter()
         .map(|(id, type_id, length, route)| DepartedVehicle {

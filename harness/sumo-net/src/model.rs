@@ -191,7 +191,9 @@ impl Net {
                 let to = function(&c.to);
                 let from_walking = from == Some(EdgeFunction::WalkingArea);
                 let to_walking = to == Some(EdgeFunction::WalkingArea);
-                !(from_walking || (to_walking && from != Some(EdgeFunction::Crossing)))
+                // A pedestrian crossing is a link (walking area → crossing); the walking
+                // areas' other connections are not.
+                !(to_walking || (from_walking && to != Some(EdgeFunction::Crossing)))
             })
             .collect()
     }

@@ -75,10 +75,17 @@ impl<'a> Parser<'a> {
     }
 
     fn line_column(&self, offset: u64) -> (usize, usize) {
-        let end = usize::try_from(offset).unwrap_or(usize::MAX).min(self.bytes.len());
+        let end = usize::try_from(offset)
+            .unwrap_or(usize::MAX)
+            .min(self.bytes.len());
         let before = &self.bytes[..end];
         let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
-        let column = end - before.iter().rposition(|&b| b == b'\n').map_or(0, |p| p + 1) + 1;
+        let column = end
+            - before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |p| p + 1)
+            + 1;
         (line, column)
     }
 
@@ -208,9 +215,7 @@ impl<'a> Parser<'a> {
         if let Some(open) = stack.last() {
             return Err(NetError::Structure {
                 path: self.path,
-                message: format!(
-                    "unexpected end of file inside <{open}> (the file is truncated)"
-                ),
+                message: format!("unexpected end of file inside <{open}> (the file is truncated)"),
             });
         }
         if !saw_root {
@@ -378,7 +383,10 @@ impl<'a> Parser<'a> {
             to_lane: self.number(a, "toLane")?,
             via: a.get("via").map(str::to_owned),
             tl: a.get("tl").map(str::to_owned),
-            link_index: self.optional_number(a, "linkIndex")?,
+            // `linkIndex="-1"` marks a connection the signal does not control.
+            link_index: self
+                .optional_number::<i64>(a, "linkIndex")?
+                .and_then(|i| usize::try_from(i).ok()),
             dir: a.get("dir").unwrap_or("").to_owned(),
             state: a.get("state").unwrap_or("").to_owned(),
         });

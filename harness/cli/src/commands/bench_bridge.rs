@@ -74,7 +74,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     );
     println!("| path | SUMO step µs/veh | state read µs/veh | total µs/veh |");
     println!("|---|---|---|---|");
-    for (name, w) in [("diabench bridge (Rust, pyo3)", rust), ("libsumo from plain Python", python)] {
+    for (name, w) in [
+        ("diabench bridge (Rust, pyo3)", rust),
+        ("libsumo from plain Python", python),
+    ] {
         println!(
             "| {name} | {:.3} | {:.3} | {:.3} |",
             w.step_us(),
@@ -124,7 +127,8 @@ fn python_window(options: &StartOptions, args: &Args) -> anyhow::Result<Window> 
     let dir = std::env::temp_dir().join(format!("diabench-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     let script = dir.join("diabench_bridge.py");
-    std::fs::write(&script, BRIDGE_PY).with_context(|| format!("{}: cannot write", script.display()))?;
+    std::fs::write(&script, BRIDGE_PY)
+        .with_context(|| format!("{}: cannot write", script.display()))?;
     let output = Command::new(install.python())
         .arg(&script)
         .arg(args.warmup.to_string())

@@ -40,7 +40,10 @@ fn checks() -> Vec<Check> {
     let install = SumoInstall::locate().map_err(|e| e.to_string());
     let mut checks = vec![Check {
         name: "venv",
-        outcome: install.as_ref().map(|i| i.venv().display().to_string()).map_err(Clone::clone),
+        outcome: install
+            .as_ref()
+            .map(|i| i.venv().display().to_string())
+            .map_err(Clone::clone),
     }];
     let Ok(install) = install else {
         return checks;

@@ -1,0 +1,188 @@
+//! libsumo in-process through sumo-bridge. Every test holds `support::sumo_lock()`.
+
+use std::path::PathBuf;
+
+use diabench_tests::support;
+use sim_api::{Fingerprint, Simulation, VehicleId};
+use sumo_bridge::{BridgeError, SimInput, StartOptions, SumoSession};
+
+fn t_scene() -> StartOptions {
+    StartOptions::new(SimInput::Config(support::fixture(
+        "t_priority_stop/scene.sumocfg",
+    )))
+}
+
+/// Runs `steps` steps and returns the fingerprint and the last snapshot's vehicle count.
+fn run_fingerprint(options: &StartOptions, steps: usize) -> (Fingerprint, usize) {
+    let mut session = SumoSession::start(options).expect("start");
+    let mut fingerprint = Fingerprint::default();
+    let mut vehicles = 0;
+    for _ in 0..steps {
+        let snapshot = session.step().expect("step");
+        fingerprint.mix(snapshot);
+        vehicles = snapshot.vehicles.len();
+    }
+    session.close().expect("close");
+    (fingerprint, vehicles)
+}
+
+#[test]
+fn start_step_read_close() {
+    let _sumo = support::sumo_lock();
+    let mut session = SumoSession::start(&t_scene()).expect("start");
+    let mut departed = 0;
+    let mut saw_stop_at_sign = false;
+    for i in 1..=600 {
+        let snapshot = session.step().expect("step");
+        assert!(
+            (snapshot.time - f64::from(i) * 0.1).abs() < 1e-9,
+            "10 Hz steps"
+        );
+        departed += snapshot.departed.len();
+        for d in &snapshot.departed {
+            assert!(d.length > 0.0 && !d.route.is_empty(), "{d:?}");
+        }
+        for v in &snapshot.vehicles {
+            assert!(
+                v.x.is_finite() && v.y.is_finite() && v.speed >= 0.0,
+                "{v:?}"
+            );
+            assert!((0.0..360.0).contains(&v.heading_deg), "{v:?}");
+            // Stop sign on the minor approach: vehicles there come to a halt at the line.
+            if v.lane.as_str() == "SC_0" && v.speed < 0.01 && v.lane_pos > 190.0 {
+                saw_stop_at_sign = true;
+            }
+        }
+        assert_eq!(snapshot.collisions, 0);
+        assert_eq!(snapshot.teleports, 0);
+    }
+    assert!(departed > 5, "vehicles departed: {departed}");
+    assert!(
+        saw_stop_at_sign,
+        "a minor vehicle should stop at the stop line"
+    );
+    assert!(session.has_pending_vehicles());
+    session.close().expect("close");
+}
+
+#[test]
+fn one_seed_gives_identical_state_hashes_and_restart_works() {
+    let _sumo = support::sumo_lock();
+    let options = t_scene().with_seed(7);
+    let (a, vehicles) = run_fingerprint(&options, 1200);
+    let (b, _) = run_fingerprint(&options, 1200);
+    assert!(vehicles > 0);
+    assert_eq!(a, b, "same seed, same process, restarted: identical hashes");
+    let (c, _) = run_fingerprint(&t_scene().with_seed(8), 1200);
+    assert_ne!(a, c, "another seed gives another run");
+}
+
+#[test]
+fn a_second_concurrent_session_is_refused() {
+    let _sumo = support::sumo_lock();
+    let first = SumoSession::start(&t_scene()).expect("start");
+    let second = SumoSession::start(&t_scene());
+    assert!(
+        matches!(second, Err(BridgeError::AlreadyRunning)),
+        "{second:?}"
+    );
+    first.close().expect("close");
+    // Once closed, the slot is free again.
+    SumoSession::start(&t_scene())
+        .expect("restart")
+        .close()
+        .expect("close");
+}
+
+#[test]
+fn a_missing_net_is_a_typed_error_naming_the_file() {
+    let _sumo = support::sumo_lock();
+    let missing = PathBuf::from("/nonexistent/scene.net.xml");
+    let err = SumoSession::start(&StartOptions::new(SimInput::NetRoutes {
+        net: missing.clone(),
+        routes: vec![],
+    }))
+    .expect_err("missing net");
+    assert!(
+        matches!(&err, BridgeError::MissingInput { path, .. } if *path == missing),
+        "{err}"
+    );
+    // A config naming a missing net is caught too.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cfg = dir.path().join("x.sumocfg");
+    std::fs::write(
+        &cfg,
+        r#"<configuration><input><net-file value="gone.net.xml"/></input></configuration>"#,
+    )
+    .expect("write");
+    let err = SumoSession::start(&StartOptions::new(SimInput::Config(cfg))).expect_err("missing");
+    assert!(err.to_string().contains("gone.net.xml"), "{err}");
+    // Nothing was left running.
+    SumoSession::start(&t_scene())
+        .expect("start after errors")
+        .close()
+        .expect("close");
+}
+
+#[test]
+fn a_bad_route_is_a_typed_sumo_error_and_the_next_start_works() {
+    let _sumo = support::sumo_lock();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let routes = dir.path().join("bad.rou.xml");
+    std::fs::write(
+        &routes,
+        r#"<routes><vType id="car"/><vehicle id="x" type="car" depart="0"><route edges="WC NOPE"/></vehicle></routes>"#,
+    )
+    .expect("write");
+    let options = StartOptions::new(SimInput::NetRoutes {
+        net: support::fixture("t_priority_stop/scene.net.xml"),
+        routes: vec![routes],
+    });
+    let err = SumoSession::start(&options).expect_err("bad route");
+    match &err {
+        BridgeError::Sumo { kind, message, .. } => {
+            assert_eq!(kind, "TraCIException");
+            assert!(message.contains("NOPE"), "{message}");
+        }
+        other => panic!("expected a SUMO error, got {other}"),
+    }
+    SumoSession::start(&t_scene())
+        .expect("start after error")
+        .close()
+        .expect("close");
+}
+
+#[test]
+fn an_unknown_vehicle_is_a_typed_error_and_the_session_goes_on() {
+    let _sumo = support::sumo_lock();
+    let mut session = SumoSession::start(&t_scene()).expect("start");
+    for _ in 0..50 {
+        session.step().expect("step");
+    }
+    let err = session
+        .vehicle_route(&VehicleId::new("doesnotexist"))
+        .expect_err("unknown vehicle");
+    assert!(
+        matches!(&err, BridgeError::Sumo { message, .. } if message.contains("doesnotexist")),
+        "{err}"
+    );
+    let known = session.snapshot().vehicles.first().map(|v| v.id.clone());
+    if let Some(id) = known {
+        assert!(!session.vehicle_route(&id).expect("route").is_empty());
+    }
+    session.step().expect("still steps");
+    session.close().expect("close");
+}
+
+#[test]
+fn dropping_a_session_frees_the_slot() {
+    let _sumo = support::sumo_lock();
+    {
+        let mut session = SumoSession::start(&t_scene()).expect("start");
+        session.step().expect("step");
+    }
+    SumoSession::start(&t_scene())
+        .expect("start after drop")
+        .close()
+        .expect("close");
+}

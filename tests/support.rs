@@ -1,0 +1,87 @@
+//! Paths, the built binary, the one-SUMO-per-process lock, and shipped networks.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::{Mutex, MutexGuard};
+
+use sim_api::install::SumoInstall;
+
+/// The repository root.
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default()
+}
+
+/// A checked-in fixture under `sumo_nets/`.
+pub fn fixture(name: &str) -> PathBuf {
+    repo_root().join("sumo_nets").join(name)
+}
+
+/// The `diabench` binary `make build` made (override with `DIABENCH_BIN`).
+pub fn diabench_bin() -> PathBuf {
+    let bin = std::env::var_os("DIABENCH_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join("target/release/diabench"));
+    assert!(
+        bin.is_file(),
+        "{} is missing: run the tests with `make test` (it builds the binary first)",
+        bin.display()
+    );
+    bin
+}
+
+/// Runs `diabench ARGS…` and returns its output.
+pub fn diabench(args: &[&str]) -> Output {
+    Command::new(diabench_bin())
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run diabench: {e}"))
+}
+
+pub fn stdout(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+pub fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// libsumo holds one simulation per process and is not thread-safe, so every in-process
+/// SUMO test takes this lock (tests in one binary run on parallel threads).
+pub fn sumo_lock() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// The pinned SUMO install (the venv `make build` made).
+pub fn install() -> SumoInstall {
+    SumoInstall::locate().unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every `.net.xml` and `.net.xml.gz` that the pinned SUMO wheels install (eclipse-sumo,
+/// sumolib, sumo-data), sorted.
+pub fn shipped_nets() -> Vec<PathBuf> {
+    let mut found = Vec::new();
+    walk(install().site_packages(), &mut found);
+    found.sort();
+    found
+}
+
+fn walk(dir: &Path, found: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.filter_map(Result::ok) {
+        let path = entry.path();
+        if path.is_dir() {
+            walk(&path, found);
+        } else {
+            let name = path.to_string_lossy();
+            if name.ends_with(".net.xml") || name.ends_with(".net.xml.gz") {
+                found.push(path);
+            }
+        }
+    }
+}
