@@ -17,7 +17,9 @@ pub enum SimInput {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StartOptions {
     pub input: SimInput,
-    pub seed: u64,
+    /// SUMO's `--seed`. `None` keeps the configuration's own seed, so that
+    /// `sumo -c scene.sumocfg` and the harness simulate exactly the same thing.
+    pub seed: Option<u64>,
     /// Seconds per step; the harness runs at 10 Hz like INTERACTION.
     pub step_length: f64,
     /// Extra SUMO arguments, appended last.
@@ -28,19 +30,26 @@ impl StartOptions {
     pub fn new(input: SimInput) -> Self {
         Self {
             input,
-            seed: 42,
+            seed: None,
             step_length: 0.1,
             extra_args: Vec::new(),
         }
     }
 
     pub fn with_seed(mut self, seed: u64) -> Self {
-        self.seed = seed;
+        self.seed = Some(seed);
+        self
+    }
+
+    /// Sets the seed when one is given, else keeps the configuration's.
+    pub fn with_optional_seed(mut self, seed: Option<u64>) -> Self {
+        self.seed = seed.or(self.seed);
         self
     }
 
     /// The full libsumo argument list. Teleports are off and junction collisions are
-    /// checked, so a run that goes wrong shows up in the counts rather than vanishing.
+    /// checked, so a run that goes wrong shows up in the counts rather than vanishing;
+    /// these override what an external configuration says (generated ones agree).
     pub fn to_args(&self) -> Vec<String> {
         let mut args = vec!["sumo".to_owned()];
         match &self.input {
@@ -55,7 +64,6 @@ impl StartOptions {
         }
         for (key, value) in [
             ("--step-length", format!("{}", self.step_length)),
-            ("--seed", self.seed.to_string()),
             ("--no-step-log", "true".to_owned()),
             ("--no-warnings", "true".to_owned()),
             ("--time-to-teleport", "-1".to_owned()),
@@ -63,6 +71,9 @@ impl StartOptions {
             ("--collision.check-junctions", "true".to_owned()),
         ] {
             args.extend([key.to_owned(), value]);
+        }
+        if let Some(seed) = self.seed {
+            args.extend(["--seed".to_owned(), seed.to_string()]);
         }
         args.extend(self.extra_args.iter().cloned());
         args

@@ -29,8 +29,9 @@ pub struct Args {
     /// Rounds per path (alternating).
     #[arg(long, default_value_t = 2)]
     rounds: u32,
-    #[arg(long, default_value_t = 42)]
-    seed: u64,
+    /// SUMO's random seed (default: the scenario configuration's).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 /// Seconds spent and vehicle-steps served by one timed window.
@@ -54,7 +55,8 @@ impl Window {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let options = StartOptions::new(scene_dir::sim_input(&args.scenario)?).with_seed(args.seed);
+    let options =
+        StartOptions::new(scene_dir::sim_input(&args.scenario)?).with_optional_seed(args.seed);
     let (mut rust, mut python): (Option<Window>, Option<Window>) = (None, None);
     for _ in 0..args.rounds.max(1) {
         python = best(python, python_window(&options, args)?);

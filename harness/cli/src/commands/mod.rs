@@ -5,7 +5,9 @@ use std::process::ExitCode;
 use clap::Subcommand;
 
 mod bench_bridge;
+mod bench_generate;
 mod doctor;
+mod generate;
 mod net;
 mod simulate;
 
@@ -17,6 +19,10 @@ pub enum Command {
     Net(net::Args),
     /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
     Simulate(simulate::Args),
+    /// Generate validated scenes from a family's defaults or a spec file.
+    Generate(generate::Args),
+    /// Benchmark scene generation: seconds per scene by family and regulation.
+    BenchGenerate(bench_generate::Args),
     /// Benchmark the bridge: SUMO step and state read per vehicle, against plain Python.
     BenchBridge(bench_bridge::Args),
 }
@@ -27,5 +33,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Net(args) => net::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),
+        Command::Generate(args) => generate::run(&args),
+        Command::BenchGenerate(args) => bench_generate::run(&args),
     }
 }

@@ -18,16 +18,16 @@ pub struct Args {
     /// Simulated seconds to run (stops earlier when no vehicle is left).
     #[arg(long, default_value_t = 300.0)]
     end: f64,
-    /// SUMO's random seed.
-    #[arg(long, default_value_t = 42)]
-    seed: u64,
+    /// SUMO's random seed (default: the scenario configuration's).
+    #[arg(long)]
+    seed: Option<u64>,
 }
 
 /// What one run did: every count comes from SUMO's own per-step reports.
 #[derive(Debug, Serialize)]
 pub struct RunSummary {
     pub scenario: String,
-    pub seed: u64,
+    pub seed: Option<u64>,
     pub simulated_s: f64,
     pub steps: u64,
     pub departed: usize,
@@ -54,7 +54,7 @@ fn simulate(args: &Args) -> anyhow::Result<RunSummary> {
         args.end
     );
     let input = scene_dir::sim_input(&args.scenario)?;
-    let options = StartOptions::new(input).with_seed(args.seed);
+    let options = StartOptions::new(input).with_optional_seed(args.seed);
     let started = Instant::now();
     let mut session = SumoSession::start(&options)?;
     let mut fingerprint = Fingerprint::default();

@@ -1,0 +1,98 @@
+//! `diabench generate`: seeded scenes from a family or a spec file, validated in SUMO.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use scenario_gen::{Family, GeneratedScene, Regulation, Spec, generate_scene};
+use sim_api::install::SumoInstall;
+use sumo_bridge::{SimInput, StartOptions, SumoSession};
+
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["family", "spec"])))]
+pub struct Args {
+    /// roundabout, t-intersection, cross or merge (default ranges of that family).
+    #[arg(long)]
+    family: Option<String>,
+    /// A regulation of the family; repeat or omit for every one.
+    #[arg(long, requires = "family")]
+    regulation: Vec<String>,
+    /// Seed of the spec; with the family, regulation and index it fixes every scene.
+    #[arg(long, default_value_t = 0, requires = "family")]
+    seed: u64,
+    /// Scenes per regulation.
+    #[arg(long, default_value_t = 1, requires = "family")]
+    count: u32,
+    /// A spec file (TOML; see scenarios/).
+    #[arg(long, conflicts_with = "family")]
+    spec: Option<PathBuf>,
+    /// Output folder; each scene goes to OUT/<scene-id>/.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let spec = match (&args.spec, &args.family) {
+        (Some(path), _) => Spec::load(path)?,
+        (None, Some(family)) => {
+            let family: Family = family.parse().map_err(anyhow::Error::msg)?;
+            let regulations = args
+                .regulation
+                .iter()
+                .map(|r| family.regulation(r).map_err(anyhow::Error::msg))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            Spec::for_family(family, regulations, args.seed, args.count)?
+        }
+        (None, None) => anyhow::bail!("give --family or --spec"),
+    };
+    let failures = generate_all(&spec, &args.out, |scene| {
+        println!("{}", scene.dir.display())
+    })?;
+    if failures.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for failure in &failures {
+            eprintln!("error: {failure}");
+        }
+        eprintln!(
+            "error: {} scene(s) failed and were not written",
+            failures.len()
+        );
+        Ok(ExitCode::FAILURE)
+    }
+}
+
+/// Generates every scene of a spec; returns the failures (each names its check).
+pub fn generate_all(
+    spec: &Spec,
+    out: &Path,
+    mut on_scene: impl FnMut(&GeneratedScene),
+) -> anyhow::Result<Vec<String>> {
+    let install = SumoInstall::locate()?;
+    let jobs: Vec<(Regulation, u32)> = spec
+        .regulations
+        .iter()
+        .flat_map(|&r| (0..spec.count).map(move |i| (r, i)))
+        .collect();
+    let bar = ProgressBar::new(jobs.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes {msg}")
+            .context("progress style")?,
+    );
+    let mut failures = Vec::new();
+    for (regulation, index) in jobs {
+        bar.set_message(format!("{} {}", spec.family.name(), regulation.name()));
+        let start = |cfg: &Path| {
+            SumoSession::start(&StartOptions::new(SimInput::Config(cfg.to_path_buf())))
+                .map_err(|e| e.to_string())
+        };
+        match generate_scene(spec, regulation, index, out, &install, start) {
+            Ok(scene) => on_scene(&scene),
+            Err(e) => failures.push(e.to_string()),
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(failures)
+}
