@@ -6,7 +6,10 @@
 //! - `bridge`     — libsumo in-process: start/step/read/close, determinism, restart, and
 //!   typed errors (missing net, bad route, unknown vehicle, a second session).
 //! - `cli`        — the `diabench` binary: doctor, net, simulate, exit codes and messages.
+//! - `generate`   — scenario-gen: every family × regulation validates in SUMO, runs like
+//!   plain `sumo`, is byte-reproducible; sampled nets over many seeds; specs and suites.
 
 mod bridge;
 mod cli;
+mod generate;
 mod net_parser;

@@ -17,15 +17,19 @@ pub mod error;
 pub mod families;
 pub mod netconvert;
 pub mod plain;
+#[cfg(test)]
+mod properties;
 pub mod sample;
 pub mod scene;
 pub mod spec;
+pub mod suite;
 pub mod validate;
 
 pub use error::GenError;
 pub use families::{Family, Regulation};
 pub use scene::{GeneratedScene, SceneRecord, generate_scene};
 pub use spec::{Range, Spec};
+pub use suite::{Role, Suite, SuiteSet};
 
 /// Bumped whenever a change alters generated files for the same spec and seed.
 pub const GENERATOR_VERSION: &str = "1";

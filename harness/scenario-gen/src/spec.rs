@@ -215,7 +215,7 @@ impl Spec {
             file.seed.unwrap_or(0),
             file.count.unwrap_or(1),
         )
-        .map_err(|e| spec_err(e.to_string()))?;
+        .map_err(|e| spec_err(locate(text, &e)))?;
         spec.duration_s = file.duration_s.unwrap_or(spec.duration_s);
         spec.validate_s = file.validate_s.unwrap_or(spec.validate_s);
         spec.min_interactions = file.min_interactions.unwrap_or(spec.min_interactions);
@@ -223,8 +223,21 @@ impl Spec {
         spec.geometry = file.geometry;
         spec.demand = file.demand;
         spec.drivers = file.drivers;
-        spec.check().map_err(|e| spec_err(e.to_string()))?;
+        spec.check()
+            .and_then(|()| spec.dry_run())
+            .map_err(|e| spec_err(locate(text, &e)))?;
         Ok(spec)
+    }
+
+    /// Samples every regulation once and draws a few vehicles, so that every range the
+    /// generator will use is checked when the spec is read, not scenes later.
+    pub fn dry_run(&self) -> Result<(), GenError> {
+        for &regulation in &self.regulations {
+            let mut sampler = crate::sample::Sampler::new(self.seed);
+            let blueprint = crate::families::build(self, regulation, &mut sampler)?;
+            crate::demand::routes_xml(&blueprint.approaches, &self.drivers, 60.0, &mut sampler)?;
+        }
+        Ok(())
     }
 
     /// Parameter checks that do not need sampling (sampling checks each range it uses).
@@ -251,5 +264,88 @@ impl Spec {
             ));
         }
         crate::families::check_applicable(self)
+    }
+}
+
+/// Prefixes a parameter error with the line of the spec that sets it, when there is one.
+fn locate(text: &str, error: &GenError) -> String {
+    let GenError::Parameter { parameter, .. } = error else {
+        return error.to_string();
+    };
+    let key = parameter.rsplit('.').next().unwrap_or(parameter);
+    let line = text.lines().position(|l| {
+        let l = l.trim_start();
+        l.strip_prefix(key)
+            .is_some_and(|rest| rest.trim_start().starts_with('='))
+    });
+    match line {
+        Some(i) => format!("line {}: {error}", i + 1),
+        None => error.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> String {
+        Spec::parse(text, Path::new("spec.toml"))
+            .map(|_| String::new())
+            .unwrap_or_else(|e| e.to_string())
+    }
+
+    #[test]
+    fn a_good_spec_parses() {
+        assert_eq!(
+            parse(
+                "family = \"cross\"\nregulations = [\"stop\"]\n[geometry]\nroad_angle = [70, 80]\n"
+            ),
+            ""
+        );
+    }
+
+    #[test]
+    fn malformed_specs_name_file_line_and_field() {
+        let cases = [
+            (
+                "family = \"roundabout\"\n[geometry]\nlegs = [3, \"x\"]\n",
+                &["spec.toml", "line 3", "legs"][..],
+            ),
+            (
+                "family = \"roundabout\"\n[geometry]\nlegz = [3, 5]\n",
+                &["spec.toml", "line 3", "legz"][..],
+            ),
+            (
+                "family = \"roundabout\"\n\n[geometry]\nlegs = [2, 9]\n",
+                &["spec.toml", "line 4", "geometry.legs", "outside"][..],
+            ),
+            (
+                "family = \"roundabout\"\n[drivers]\nsigma = [0.9, 0.1]\n",
+                &["spec.toml", "line 3", "drivers.sigma"][..],
+            ),
+            (
+                "family = \"boulevard\"\n",
+                &["spec.toml", "unknown family"][..],
+            ),
+            (
+                "family = \"merge\"\nregulations = [\"stop\"]\n",
+                &["spec.toml", "regulation `stop`"][..],
+            ),
+            (
+                "family = \"merge\"\n[geometry]\nlegs = 4\n",
+                &["spec.toml", "line 3", "geometry.legs", "does not apply"][..],
+            ),
+            (
+                "family = \"cross\"\ncount = 0\n",
+                &["spec.toml", "line 2", "count"][..],
+            ),
+            ("family = [\n", &["spec.toml", "line"][..]),
+        ];
+        for (text, expected) in cases {
+            let err = parse(text);
+            for needle in expected {
+                assert!(err.contains(needle), "`{err}` should contain `{needle}`");
+            }
+        }
     }
 }
