@@ -8,8 +8,11 @@
 //! - `cli`        — the `diabench` binary: doctor, net, simulate, exit codes and messages.
 //! - `generate`   — scenario-gen: every family × regulation validates in SUMO, runs like
 //!   plain `sumo`, is byte-reproducible; sampled nets over many seeds; specs and suites.
+//! - `map`        — reference paths and points against SUMO's conflict zones and lane
+//!   positions on every family × regulation; every shipped net builds a map.
 
 mod bridge;
 mod cli;
 mod generate;
+mod map;
 mod net_parser;

@@ -85,3 +85,32 @@ fn walk(dir: &Path, found: &mut Vec<PathBuf>) {
         }
     }
 }
+
+/// One scene of every family × regulation, generated once per test run with the CLI
+/// (seed 21) under `target/test-scenes/`.
+pub fn scenes() -> &'static [PathBuf] {
+    static SCENES: std::sync::OnceLock<Vec<PathBuf>> = std::sync::OnceLock::new();
+    SCENES.get_or_init(|| {
+        let out = repo_root().join("target/test-scenes");
+        let _ = std::fs::remove_dir_all(&out);
+        let mut scenes = Vec::new();
+        for family in ["roundabout", "t-intersection", "cross", "merge"] {
+            let output = diabench(&[
+                "generate",
+                "--family",
+                family,
+                "--seed",
+                "21",
+                "--out",
+                out.to_str().unwrap_or("."),
+            ]);
+            assert!(
+                output.status.success(),
+                "generate {family}: {}",
+                stderr(&output)
+            );
+            scenes.extend(stdout(&output).lines().map(PathBuf::from));
+        }
+        scenes
+    })
+}

@@ -14,8 +14,8 @@ pub mod state;
 pub mod trace;
 
 pub use state::{
-    DepartedVehicle, Fingerprint, LaneId, NextSignal, SignalState, StepSnapshot, VehicleId,
-    VehicleState,
+    DepartedVehicle, Fingerprint, JunctionFoe, LaneId, NextSignal, SignalState, StepSnapshot,
+    VehicleId, VehicleState,
 };
 
 /// A simulation that can be advanced one step at a time.

@@ -88,6 +88,22 @@ pub struct DepartedVehicle {
     pub route: Vec<String>,
 }
 
+/// One conflict SUMO sees ahead of a vehicle (`vehicle.getJunctionFoes`): distances are
+/// along each vehicle's route to the entry and exit of the conflict zone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JunctionFoe {
+    pub foe: VehicleId,
+    pub ego_dist: f64,
+    pub foe_dist: f64,
+    pub ego_exit_dist: f64,
+    pub foe_exit_dist: f64,
+    /// The internal lanes on which the zone lies.
+    pub ego_lane: LaneId,
+    pub foe_lane: LaneId,
+    pub ego_response: bool,
+    pub foe_response: bool,
+}
+
 /// The state of one traffic-light program: one letter per link index.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SignalState {

@@ -90,6 +90,11 @@ def route(vehicle):
     return _route(vehicle)
 
 
+def junction_foes(vehicle, dist):
+    """SUMO's own conflict zones ahead of a vehicle (a cross-check for the map)."""
+    return [tuple(f) for f in libsumo.vehicle.getJunctionFoes(vehicle, dist)]
+
+
 def close():
     libsumo.close()
 

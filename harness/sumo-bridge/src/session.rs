@@ -6,8 +6,8 @@ use std::time::Instant;
 use pyo3::prelude::*;
 use pyo3::types::{PyModule, PyTuple};
 use sim_api::{
-    DepartedVehicle, LaneId, NextSignal, SignalState, Simulation, StepSnapshot, VehicleId,
-    VehicleState,
+    DepartedVehicle, JunctionFoe, LaneId, NextSignal, SignalState, Simulation, StepSnapshot,
+    VehicleId, VehicleState,
 };
 
 use crate::python::{bridge_module, describe};
@@ -100,6 +100,38 @@ impl SumoSession {
                 .call_method1("route", (vehicle.as_str(),))
                 .and_then(|r| r.extract::<Vec<String>>())
                 .map_err(|e| sumo_error(py, "vehicle.getRoute", &e))
+        })
+    }
+
+    /// SUMO's conflict zones within `distance` m ahead of a vehicle.
+    pub fn junction_foes(
+        &mut self,
+        vehicle: &VehicleId,
+        distance: f64,
+    ) -> Result<Vec<JunctionFoe>, BridgeError> {
+        self.check_health()?;
+        type Raw = (String, f64, f64, f64, f64, String, String, bool, bool);
+        Python::attach(|py| {
+            let raw: Vec<Raw> = self
+                .module
+                .bind(py)
+                .call_method1("junction_foes", (vehicle.as_str(), distance))
+                .and_then(|r| r.extract())
+                .map_err(|e| sumo_error(py, "vehicle.getJunctionFoes", &e))?;
+            Ok(raw
+                .into_iter()
+                .map(|f| JunctionFoe {
+                    foe: VehicleId::new(f.0),
+                    ego_dist: f.1,
+                    foe_dist: f.2,
+                    ego_exit_dist: f.3,
+                    foe_exit_dist: f.4,
+                    ego_lane: LaneId::new(f.5),
+                    foe_lane: LaneId::new(f.6),
+                    ego_response: f.7,
+                    foe_response: f.8,
+                })
+                .collect())
         })
     }
 

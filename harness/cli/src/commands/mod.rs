@@ -8,7 +8,9 @@ mod bench_bridge;
 mod bench_generate;
 mod doctor;
 mod generate;
+mod map;
 mod net;
+mod render;
 mod simulate;
 
 #[derive(Debug, Subcommand)]
@@ -17,6 +19,10 @@ pub enum Command {
     Doctor(doctor::Args),
     /// Parse a .net.xml or .net.xml.gz and print its summary as JSON.
     Net(net::Args),
+    /// Build the static map (reference paths and points) of a network and write it as JSON.
+    Map(map::Args),
+    /// Draw a network's map (lanes, reference paths, reference points) as SVG.
+    Render(render::Args),
     /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
     Simulate(simulate::Args),
     /// Generate validated scenes from a family's defaults or a spec file.
@@ -32,6 +38,8 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Doctor(args) => doctor::run(&args),
         Command::Net(args) => net::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Map(args) => map::run(&args),
+        Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),
         Command::Generate(args) => generate::run(&args),
         Command::BenchGenerate(args) => bench_generate::run(&args),
