@@ -34,10 +34,18 @@ const PALETTE: [&str; 8] = [
 
 /// Renders the map, zoomed to the junction areas (paths' extents).
 pub fn map_svg(map: &Map, overlay: &Overlay) -> String {
+    // Frame the junctions (reference points) with some road around them; fall back to
+    // the whole network when there are none.
+    let around = 40.0;
     let mut all: Vec<Point> = map
-        .paths
+        .points
         .iter()
-        .flat_map(|p| p.line.points().iter().copied())
+        .flat_map(|p| {
+            [
+                crate::math::point(p.x - around, p.y - around),
+                crate::math::point(p.x + around, p.y + around),
+            ]
+        })
         .collect();
     if all.is_empty() {
         all = map

@@ -6,6 +6,7 @@ use clap::Subcommand;
 
 mod bench_bridge;
 mod bench_generate;
+mod bench_map;
 mod doctor;
 mod generate;
 mod map;
@@ -29,6 +30,8 @@ pub enum Command {
     Generate(generate::Args),
     /// Benchmark scene generation: seconds per scene by family and regulation.
     BenchGenerate(bench_generate::Args),
+    /// Benchmark the map: Frenet projection ns per call, map build time on the largest shipped net.
+    BenchMap(bench_map::Args),
     /// Benchmark the bridge: SUMO step and state read per vehicle, against plain Python.
     BenchBridge(bench_bridge::Args),
 }
@@ -43,5 +46,6 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::BenchBridge(args) => bench_bridge::run(&args),
         Command::Generate(args) => generate::run(&args),
         Command::BenchGenerate(args) => bench_generate::run(&args),
+        Command::BenchMap(args) => bench_map::run(&args),
     }
 }
