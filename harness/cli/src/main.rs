@@ -8,6 +8,7 @@ use clap::Parser;
 mod atomic;
 mod commands;
 mod scene_dir;
+mod scene_loop;
 
 /// Simulation-in-the-loop benchmark for interaction-aware behaviour prediction.
 #[derive(Debug, Parser)]

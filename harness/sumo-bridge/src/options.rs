@@ -13,6 +13,26 @@ pub enum SimInput {
     NetRoutes { net: PathBuf, routes: Vec<PathBuf> },
 }
 
+impl SimInput {
+    /// The network file this input simulates (read from a configuration's `net-file`).
+    pub fn net_file(&self) -> Result<PathBuf, BridgeError> {
+        match self {
+            SimInput::NetRoutes { net, .. } => Ok(net.clone()),
+            SimInput::Config(cfg) => {
+                let base = cfg.parent().unwrap_or(Path::new("."));
+                config_inputs(cfg)?
+                    .into_iter()
+                    .find(|(_, what)| what.starts_with("the network"))
+                    .map(|(file, _)| base.join(file))
+                    .ok_or_else(|| BridgeError::BadConfig {
+                        path: cfg.clone(),
+                        message: "no <net-file> entry".into(),
+                    })
+            }
+        }
+    }
+}
+
 /// Start options. `Default` is the harness's deterministic set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StartOptions {

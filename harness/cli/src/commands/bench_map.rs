@@ -21,10 +21,22 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     println!("|---|---|---|");
     for n in [10usize, 50, 200] {
         // A gentle S-curve: every segment is a plausible nearest one for some query.
-        let pts: Vec<_> = (0..n).map(|i| { let x = i as f64 * 2.0; point(x, 8.0 * (x / 20.0).sin()) }).collect();
+        let pts: Vec<_> = (0..n)
+            .map(|i| {
+                let x = i as f64 * 2.0;
+                point(x, 8.0 * (x / 20.0).sin())
+            })
+            .collect();
         let line = FrenetLine::from_points(&pts);
-        let queries: Vec<_> = (0..1024).map(|i| { let x = (i as f64 * 7.31) % (n as f64 * 2.0); point(x, 8.0 * (x / 20.0).sin() + ((i % 7) as f64 - 3.0)) }).collect();
-        let full = time_ns(args.calls, |i| black_box(line.project(queries[i % queries.len()])).s);
+        let queries: Vec<_> = (0..1024)
+            .map(|i| {
+                let x = (i as f64 * 7.31) % (n as f64 * 2.0);
+                point(x, 8.0 * (x / 20.0).sin() + ((i % 7) as f64 - 3.0))
+            })
+            .collect();
+        let full = time_ns(args.calls, |i| {
+            black_box(line.project(queries[i % queries.len()])).s
+        });
         let tracked = time_ns(args.calls, |i| {
             let q = queries[i % queries.len()];
             let seg = ((q.x / 2.0) as usize).saturating_sub(2);
@@ -49,7 +61,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         let t1 = Instant::now();
         let map = Map::build(&net, MapConfig::default());
         let build_ms = t1.elapsed().as_secs_f64() * 1e3;
-        println!("\nlargest shipped net: {} ({lanes} lanes): parse {parse_ms:.1} ms, map build {build_ms:.1} ms ({} paths, {} points)", path.display(), map.paths.len(), map.points.len());
+        println!(
+            "\nlargest shipped net: {} ({lanes} lanes): parse {parse_ms:.1} ms, map build {build_ms:.1} ms ({} paths, {} points)",
+            path.display(),
+            map.paths.len(),
+            map.points.len()
+        );
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -68,7 +85,11 @@ fn shipped_nets(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d).into_iter().flatten().filter_map(Result::ok) {
+        for entry in std::fs::read_dir(&d)
+            .into_iter()
+            .flatten()
+            .filter_map(Result::ok)
+        {
             let p = entry.path();
             let name = p.to_string_lossy();
             if p.is_dir() {

@@ -12,6 +12,7 @@ mod generate;
 mod map;
 mod net;
 mod render;
+mod run;
 mod simulate;
 
 #[derive(Debug, Subcommand)]
@@ -24,6 +25,8 @@ pub enum Command {
     Map(map::Args),
     /// Draw a network's map (lanes, reference paths, reference points) as SVG.
     Render(render::Args),
+    /// Run one scene in the loop: DIAs every step, insertion events to events.jsonl.
+    Run(run::Args),
     /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
     Simulate(simulate::Args),
     /// Generate validated scenes from a family's defaults or a spec file.
@@ -41,6 +44,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Doctor(args) => doctor::run(&args),
         Command::Net(args) => net::run(&args),
         Command::Simulate(args) => simulate::run(&args),
+        Command::Run(args) => run::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),

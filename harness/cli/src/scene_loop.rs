@@ -1,0 +1,164 @@
+//! One scene in the loop: SUMO steps, the extractor reads each snapshot, and a caller
+//! consumes the frames, labels and events each step produces.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use extract::{ExtractConfig, Extractor, StepOutput};
+use serde::Serialize;
+use sim_api::Simulation;
+use sumo_bridge::{SimInput, StartOptions, SumoSession};
+
+use crate::scene_dir;
+
+/// A scenario folder, opened.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub dir: PathBuf,
+    pub id: String,
+    pub family: String,
+    pub regulation: String,
+    pub input: SimInput,
+    pub net: PathBuf,
+}
+
+/// Opens a generated scene (with scenario.json) or an external one (family `external`).
+pub fn open(dir: &Path) -> anyhow::Result<Scene> {
+    let input = scene_dir::sim_input(dir)?;
+    let net = input.net_file()?;
+    let record = dir.join("scenario.json");
+    let (id, family, regulation) = if record.is_file() {
+        let text = std::fs::read_to_string(&record)
+            .with_context(|| format!("{}: cannot read", record.display()))?;
+        let json: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not JSON", record.display()))?;
+        let field = |k: &str| {
+            json[k]
+                .as_str()
+                .map(str::to_owned)
+                .with_context(|| format!("{}: no `{k}`", record.display()))
+        };
+        (field("id")?, field("family")?, field("regulation")?)
+    } else {
+        let name = dir
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or("external")
+            .to_owned();
+        (name, "external".to_owned(), "external".to_owned())
+    };
+    Ok(Scene {
+        dir: dir.to_path_buf(),
+        id,
+        family,
+        regulation,
+        input,
+        net,
+    })
+}
+
+/// What the loop measured (timing.json).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct LoopTiming {
+    pub steps: u64,
+    pub simulated_s: f64,
+    pub vehicle_steps: u64,
+    pub sumo_step_s: f64,
+    pub state_read_s: f64,
+    pub extraction_s: f64,
+    pub consumer_s: f64,
+    pub wall_s: f64,
+    pub step_p50_ms: f64,
+    pub step_p99_ms: f64,
+    pub real_time_factor: f64,
+    pub extraction_us_per_vehicle_step: f64,
+}
+
+/// What SUMO reported over the run.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RunCounts {
+    pub departed: u64,
+    pub arrived: u64,
+    pub collisions: u64,
+    pub teleports: u64,
+}
+
+/// Runs the scene for `end` simulated seconds (earlier if it empties).
+pub fn run(
+    scene: &Scene,
+    end: f64,
+    seed: Option<u64>,
+    config: ExtractConfig,
+    mut consume: impl FnMut(&Extractor, &StepOutput) -> anyhow::Result<()>,
+) -> anyhow::Result<(LoopTiming, RunCounts, Extractor)> {
+    anyhow::ensure!(
+        end.is_finite() && end > 0.0,
+        "--end must be a positive number of seconds, got {end}"
+    );
+    let started = Instant::now();
+    let net = sumo_net::Net::from_file(&scene.net)?;
+    let map = scene::Map::build(
+        &net,
+        scene::MapConfig {
+            observation_range: config.observation_range,
+            d_tr: config.d_tr,
+        },
+    );
+    let mut extractor = Extractor::new(map, config);
+    let mut session =
+        SumoSession::start(&StartOptions::new(scene.input.clone()).with_optional_seed(seed))?;
+    let mut timing = LoopTiming::default();
+    let mut counts = RunCounts::default();
+    let mut step_times = Vec::new();
+    while timing.simulated_s < end - 1e-9 {
+        let t0 = Instant::now();
+        session
+            .step()
+            .with_context(|| format!("scene {}: SUMO failed", scene.id))?;
+        let split = session.last_timing();
+        let snapshot = session.snapshot();
+        let t1 = Instant::now();
+        let output = extractor.step(snapshot);
+        let t2 = Instant::now();
+        consume(&extractor, &output)?;
+        let t3 = Instant::now();
+        timing.steps += 1;
+        timing.simulated_s = snapshot.time;
+        timing.vehicle_steps += snapshot.vehicles.len() as u64;
+        timing.sumo_step_s += split.sumo_step_ns as f64 * 1e-9;
+        timing.state_read_s += split.read_ns as f64 * 1e-9;
+        timing.extraction_s += (t2 - t1).as_secs_f64();
+        timing.consumer_s += (t3 - t2).as_secs_f64();
+        step_times.push((t3 - t0).as_secs_f64());
+        counts.departed += snapshot.departed.len() as u64;
+        counts.arrived += snapshot.arrived.len() as u64;
+        counts.collisions += u64::from(snapshot.collisions);
+        counts.teleports += u64::from(snapshot.teleports);
+        if !session.has_pending_vehicles() {
+            break;
+        }
+    }
+    session.close()?;
+    let last = extractor.finish();
+    consume(&extractor, &last)?;
+    timing.wall_s = started.elapsed().as_secs_f64();
+    step_times.sort_by(f64::total_cmp);
+    let pct = |q: f64| {
+        step_times
+            .get(((step_times.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+            * 1e3
+    };
+    timing.step_p50_ms = pct(0.5);
+    timing.step_p99_ms = pct(0.99);
+    timing.real_time_factor = if timing.wall_s > 0.0 {
+        timing.simulated_s / timing.wall_s
+    } else {
+        0.0
+    };
+    timing.extraction_us_per_vehicle_step =
+        timing.extraction_s * 1e6 / timing.vehicle_steps.max(1) as f64;
+    Ok((timing, counts, extractor))
+}

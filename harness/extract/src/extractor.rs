@@ -1,0 +1,822 @@
+//! The per-step loop: world update, passages, active points, DIAs, graphs, labels.
+
+use std::collections::{HashMap, VecDeque};
+use std::sync::Arc;
+
+use scene::{Map, PathId, PointId, PointKind};
+use serde::Serialize;
+use sim_api::StepSnapshot;
+
+use crate::config::ExtractConfig;
+use crate::dia::{Boundary, BoundaryKind, Dia, DiaKey, Features, Relation, state_of};
+use crate::index::{LaneIx, MapIndex};
+use crate::labels::{Detector, InsertionEvent, LabelledFrame, Passage};
+use crate::world::{VehIx, World, follows_route};
+
+/// Which active reference point a frame has (paper Algorithm 1, part 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(tag = "kind", content = "point", rename_all = "snake_case")]
+pub enum ActiveKind {
+    /// Stage one of a stop sign or two-stage yield, or a red light.
+    Regulatory(PointId),
+    /// A crossing or merge shared with a path that has a vehicle in range.
+    Topological(PointId),
+    /// No point qualifies: the point d_uo ahead (undecided overlap).
+    Default,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ActivePoint {
+    pub kind: ActiveKind,
+    /// The point's kind in the map (`None` for the default point).
+    pub point_kind: Option<PointKind>,
+    /// Distance ahead of the ego's front bumper along its chain, m.
+    pub distance: f64,
+    pub x: f64,
+    pub y: f64,
+}
+
+/// One vehicle at one step: its active point and semantic graph (node 0 = reference DIA).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Frame {
+    pub time: f64,
+    pub vehicle: u32,
+    pub active: ActivePoint,
+    pub dias: Vec<Dia>,
+    /// Per node, `history` feature vectors, oldest first; the last is the current step.
+    pub history: Vec<Vec<Features>>,
+    /// Per node and history step: whether the DIA existed then (else the entry repeats
+    /// the nearest newer one).
+    pub history_mask: Vec<Vec<bool>>,
+    /// The ego's odometer at this step, m.
+    pub odometer: f64,
+    pub ego_length: f64,
+    /// Lane the ego is on (for lane-change labels).
+    #[serde(skip)]
+    pub(crate) lane: Option<LaneIx>,
+}
+
+impl Frame {
+    /// Frames with one candidate DIA are scored apart from interactive ones.
+    pub fn is_interactive(&self) -> bool {
+        self.dias.len() >= 2
+    }
+}
+
+/// Why a frame got no label.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DropReason {
+    /// No event of its active point within T_max.
+    NoEventWithinTMax,
+    /// The run ended before an event.
+    RunEnded,
+    /// The vehicle left the network before an event.
+    VehicleLeft,
+    /// The event happened but no DIA of the frame matches it (DESIGN.md fallback failed).
+    NoInsertedDia,
+    /// A lane change onto a lane the frame had no DIAs for.
+    TargetLaneNotInGraph,
+}
+
+/// What one step produced.
+#[derive(Debug, Default)]
+pub struct StepOutput {
+    /// This step's frames, to ask predictors about (before the outcome exists).
+    pub frames: Vec<Arc<Frame>>,
+    /// Earlier frames that an event of this step labelled.
+    pub labelled: Vec<LabelledFrame>,
+    /// Events resolved in this step.
+    pub events: Vec<InsertionEvent>,
+}
+
+/// The ego's lanes along its route through the next junctions.
+#[derive(Debug, Clone)]
+struct Chain {
+    /// (path, offset: chain s = path s + offset).
+    segments: Vec<(PathId, f64)>,
+    /// Lanes ahead of (and including) the ego's lane, with their chain start s.
+    lanes: Vec<(LaneIx, f64)>,
+    /// s of the ego lane's start on the chain.
+    lane_start: f64,
+    /// The route continues from a neighbour lane: the ego must change lanes first.
+    needs_lane_change: bool,
+}
+
+#[derive(Debug)]
+pub struct Extractor {
+    index: MapIndex,
+    config: ExtractConfig,
+    world: World,
+    signals: HashMap<String, Vec<char>>,
+    two_stage_yield: HashMap<PointId, bool>,
+    chains: HashMap<VehIx, (LaneIx, i32, Option<Chain>)>,
+    /// Per path, vehicles on it (route-aware) by front-bumper s; rebuilt every step.
+    path_occupancy: Vec<Vec<(f64, VehIx)>>,
+    touched_paths: Vec<PathId>,
+    /// Per vehicle, the DIA features of its last frames (newest last) and their times.
+    history: HashMap<VehIx, VecDeque<(f64, HashMap<DiaKey, Features>)>>,
+    detector: Detector,
+}
+
+impl Extractor {
+    pub fn new(map: Map, config: ExtractConfig) -> Self {
+        let index = MapIndex::new(map);
+        let two_stage_yield = yield_points_two_stage(&index);
+        let paths = index.paths.len();
+        Self {
+            detector: Detector::new(config),
+            index,
+            config,
+            world: World::default(),
+            signals: HashMap::new(),
+            two_stage_yield,
+            chains: HashMap::new(),
+            path_occupancy: vec![Vec::new(); paths],
+            touched_paths: Vec::new(),
+            history: HashMap::new(),
+        }
+    }
+
+    pub fn config(&self) -> &ExtractConfig {
+        &self.config
+    }
+
+    pub fn map(&self) -> &Map {
+        &self.index.map
+    }
+
+    pub fn vehicle_name(&self, v: u32) -> &str {
+        self.world.name(v)
+    }
+
+    /// Frames dropped so far, by reason.
+    pub fn dropped(&self) -> &std::collections::BTreeMap<DropReason, u64> {
+        self.detector.dropped()
+    }
+
+    /// Processes one snapshot.
+    pub fn step(&mut self, snapshot: &StepSnapshot) -> StepOutput {
+        self.world.update(&self.index, snapshot);
+        for s in &snapshot.signals {
+            self.signals
+                .insert(s.tls_id.clone(), s.state.chars().collect());
+        }
+        self.fill_path_occupancy();
+        let passages = self.passages();
+        let mut out = StepOutput::default();
+        self.detector.record_passages(
+            &passages,
+            &self.world,
+            &self.index,
+            &self.path_occupancy,
+            &mut out,
+        );
+        let egos: Vec<VehIx> = self.world.present.clone();
+        for &v in &egos {
+            self.refresh_chain(v);
+        }
+        let built: Vec<Frame> = egos.iter().filter_map(|&v| self.frame(v)).collect();
+        let frames = self.attach_history(built);
+        for v in snapshot
+            .arrived
+            .iter()
+            .filter_map(|a| self.world.lookup(a.as_str()))
+        {
+            self.history.remove(&v);
+            self.chains.remove(&v);
+        }
+        self.detector.after_frames(
+            &frames,
+            &self.world,
+            &self.index,
+            &snapshot.arrived,
+            &mut out,
+        );
+        out.frames = frames;
+        out
+    }
+
+    /// Ends the run: resolves what can be resolved, drops the rest.
+    pub fn finish(&mut self) -> StepOutput {
+        let mut out = StepOutput::default();
+        self.detector.finish(&self.world, &mut out);
+        out
+    }
+
+    fn fill_path_occupancy(&mut self) {
+        for p in self.touched_paths.drain(..) {
+            self.path_occupancy[p.0 as usize].clear();
+        }
+        for &v in &self.world.present {
+            for &(p, s) in &self.world.vehicle(v).on_paths {
+                let list = &mut self.path_occupancy[p.0 as usize];
+                if list.is_empty() {
+                    self.touched_paths.push(p);
+                }
+                list.push((s, v));
+            }
+        }
+        for &p in &self.touched_paths {
+            self.path_occupancy[p.0 as usize]
+                .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        }
+    }
+
+    /// Front bumpers crossing topological points since the last step, with interpolated times.
+    fn passages(&self) -> Vec<Passage> {
+        let mut found = Vec::new();
+        let (t, dt) = (self.world.time, self.world.dt);
+        for &v in &self.world.present {
+            let veh = self.world.vehicle(v);
+            for &(path, s_now) in &veh.on_paths {
+                let Some(&(_, s_prev)) = veh.prev_on_paths.iter().find(|(p, _)| *p == path) else {
+                    continue;
+                };
+                if s_now <= s_prev {
+                    continue;
+                }
+                for &(point, s_pt, kind) in &self.index.path(path).points {
+                    if matches!(kind, PointKind::Crossing | PointKind::Merge)
+                        && s_prev < s_pt
+                        && s_pt <= s_now
+                    {
+                        let time = t - dt + dt * (s_pt - s_prev) / (s_now - s_prev);
+                        found.push(Passage {
+                            vehicle: v,
+                            point,
+                            path,
+                            time,
+                        });
+                    }
+                }
+            }
+        }
+        found.sort_by(|a, b| {
+            a.time
+                .total_cmp(&b.time)
+                .then_with(|| self.world.name(a.vehicle).cmp(self.world.name(b.vehicle)))
+        });
+        found
+    }
+
+    fn refresh_chain(&mut self, v: VehIx) {
+        let veh = self.world.vehicle(v);
+        let Some(lane) = veh.lane else {
+            self.chains.remove(&v);
+            return;
+        };
+        let key = (lane, veh.route_index);
+        if self.chains.get(&v).is_some_and(|(l, r, _)| (*l, *r) == key) {
+            return;
+        }
+        let chain = self.build_chain(v, lane);
+        self.chains.insert(v, (key.0, key.1, chain));
+    }
+
+    fn route_from(&self, v: VehIx, edge: &str) -> &[String] {
+        let veh = self.world.vehicle(v);
+        let start = usize::try_from(veh.route_index.max(0)).unwrap_or(0);
+        let route = veh.route.get(start..).unwrap_or(&[]);
+        route
+            .iter()
+            .position(|e| e == edge)
+            .map_or(&[], |k| &route[k..])
+    }
+
+    /// The path of the next junction along the route, then the paths after it.
+    fn build_chain(&self, v: VehIx, lane: LaneIx) -> Option<Chain> {
+        let veh = self.world.vehicle(v);
+        let lane_pos_on =
+            |p: PathId, l: LaneIx| self.index.path(p).lanes.iter().position(|(x, _)| *x == l);
+        let ahead = |p: &PathId, l: LaneIx| {
+            lane_pos_on(*p, l).is_some_and(|k| k < self.index.path(*p).to_lane)
+        };
+        // On the path itself, or (needing a lane change first) on a neighbour lane's path.
+        let mut start: Option<(PathId, LaneIx)> = veh
+            .on_paths
+            .iter()
+            .map(|(p, _)| *p)
+            .filter(|p| ahead(p, lane))
+            .min_by_key(|p| self.index.path(*p).to_lane - lane_pos_on(*p, lane).unwrap_or(0))
+            .map(|p| (p, lane));
+        if start.is_none() && !self.index.lane(lane).internal {
+            let route = self.route_from(v, &self.index.lane(lane).edge);
+            let mut frontier = vec![lane];
+            for _ in 0..3 {
+                let next: Vec<LaneIx> = frontier
+                    .iter()
+                    .flat_map(|l| [self.index.lane(*l).left, self.index.lane(*l).right])
+                    .flatten()
+                    .collect();
+                for nb in &next {
+                    if let Some(&(p, _)) =
+                        self.index.lane(*nb).on_paths.iter().find(|(p, _)| {
+                            ahead(p, *nb) && follows_route(&self.index, *p, *nb, route)
+                        })
+                    {
+                        start = Some((p, *nb));
+                        break;
+                    }
+                }
+                if start.is_some() || next.is_empty() {
+                    break;
+                }
+                frontier = next;
+            }
+        }
+        let (first, on_lane) = start?;
+        let first_info = self.index.path(first);
+        let k0 = lane_pos_on(first, on_lane)?;
+        let lane_start = first_info.lanes[k0].1;
+        let mut chain = Chain {
+            segments: vec![(first, 0.0)],
+            lanes: first_info.lanes[k0..].to_vec(),
+            lane_start,
+            needs_lane_change: on_lane != lane,
+        };
+        if on_lane != lane {
+            chain.lanes[0].0 = lane; // the ego drives its own lane until it changes over
+        }
+        let reach = lane_start + veh.lane_pos + self.config.observation_range + 20.0;
+        while chain.segments.len() < 5 {
+            let &(p, offset) = chain.segments.last()?;
+            let info = self.index.path(p);
+            if offset + self.index.map.path(p).line.length() >= reach {
+                break;
+            }
+            // The next junction's path starts on the to-lane or a lane after it.
+            let mut next = None;
+            for &(l, s_on_p) in &info.lanes[info.to_lane..] {
+                let route = self.route_from(v, &self.index.lane(l).edge);
+                if let Some(&(q, s_on_q)) = self.index.lane(l).on_paths.iter().find(|(q, _)| {
+                    *q != p && ahead(q, l) && follows_route(&self.index, *q, l, route)
+                }) {
+                    next = Some((q, l, offset + s_on_p - s_on_q));
+                    break;
+                }
+            }
+            let Some((q, join, q_offset)) = next else {
+                break;
+            };
+            let join_s = self
+                .index
+                .lane_start_on(join, q)
+                .map_or(0.0, |s| s + q_offset);
+            chain.lanes.retain(|(_, s)| *s < join_s - 1e-9);
+            let q_info = self.index.path(q);
+            let kj = lane_pos_on(q, join).unwrap_or(0);
+            chain
+                .lanes
+                .extend(q_info.lanes[kj..].iter().map(|&(l, s)| (l, s + q_offset)));
+            chain.segments.push((q, q_offset));
+        }
+        Some(chain)
+    }
+
+    fn signal(&self, tl: &(String, usize)) -> char {
+        self.signals
+            .get(&tl.0)
+            .and_then(|s| s.get(tl.1).copied())
+            .unwrap_or('O')
+    }
+
+    fn ego_s(&self, v: VehIx, chain: &Chain) -> f64 {
+        chain.lane_start + self.world.vehicle(v).lane_pos
+    }
+
+    /// Paper Algorithm 1, part 1.
+    fn active_point(&self, v: VehIx, chain: &Chain) -> Option<(ActivePoint, f64, PathId)> {
+        let s_ego = self.ego_s(v, chain);
+        let range = self.config.observation_range;
+        let mut ahead: Vec<(f64, PointId, PointKind, PathId)> = Vec::new();
+        for &(p, offset) in &chain.segments {
+            for &(point, s, kind) in &self.index.path(p).points {
+                let cs = s + offset;
+                if cs > s_ego && cs - s_ego <= range {
+                    ahead.push((cs, point, kind, p));
+                }
+            }
+        }
+        let must_change = chain.needs_lane_change
+            || self
+                .world
+                .vehicle(v)
+                .lane
+                .is_some_and(|l| self.index.lane(l).acceleration);
+        if ahead.is_empty() && !must_change {
+            return None; // not approaching any reference point, and no lane change to make
+        }
+        ahead.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let d_tr = self.config.d_tr;
+        for &(cs, point, kind, path) in &ahead {
+            let active = match kind {
+                PointKind::StopLine | PointKind::AllwayStop => s_ego < cs - d_tr,
+                PointKind::Yield => {
+                    self.two_stage_yield.get(&point).copied().unwrap_or(false) && s_ego < cs - d_tr
+                }
+                PointKind::TrafficLight => self
+                    .index
+                    .map
+                    .point(point)
+                    .tl
+                    .as_ref()
+                    .is_some_and(|tl| matches!(self.signal(tl), 'r' | 'u')),
+                PointKind::Crossing | PointKind::Merge => self.has_foe_in_range(point, path, v),
+                PointKind::Diverge | PointKind::VirtualStopLine => false,
+            };
+            if active {
+                let rp = self.index.map.point(point);
+                let kind_tag = if kind.is_regulatory() {
+                    ActiveKind::Regulatory(point)
+                } else {
+                    ActiveKind::Topological(point)
+                };
+                return Some((
+                    ActivePoint {
+                        kind: kind_tag,
+                        point_kind: Some(kind),
+                        distance: cs - s_ego,
+                        x: rp.x,
+                        y: rp.y,
+                    },
+                    cs,
+                    path,
+                ));
+            }
+        }
+        let cs = s_ego + self.config.d_uo;
+        let (p, offset) = chain.segments[0];
+        let at = self.index.map.path(p).line.point_at(cs - offset, 0.0);
+        Some((
+            ActivePoint {
+                kind: ActiveKind::Default,
+                point_kind: None,
+                distance: self.config.d_uo,
+                x: at.x,
+                y: at.y,
+            },
+            cs,
+            p,
+        ))
+    }
+
+    /// Another path through the point has a vehicle within range before it (or still in it).
+    fn has_foe_in_range(&self, point: PointId, ego_path: PathId, ego: VehIx) -> bool {
+        let range = self.config.observation_range;
+        let ego_from = self.from_lane(ego_path);
+        self.index.map.point(point).paths.iter().any(|&(y, s_y)| {
+            y != ego_path
+                && self.from_lane(y) != ego_from
+                && self.path_occupancy[y.0 as usize].iter().any(|&(s, u)| {
+                    let d = s_y - s;
+                    u != ego && d <= range && d > -self.world.vehicle(u).length
+                })
+        })
+    }
+
+    fn from_lane(&self, p: PathId) -> LaneIx {
+        let info = self.index.path(p);
+        info.lanes[info.from_lane].0
+    }
+
+    fn boundary_of(&self, u: VehIx, s_front: f64, as_front: bool) -> Boundary {
+        let veh = self.world.vehicle(u);
+        let s = if as_front {
+            s_front - veh.length
+        } else {
+            s_front
+        };
+        Boundary {
+            kind: BoundaryKind::Vehicle(u),
+            s,
+            v: veh.speed,
+            a: veh.accel,
+            d_lat: veh.lateral,
+        }
+    }
+
+    /// The gaps along one path around a point at `s_p` on it (Algorithm 1, part 2):
+    /// at most one vehicle past the point bounds the first gap, then every vehicle before
+    /// the point within range, then the range limit.
+    fn path_dias(
+        &self,
+        path: PathId,
+        s_p: f64,
+        vehicles: &[(f64, VehIx)],
+        ego: VehIx,
+        relation: Relation,
+        out: &mut Vec<Dia>,
+    ) {
+        let range = self.config.observation_range;
+        let line = &self.index.map.path(path).line;
+        let past = vehicles
+            .iter()
+            .filter(|(s, u)| *u != ego && *s > s_p && *s <= s_p + range)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        let mut front = match past {
+            Some(&(s, u)) => self.boundary_of(u, s, true),
+            None => Boundary {
+                kind: BoundaryKind::Free,
+                s: s_p + range,
+                v: self.index.speed_limit_at(path, s_p),
+                a: 0.0,
+                d_lat: 0.0,
+            },
+        };
+        let before = vehicles
+            .iter()
+            .rev()
+            .filter(|(s, u)| *u != ego && *s <= s_p && *s >= s_p - range);
+        let mut push = |front: Boundary, rear: Boundary| {
+            let mid = 0.5 * (front.s + rear.s);
+            out.push(Dia {
+                key: DiaKey {
+                    path,
+                    front: front.kind,
+                    rear: rear.kind,
+                },
+                front,
+                rear,
+                theta: line.heading_at(mid.clamp(0.0, line.length())),
+                point_s: s_p,
+                state: state_of(front.v, rear.v, self.config.stopped_speed),
+                relation,
+            });
+        };
+        for &(s, u) in before {
+            push(front, self.boundary_of(u, s, false));
+            front = self.boundary_of(u, s, true);
+        }
+        let limit = (s_p - range).max(0.0);
+        push(
+            front,
+            Boundary {
+                kind: BoundaryKind::Range,
+                s: s_p - range,
+                v: self.index.speed_limit_at(path, limit),
+                a: 0.0,
+                d_lat: 0.0,
+            },
+        );
+    }
+
+    /// The gap in front of the ego on its chain: the reference DIA (node 0).
+    fn reference_dia(&self, v: VehIx, chain: &Chain, active: &ActivePoint, point_s: f64) -> Dia {
+        let veh = self.world.vehicle(v);
+        let s_ego = self.ego_s(v, chain);
+        let range = self.config.observation_range;
+        let rear = Boundary {
+            kind: BoundaryKind::Vehicle(v),
+            s: s_ego,
+            v: veh.speed,
+            a: veh.accel,
+            d_lat: veh.lateral,
+        };
+        let leader = self
+            .world
+            .next_on_lanes(&chain.lanes, s_ego, v)
+            .filter(|(_, s)| *s - s_ego <= range);
+        let leader_bound = leader.map(|(u, s)| self.boundary_of(u, s, true));
+        let front = match active.kind {
+            ActiveKind::Regulatory(point) => {
+                let red = active.point_kind == Some(PointKind::TrafficLight);
+                let bound_s = if red {
+                    point_s
+                } else {
+                    point_s - self.config.d_tr
+                };
+                let kind = if red {
+                    BoundaryKind::RedLight(point)
+                } else {
+                    BoundaryKind::StopLine(point)
+                };
+                match leader_bound {
+                    Some(b) if b.s < bound_s => b,
+                    _ => Boundary {
+                        kind,
+                        s: bound_s,
+                        v: 0.0,
+                        a: 0.0,
+                        d_lat: 0.0,
+                    },
+                }
+            }
+            _ => leader_bound.unwrap_or(Boundary {
+                kind: BoundaryKind::Free,
+                s: point_s + range,
+                v: self.index.lane(chain.lanes[0].0).speed,
+                a: 0.0,
+                d_lat: 0.0,
+            }),
+        };
+        let (path, offset) = chain
+            .segments
+            .iter()
+            .rev()
+            .find(|(p, off)| {
+                let mid = 0.5 * (front.s + rear.s) - off;
+                mid >= 0.0 && mid <= self.index.map.path(*p).line.length()
+            })
+            .copied()
+            .unwrap_or(chain.segments[0]);
+        let line = &self.index.map.path(path).line;
+        let mid = (0.5 * (front.s + rear.s) - offset).clamp(0.0, line.length());
+        Dia {
+            key: DiaKey {
+                path: chain.segments[0].0,
+                front: front.kind,
+                rear: rear.kind,
+            },
+            front,
+            rear,
+            theta: line.heading_at(mid),
+            point_s,
+            state: state_of(front.v, rear.v, self.config.stopped_speed),
+            relation: Relation::Reference,
+        }
+    }
+
+    /// Builds the ego's frame, or `None` when it approaches no reference point.
+    fn frame(&self, v: VehIx) -> Option<Frame> {
+        let chain = self.chains.get(&v)?.2.as_ref()?;
+        let (active, point_s, point_path) = self.active_point(v, chain)?;
+        let mut dias = vec![self.reference_dia(v, chain, &active, point_s)];
+        let ego_path = chain.segments[0].0;
+        let ego_from = self.from_lane(point_path);
+        let mut through: Vec<PathId> = Vec::new();
+        if let ActiveKind::Topological(point) = active.kind {
+            let mut others: Vec<(PathId, f64)> = self
+                .index
+                .map
+                .point(point)
+                .paths
+                .iter()
+                .copied()
+                .filter(|(y, _)| {
+                    *y != point_path && *y != ego_path && self.from_lane(*y) != ego_from
+                })
+                .collect();
+            others.sort_by_key(|(y, _)| *y);
+            for (y, s_y) in others {
+                through.push(y);
+                self.path_dias(
+                    y,
+                    s_y,
+                    &self.path_occupancy[y.0 as usize],
+                    v,
+                    Relation::ThroughPoint,
+                    &mut dias,
+                );
+            }
+        }
+        self.parallel_dias(v, chain, point_s, &through, &mut dias);
+        dedup_keys(&mut dias);
+        let veh = self.world.vehicle(v);
+        Some(Frame {
+            time: self.world.time,
+            vehicle: v,
+            active,
+            history: Vec::new(),
+            history_mask: Vec::new(),
+            dias,
+            odometer: veh.odometer,
+            ego_length: veh.length,
+            lane: veh.lane,
+        })
+    }
+
+    /// DIAs on the lanes beside the ego's (undecided overlaps: lane changes), measured
+    /// to the active point's position carried over to that lane.
+    fn parallel_dias(
+        &self,
+        v: VehIx,
+        chain: &Chain,
+        point_s: f64,
+        skip: &[PathId],
+        out: &mut Vec<Dia>,
+    ) {
+        let _ = &chain.segments;
+        let veh = self.world.vehicle(v);
+        let Some(lane) = veh.lane else { return };
+        let info = self.index.lane(lane);
+        if info.internal {
+            return;
+        }
+        let route = self.route_from(v, &info.edge);
+        for nb in [info.right, info.left].into_iter().flatten() {
+            let nb_info = self.index.lane(nb);
+            let Some(&(z, z_start)) = nb_info
+                .on_paths
+                .iter()
+                .find(|(z, _)| follows_route(&self.index, *z, nb, route))
+                .or(nb_info.on_paths.first())
+            else {
+                continue;
+            };
+            // A path the ego is on is no parallel path; the chain's path is one when the ego
+            // must change onto it (its lane is then not on that path).
+            if skip.contains(&z) || self.index.lane_start_on(lane, z).is_some() {
+                continue;
+            }
+            let s_p = z_start + veh.lane_pos + (point_s - self.ego_s(v, chain));
+            let mut vehicles: Vec<(f64, VehIx)> = Vec::new();
+            for &(l, start) in &self.index.path(z).lanes {
+                if let Some(list) = self.world.lane_occupancy.get(&l) {
+                    vehicles.extend(list.iter().map(|&(pos, u)| (start + pos, u)));
+                }
+            }
+            vehicles.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            self.path_dias(z, s_p, &vehicles, v, Relation::Parallel, out);
+        }
+    }
+
+    /// Attaches history to this step's frames and remembers their features: the DIA with
+    /// the same key at each of the previous `history − 1` steps, or (masked) a repeat of
+    /// the nearest newer entry when the DIA did not exist then.
+    fn attach_history(&mut self, frames: Vec<Frame>) -> Vec<Arc<Frame>> {
+        let h = self.config.history.max(1);
+        let (now, dt) = (self.world.time, self.world.dt.max(1e-9));
+        frames
+            .into_iter()
+            .map(|mut frame| {
+                let past = self.history.entry(frame.vehicle).or_default();
+                for dia in &frame.dias {
+                    let mut seq = vec![dia.features(); h];
+                    let mut mask = vec![false; h];
+                    mask[h - 1] = true;
+                    for k in (0..h - 1).rev() {
+                        let target = now - (h - 1 - k) as f64 * dt;
+                        let found = past
+                            .iter()
+                            .find(|(t, _)| (t - target).abs() < 0.25 * dt)
+                            .and_then(|(_, m)| m.get(&dia.key));
+                        match found {
+                            Some(features) => {
+                                seq[k] = *features;
+                                mask[k] = true;
+                            }
+                            None => seq[k] = seq[k + 1],
+                        }
+                    }
+                    frame.history.push(seq);
+                    frame.history_mask.push(mask);
+                }
+                if h > 1 {
+                    past.push_back((
+                        now,
+                        frame.dias.iter().map(|d| (d.key, d.features())).collect(),
+                    ));
+                    while past.len() > h - 1 {
+                        past.pop_front();
+                    }
+                }
+                Arc::new(frame)
+            })
+            .collect()
+    }
+}
+
+/// Keeps the first DIA of each key (a path seen both through the point and beside the ego).
+fn dedup_keys(dias: &mut Vec<Dia>) {
+    let mut seen = std::collections::HashSet::new();
+    dias.retain(|d| seen.insert(d.key));
+}
+
+/// A yield line is two-stage when the yielding path's approach is slower than the paths it
+/// yields to there (paper §IV-C, "Traffic signs").
+fn yield_points_two_stage(index: &MapIndex) -> HashMap<PointId, bool> {
+    let mut out = HashMap::new();
+    for point in index
+        .map
+        .points
+        .iter()
+        .filter(|p| p.kind == PointKind::Yield)
+    {
+        let junction = &point.junction;
+        let yielding: Vec<PathId> = point.paths.iter().map(|(p, _)| *p).collect();
+        let own = yielding
+            .iter()
+            .map(|p| index.approach_speed(*p))
+            .fold(f64::INFINITY, f64::min);
+        // Main paths: the paths at this junction that yielding paths yield to at crossings or merges.
+        let main = index
+            .map
+            .points
+            .iter()
+            .filter(|q| {
+                &q.junction == junction && matches!(q.kind, PointKind::Crossing | PointKind::Merge)
+            })
+            .filter(|q| q.yielding.iter().any(|y| yielding.contains(y)))
+            .flat_map(|q| {
+                q.paths
+                    .iter()
+                    .map(|(p, _)| *p)
+                    .filter(|p| !q.yielding.contains(p))
+            })
+            .map(|p| index.approach_speed(p))
+            .fold(f64::NEG_INFINITY, f64::max);
+        out.insert(point.id, main.is_finite() && own < main - 1e-6);
+    }
+    out
+}
