@@ -3,6 +3,7 @@
 use std::collections::{HashMap, VecDeque};
 use std::sync::Arc;
 
+use rayon::prelude::*;
 use scene::{Map, PathId, PointId, PointKind};
 use serde::Serialize;
 use sim_api::StepSnapshot;
@@ -150,6 +151,11 @@ impl Extractor {
         self.world.name(v)
     }
 
+    /// Vehicles seen so far (interned indices run from 0 to this).
+    pub fn vehicle_count(&self) -> u32 {
+        u32::try_from(self.world.vehicles.len()).unwrap_or(u32::MAX)
+    }
+
     /// Frames dropped so far, by reason.
     pub fn dropped(&self) -> &std::collections::BTreeMap<DropReason, u64> {
         self.detector.dropped()
@@ -176,7 +182,14 @@ impl Extractor {
         for &v in &egos {
             self.refresh_chain(v);
         }
-        let built: Vec<Frame> = egos.iter().filter_map(|&v| self.frame(v)).collect();
+        // Frames only read the world: build them in parallel; `collect` keeps the order,
+        // so the output is the same whatever the thread count.
+        let this = &*self;
+        let built: Vec<Frame> = egos
+            .par_iter()
+            .with_min_len(32)
+            .filter_map(|&v| this.frame(v))
+            .collect();
         let frames = self.attach_history(built);
         for v in snapshot
             .arrived

@@ -23,6 +23,8 @@ pub mod dia;
 mod extractor;
 pub mod index;
 pub mod labels;
+#[cfg(test)]
+mod trace_tests;
 mod world;
 
 pub use config::ExtractConfig;

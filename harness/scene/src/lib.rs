@@ -15,6 +15,7 @@
 //! - **Frenet s/d**: arc length along a path in SUMO's lane-length units, and signed
 //!   lateral offset (+ left).
 
+pub mod fixtures;
 pub mod frenet;
 pub mod map;
 #[cfg(test)]

@@ -8,6 +8,7 @@ mod bench_bridge;
 mod bench_generate;
 mod bench_map;
 mod doctor;
+mod extract;
 mod generate;
 mod map;
 mod net;
@@ -27,6 +28,8 @@ pub enum Command {
     Render(render::Args),
     /// Run one scene in the loop: DIAs every step, insertion events to events.jsonl.
     Run(run::Args),
+    /// Extract labelled samples (graph sequences and labels) for training.
+    Extract(extract::Args),
     /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
     Simulate(simulate::Args),
     /// Generate validated scenes from a family's defaults or a spec file.
@@ -45,6 +48,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Net(args) => net::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Extract(args) => extract::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),

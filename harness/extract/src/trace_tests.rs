@@ -1,0 +1,600 @@
+//! Hand-built traces with known answers for each case of the paper's Fig. interact_DIA
+//! (crossing, merge, lane change, red then green, stop sign two-stage, yield) and the edge
+//! cases: a vehicle leaving before the point, ties within one step, an empty road, a
+//! vehicle that never passes before the run ends.
+
+use scene::fixtures::NetBuilder;
+use scene::math::{Point, point};
+use scene::{Map, MapConfig};
+use sim_api::{DepartedVehicle, LaneId, SignalState, StepSnapshot, VehicleId, VehicleState};
+
+use crate::{
+    ActiveKind, DropReason, EventKind, ExtractConfig, Extractor, InsertionEvent, LabelledFrame,
+};
+
+const DT: f64 = 0.1;
+
+fn line(a: (f64, f64), b: (f64, f64)) -> Vec<Point> {
+    vec![point(a.0, a.1), point(b.0, b.1)]
+}
+
+/// A vehicle driven along a fixed lane sequence with a speed law v(t, s).
+struct Mover {
+    id: &'static str,
+    route: Vec<&'static str>,
+    /// (lane id, length) in driving order.
+    lanes: Vec<(&'static str, f64)>,
+    depart: f64,
+    s0: f64,
+    speed: Box<dyn Fn(f64, f64) -> f64>,
+    /// After this time, this lane id is replaced by the other (a lane change).
+    switch: Option<(f64, &'static str, &'static str)>,
+    /// The vehicle leaves the network at this time.
+    leave: Option<f64>,
+}
+
+impl Mover {
+    fn new(
+        id: &'static str,
+        route: Vec<&'static str>,
+        lanes: Vec<(&'static str, f64)>,
+        s0: f64,
+        speed: f64,
+    ) -> Self {
+        Self {
+            id,
+            route,
+            lanes,
+            depart: 0.0,
+            s0,
+            speed: Box::new(move |_, _| speed),
+            switch: None,
+            leave: None,
+        }
+    }
+}
+
+/// Simulates the movers with SUMO's Euler update (s += v·dt) and returns the snapshots.
+/// Like SUMO, a vehicle appears at its start position in its departure step (t = 0.1 s for
+/// `depart = 0`) and moves from the next step on, so it is at s0 + v·(t − 0.1).
+fn trace(
+    movers: &[Mover],
+    duration: f64,
+    signal: Option<&dyn Fn(f64) -> String>,
+) -> Vec<StepSnapshot> {
+    let mut s: Vec<f64> = movers.iter().map(|m| m.s0).collect();
+    let mut alive = vec![false; movers.len()];
+    let mut done = vec![false; movers.len()];
+    let mut out = Vec::new();
+    let steps = (duration / DT).round() as usize;
+    for k in 1..=steps {
+        let t = k as f64 * DT;
+        let mut snap = StepSnapshot {
+            time: t,
+            ..StepSnapshot::default()
+        };
+        for (i, m) in movers.iter().enumerate() {
+            if done[i] || t + 1e-9 < m.depart {
+                continue;
+            }
+            if !alive[i] {
+                alive[i] = true;
+                snap.departed.push(DepartedVehicle {
+                    id: VehicleId::new(m.id),
+                    type_id: "car".into(),
+                    length: 5.0,
+                    route: m.route.iter().map(|e| (*e).to_owned()).collect(),
+                });
+            } else {
+                let v = (m.speed)(t, s[i]);
+                s[i] += v * DT;
+            }
+            let total: f64 = m.lanes.iter().map(|l| l.1).sum();
+            if s[i] >= total || m.leave.is_some_and(|l| t >= l) {
+                done[i] = true;
+                snap.arrived.push(VehicleId::new(m.id));
+                continue;
+            }
+            let (mut lane, mut pos, mut acc) = (m.lanes[0].0, s[i], 0.0);
+            for &(id, len) in &m.lanes {
+                if s[i] < acc + len {
+                    lane = id;
+                    pos = s[i] - acc;
+                    break;
+                }
+                acc += len;
+            }
+            if let Some((at, from, to)) = m.switch {
+                if t >= at && lane == from {
+                    lane = to;
+                }
+            }
+            let edge = lane.rsplit_once('_').map_or(lane, |(e, _)| e);
+            let route_index = m.route.iter().position(|e| *e == edge).unwrap_or_else(|| {
+                // On an internal lane: the edge before the junction.
+                m.route
+                    .iter()
+                    .position(|e| {
+                        m.lanes
+                            .iter()
+                            .take_while(|l| l.0 != lane)
+                            .any(|l| l.0.starts_with(*e))
+                    })
+                    .map_or(0, |p| p.max(0))
+            });
+            snap.vehicles.push(VehicleState {
+                id: VehicleId::new(m.id),
+                x: 0.0,
+                y: 0.0,
+                heading_deg: 90.0,
+                speed: (m.speed)(t, s[i]),
+                accel: 0.0,
+                lane: LaneId::new(lane),
+                lane_pos: pos,
+                lateral_offset: 0.0,
+                route_index: i32::try_from(route_index).unwrap_or(0),
+                next_signal: None,
+            });
+        }
+        if let Some(f) = signal {
+            snap.signals.push(SignalState {
+                tls_id: "J".into(),
+                state: f(t),
+            });
+        }
+        out.push(snap);
+    }
+    out
+}
+
+struct Run {
+    events: Vec<InsertionEvent>,
+    labelled: Vec<LabelledFrame>,
+    frames: Vec<(f64, String, ActiveKind, usize)>,
+    dropped: std::collections::BTreeMap<DropReason, u64>,
+    names: Vec<String>,
+}
+
+fn run(map: Map, snapshots: &[StepSnapshot]) -> Run {
+    let mut ex = Extractor::new(map, ExtractConfig::default());
+    let mut r = Run {
+        events: Vec::new(),
+        labelled: Vec::new(),
+        frames: Vec::new(),
+        dropped: Default::default(),
+        names: Vec::new(),
+    };
+    for snap in snapshots {
+        let out = ex.step(snap);
+        for f in &out.frames {
+            r.frames.push((
+                f.time,
+                ex.vehicle_name(f.vehicle).to_owned(),
+                f.active.kind,
+                f.dias.len(),
+            ));
+        }
+        r.events.extend(out.events);
+        r.labelled.extend(out.labelled);
+    }
+    let out = ex.finish();
+    r.events.extend(out.events);
+    r.labelled.extend(out.labelled);
+    r.dropped = ex.dropped().clone();
+    r.names = (0..ex.vehicle_count())
+        .map(|i| ex.vehicle_name(i).to_owned())
+        .collect();
+    r
+}
+
+fn labels_of<'a>(r: &'a Run, vehicle: &str) -> Vec<&'a LabelledFrame> {
+    r.labelled
+        .iter()
+        .filter(|l| r.names[l.frame.vehicle as usize] == vehicle)
+        .collect()
+}
+
+/// West→east (major, `M`) crossing south→north (minor, `m`) at (1.6, −1.6); approach
+/// lanes are 95 m long, so the crossing lies 101.6 m along WE and 98.4 m along SN.
+fn crossing_map() -> Map {
+    let mut b = NetBuilder::new("priority");
+    b.edge("in_we", &[line((-100.0, -1.6), (-5.0, -1.6))], 13.89)
+        .edge("out_we", &[line((5.0, -1.6), (100.0, -1.6))], 13.89)
+        .edge("in_sn", &[line((1.6, -100.0), (1.6, -5.0))], 13.89)
+        .edge("out_sn", &[line((1.6, 5.0), (1.6, 100.0))], 13.89);
+    let we = b.link(
+        ("in_we", 0),
+        ("out_we", 0),
+        line((-5.0, -1.6), (5.0, -1.6)),
+        "M",
+    );
+    let sn = b.link(
+        ("in_sn", 0),
+        ("out_sn", 0),
+        line((1.6, -5.0), (1.6, 5.0)),
+        "M",
+    );
+    b.conflict(we, sn, Some(sn));
+    Map::build(&b.build(), MapConfig::default())
+}
+
+fn we(id: &'static str, s0: f64, v: f64) -> Mover {
+    Mover::new(
+        id,
+        vec!["in_we", "out_we"],
+        vec![("in_we_0", 95.0), (":J_0_0", 10.0), ("out_we_0", 95.0)],
+        s0,
+        v,
+    )
+}
+
+fn sn(id: &'static str, s0: f64, v: f64) -> Mover {
+    Mover::new(
+        id,
+        vec!["in_sn", "out_sn"],
+        vec![("in_sn_0", 95.0), (":J_1_0", 10.0), ("out_sn_0", 95.0)],
+        s0,
+        v,
+    )
+}
+
+fn event<'a>(r: &'a Run, vehicle: &str) -> &'a InsertionEvent {
+    r.events
+        .iter()
+        .find(|e| e.vehicle == vehicle)
+        .unwrap_or_else(|| panic!("no event for {vehicle}: {:?}", r.events))
+}
+
+#[test]
+fn crossing_behind_the_vehicle_that_passed_first() {
+    // F passes the crossing at t = 0.1 + (98.4 − 40)/10 = 5.94 s; E at 0.1 + 7.16 = 7.26 s.
+    let r = run(
+        crossing_map(),
+        &trace(&[sn("F", 40.0, 10.0), we("E", 30.0, 10.0)], 12.0, None),
+    );
+    let e = event(&r, "E");
+    assert_eq!(e.kind, EventKind::Crossing);
+    assert_eq!(e.leader.as_deref(), Some("F"));
+    assert!((e.time - 7.26).abs() < 1e-9, "{}", e.time);
+    let labels = labels_of(&r, "E");
+    assert!(!labels.is_empty());
+    for l in &labels {
+        let t = l.frame.time;
+        // Before F passed, F bounds two gaps on its path: [free, F] (1) and [F, range] (2);
+        // E goes behind F. After F passed, F bounds the first gap: [F, range] (1).
+        let expected = if t < 5.94 { 2 } else { 1 };
+        assert_eq!(l.label.class, expected, "t = {t}");
+        assert!((l.label.y_t - (7.26 - t)).abs() < 1e-9);
+        assert!(
+            (l.label.y_s1 - 10.0 * (7.26 - t)).abs() < 1e-6,
+            "{} at {t}",
+            l.label.y_s1
+        );
+        assert_eq!(l.label.y_s2, 80.0, "the rear boundary is the range limit");
+        assert!(matches!(l.frame.active.kind, ActiveKind::Topological(_)));
+    }
+}
+
+#[test]
+fn going_first_inserts_into_the_first_gap_of_the_foe_path() {
+    // E passes at 7.26 s, F (slower) at 0.1 + (98.4 − 40)/5 = 11.78 s: E took the gap ahead of F.
+    let r = run(
+        crossing_map(),
+        &trace(&[sn("F", 40.0, 5.0), we("E", 30.0, 10.0)], 14.0, None),
+    );
+    let e = event(&r, "E");
+    assert_eq!(e.leader, None);
+    assert_eq!(e.follower.as_deref(), Some("F"));
+    for l in labels_of(&r, "E") {
+        assert_eq!(l.label.class, 1, "[free, F] on F's path");
+        assert_eq!(l.frame.dias[1].front.kind, crate::BoundaryKind::Free);
+    }
+}
+
+#[test]
+fn ties_within_one_step_are_ordered_by_interpolated_time() {
+    // F crosses after 98.4 − 48.2 = 50.2 m → 5.12 s; E after 101.6 − 51.0 = 50.6 m → 5.16 s:
+    // both inside the step (5.1, 5.2], F first.
+    let r = run(
+        crossing_map(),
+        &trace(&[sn("F", 48.2, 10.0), we("E", 51.0, 10.0)], 8.0, None),
+    );
+    let e = event(&r, "E");
+    assert_eq!(e.leader.as_deref(), Some("F"), "{:?}", r.events);
+}
+
+#[test]
+fn an_empty_road_gives_nothing() {
+    let r = run(crossing_map(), &trace(&[], 5.0, None));
+    assert!(r.frames.is_empty() && r.events.is_empty() && r.labelled.is_empty());
+}
+
+#[test]
+fn a_vehicle_that_never_passes_before_the_run_ends_is_dropped() {
+    // E stops 10 m before the crossing; F keeps it active.
+    let mut e = we("E", 30.0, 10.0);
+    e.speed = Box::new(|_, s| if s < 85.0 { 10.0 } else { 0.0 });
+    let r = run(crossing_map(), &trace(&[sn("F", 0.0, 2.0), e], 6.0, None));
+    assert!(r.events.iter().all(|ev| ev.vehicle != "E"));
+    assert!(
+        r.dropped.get(&DropReason::RunEnded).copied().unwrap_or(0) > 0,
+        "{:?}",
+        r.dropped
+    );
+}
+
+#[test]
+fn a_vehicle_leaving_before_the_point_drops_its_frames() {
+    let mut e = we("E", 30.0, 10.0);
+    e.leave = Some(3.0);
+    let r = run(crossing_map(), &trace(&[sn("F", 0.0, 2.0), e], 6.0, None));
+    assert!(r.events.iter().all(|ev| ev.vehicle != "E"));
+    assert!(
+        r.dropped
+            .get(&DropReason::VehicleLeft)
+            .copied()
+            .unwrap_or(0)
+            >= 29,
+        "{:?}",
+        r.dropped
+    );
+}
+
+/// A main road and a ramp that merge onto `out` (merge point at out's start, (5, 0)).
+fn merge_map(ramp_state: &str, ramp_speed: f64, main_speed: f64) -> Map {
+    let mut b = NetBuilder::new("priority");
+    b.edge("main", &[line((-100.0, 0.0), (-5.0, 0.0))], main_speed)
+        .edge("ramp", &[line((-100.0, -20.0), (-5.0, -5.0))], ramp_speed)
+        .edge("out", &[line((5.0, 0.0), (100.0, 0.0))], 13.89);
+    let main = b.link(("main", 0), ("out", 0), line((-5.0, 0.0), (5.0, 0.0)), "M");
+    let ramp = b.link(
+        ("ramp", 0),
+        ("out", 0),
+        line((-5.0, -5.0), (5.0, 0.0)),
+        ramp_state,
+    );
+    b.conflict(main, ramp, Some(ramp));
+    Map::build(&b.build(), MapConfig::default())
+}
+
+#[test]
+fn merge_behind_the_main_road_vehicle() {
+    // Main lane 95 m + internal 10 m: M enters `out` at 105 m; ramp 96.17 m + 11.18 m.
+    let map = merge_map("M", 13.89, 13.89);
+    let ramp_len = ((95.0f64).powi(2) + 15.0f64.powi(2)).sqrt();
+    let main_m = Mover::new(
+        "M",
+        vec!["main", "out"],
+        vec![("main_0", 95.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        45.0,
+        10.0,
+    );
+    let ramp_e = Mover::new(
+        "E",
+        vec!["ramp", "out"],
+        vec![
+            ("ramp_0", ramp_len),
+            (":J_1_0", 125f64.sqrt()),
+            ("out_0", 95.0),
+        ],
+        30.0,
+        10.0,
+    );
+    let r = run(map, &trace(&[main_m, ramp_e], 14.0, None));
+    let e = event(&r, "E");
+    assert_eq!(e.kind, EventKind::Merge);
+    assert_eq!(e.leader.as_deref(), Some("M"));
+    let t_m = DT + (105.0 - 45.0) / 10.0;
+    assert!(!labels_of(&r, "E").is_empty());
+    for l in labels_of(&r, "E") {
+        let front = l.frame.dias[l.label.class].front.kind;
+        assert!(
+            front == crate::BoundaryKind::Vehicle(0) || l.frame.time > t_m,
+            "t = {}: {:?}",
+            l.frame.time,
+            l.frame.dias
+        );
+    }
+}
+
+#[test]
+fn a_yield_line_is_two_stage_only_when_the_yielding_road_is_slower() {
+    let main_m = || {
+        Mover::new(
+            "M",
+            vec!["main", "out"],
+            vec![("main_0", 95.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+            40.0,
+            3.0,
+        )
+    };
+    let ramp_len = ((95.0f64).powi(2) + 15.0f64.powi(2)).sqrt();
+    let ramp_e = || {
+        Mover::new(
+            "E",
+            vec!["ramp", "out"],
+            vec![
+                ("ramp_0", ramp_len),
+                (":J_1_0", 125f64.sqrt()),
+                ("out_0", 95.0),
+            ],
+            40.0,
+            8.0,
+        )
+    };
+    // Slower ramp (8 vs 14 m/s): stage one until the virtual stop line, then a stop_line event.
+    let slow = run(
+        merge_map("m", 8.0, 14.0),
+        &trace(&[main_m(), ramp_e()], 12.0, None),
+    );
+    assert!(
+        slow.frames
+            .iter()
+            .any(|(_, v, a, _)| v == "E" && matches!(a, ActiveKind::Regulatory(_)))
+    );
+    let stop = event(&slow, "E");
+    assert_eq!(stop.kind, EventKind::StopLine);
+    // E reaches the virtual stop line (3 m before the 96.17 m line) at 0.1 + (93.17 − 40)/8 s.
+    let expected = DT + (ramp_len - 3.0 - 40.0) / 8.0;
+    assert!(
+        (stop.time - expected).abs() <= 0.1 + 1e-9,
+        "{} vs {expected}",
+        stop.time
+    );
+    // Faster ramp: the yield line is skipped and the merge is active at once.
+    let fast = run(
+        merge_map("m", 14.0, 8.0),
+        &trace(&[main_m(), ramp_e()], 12.0, None),
+    );
+    assert!(
+        fast.frames
+            .iter()
+            .filter(|(_, v, _, _)| v == "E")
+            .all(|(_, _, a, _)| matches!(a, ActiveKind::Topological(_)))
+    );
+}
+
+/// One approach under a signal.
+fn signal_map(state: &str) -> Map {
+    let mut b = NetBuilder::new(if state == "s" {
+        "priority_stop"
+    } else {
+        "traffic_light"
+    });
+    b.edge("in", &[line((-100.0, 0.0), (-5.0, 0.0))], 13.89)
+        .edge("out", &[line((5.0, 0.0), (100.0, 0.0))], 13.89);
+    let l = b.link(("in", 0), ("out", 0), line((-5.0, 0.0), (5.0, 0.0)), state);
+    if state != "s" {
+        b.signal(l, 0, &["G", "r"]);
+    }
+    Map::build(&b.build(), MapConfig::default())
+}
+
+fn straight(id: &'static str, s0: f64, v: f64) -> Mover {
+    Mover::new(
+        id,
+        vec!["in", "out"],
+        vec![("in_0", 95.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        s0,
+        v,
+    )
+}
+
+#[test]
+fn red_then_green_ends_stage_one_when_the_light_turns() {
+    let mut e = straight("E", 20.0, 10.0);
+    e.speed = Box::new(|t, s| if t < 4.0 && s > 80.0 { 0.0 } else { 10.0 });
+    let light = |t: f64| {
+        if t < 4.0 {
+            "r".to_owned()
+        } else {
+            "G".to_owned()
+        }
+    };
+    let r = run(signal_map("O"), &trace(&[e], 8.0, Some(&light)));
+    let ev = event(&r, "E");
+    assert_eq!(ev.kind, EventKind::StopLine);
+    assert!((ev.time - 4.0).abs() < 1e-9);
+    let stage_one: Vec<_> = r
+        .labelled
+        .iter()
+        .filter(|l| l.label.event_kind == EventKind::StopLine)
+        .collect();
+    assert_eq!(stage_one.len(), 39, "frames at 0.1..3.9 s");
+    for l in stage_one {
+        assert_eq!(l.label.class, 0);
+        assert!(matches!(
+            l.frame.dias[0].front.kind,
+            crate::BoundaryKind::RedLight(_)
+        ));
+        assert!((l.label.y_t - (4.0 - l.frame.time)).abs() < 1e-9);
+        assert_eq!(l.frame.dias[0].front.v, 0.0);
+    }
+}
+
+#[test]
+fn a_stop_sign_is_two_stage_with_the_virtual_stop_line() {
+    let r = run(
+        signal_map("s"),
+        &trace(&[straight("E", 50.0, 5.0)], 12.0, None),
+    );
+    let ev = event(&r, "E");
+    assert_eq!(ev.kind, EventKind::StopLine);
+    // The virtual stop line is 3 m before the 95 m stop line: reached at 0.1 + (92 − 50)/5 = 8.5 s.
+    assert!((ev.time - 8.5).abs() <= 0.1 + 1e-9, "{}", ev.time);
+    let first = r
+        .labelled
+        .iter()
+        .find(|l| l.label.event_kind == EventKind::StopLine)
+        .expect("labelled");
+    assert!(
+        (first.frame.dias[0].front.s - 92.0).abs() < 1e-9,
+        "front bound at the virtual stop line"
+    );
+}
+
+/// A two-lane road whose left lane alone continues: the right lane must change over.
+fn lane_change_map() -> Map {
+    let mut b = NetBuilder::new("priority");
+    b.edge(
+        "road",
+        &[
+            line((-200.0, -4.8), (-5.0, -4.8)),
+            line((-200.0, -1.6), (-5.0, -1.6)),
+        ],
+        13.89,
+    )
+    .edge("out", &[line((5.0, -1.6), (100.0, -1.6))], 13.89);
+    b.link(
+        ("road", 1),
+        ("out", 0),
+        line((-5.0, -1.6), (5.0, -1.6)),
+        "M",
+    );
+    Map::build(&b.build(), MapConfig::default())
+}
+
+#[test]
+fn a_lane_change_inserts_behind_the_new_leader() {
+    let a = Mover::new(
+        "A",
+        vec!["road", "out"],
+        vec![("road_1", 195.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        60.0,
+        10.0,
+    );
+    let b = Mover::new(
+        "B",
+        vec!["road", "out"],
+        vec![("road_1", 195.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        20.0,
+        10.0,
+    );
+    let mut e = Mover::new(
+        "E",
+        vec!["road", "out"],
+        vec![("road_0", 195.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        40.0,
+        10.0,
+    );
+    e.switch = Some((3.0, "road_0", "road_1"));
+    let r = run(lane_change_map(), &trace(&[a, b, e], 6.0, None));
+    let ev = event(&r, "E");
+    assert_eq!(ev.kind, EventKind::LaneChange);
+    assert_eq!(ev.leader.as_deref(), Some("A"));
+    let labels: Vec<_> = r
+        .labelled
+        .iter()
+        .filter(|l| l.label.event_kind == EventKind::LaneChange)
+        .collect();
+    assert!(labels.len() >= 25);
+    for l in labels {
+        let d = &l.frame.dias[l.label.class];
+        assert_eq!(d.relation, crate::Relation::Parallel);
+        assert_eq!(d.front.kind, crate::BoundaryKind::Vehicle(0), "behind A");
+        assert_eq!(d.rear.kind, crate::BoundaryKind::Vehicle(1), "ahead of B");
+        // At the change (3.0 s) A's front is at 89 m, E's at 69 m, B's at 49 m:
+        // y_s2 = (E front − 5 m) − B front = 15 m.
+        assert!((l.label.y_s2 - 15.0).abs() < 1e-6, "{}", l.label.y_s2);
+    }
+}
