@@ -6,6 +6,8 @@
 //! - `bridge`     — libsumo in-process: start/step/read/close, determinism, restart, and
 //!   typed errors (missing net, bad route, unknown vehicle, a second session).
 //! - `cli`        — the `diabench` binary: doctor, net, simulate, exit codes and messages.
+//! - `extract`    — leaders of insertion events against SUMO's own lane occupancy, on
+//!   every family and SUMO's example nets; 1 vs 2 rayon threads give identical bytes.
 //! - `generate`   — scenario-gen: every family × regulation validates in SUMO, runs like
 //!   plain `sumo`, is byte-reproducible; sampled nets over many seeds; specs and suites.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
@@ -13,6 +15,7 @@
 
 mod bridge;
 mod cli;
+mod extract;
 mod generate;
 mod map;
 mod net_parser;

@@ -15,7 +15,6 @@ use crate::scene_dir;
 /// A scenario folder, opened.
 #[derive(Debug, Clone)]
 pub struct Scene {
-    pub dir: PathBuf,
     pub id: String,
     pub family: String,
     pub regulation: String,
@@ -49,7 +48,6 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
         (name, "external".to_owned(), "external".to_owned())
     };
     Ok(Scene {
-        dir: dir.to_path_buf(),
         id,
         family,
         regulation,

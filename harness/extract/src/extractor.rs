@@ -91,6 +91,9 @@ pub struct StepOutput {
     pub events: Vec<InsertionEvent>,
 }
 
+/// A past frame's time and DIA features, by DIA key.
+type PastFrame = (f64, HashMap<DiaKey, Features>);
+
 /// The ego's lanes along its route through the next junctions.
 #[derive(Debug, Clone)]
 struct Chain {
@@ -116,7 +119,7 @@ pub struct Extractor {
     path_occupancy: Vec<Vec<(f64, VehIx)>>,
     touched_paths: Vec<PathId>,
     /// Per vehicle, the DIA features of its last frames (newest last) and their times.
-    history: HashMap<VehIx, VecDeque<(f64, HashMap<DiaKey, Features>)>>,
+    history: HashMap<VehIx, VecDeque<PastFrame>>,
     detector: Detector,
 }
 
@@ -477,10 +480,10 @@ impl Extractor {
     /// Another path through the point has a vehicle within range before it (or still in it).
     fn has_foe_in_range(&self, point: PointId, ego_path: PathId, ego: VehIx) -> bool {
         let range = self.config.observation_range;
-        let ego_from = self.from_lane(ego_path);
+        let ego_from = self.approach_lane(ego_path);
         self.index.map.point(point).paths.iter().any(|&(y, s_y)| {
             y != ego_path
-                && self.from_lane(y) != ego_from
+                && self.approach_lane(y) != ego_from
                 && self.path_occupancy[y.0 as usize].iter().any(|&(s, u)| {
                     let d = s_y - s;
                     u != ego && d <= range && d > -self.world.vehicle(u).length
@@ -488,7 +491,7 @@ impl Extractor {
         })
     }
 
-    fn from_lane(&self, p: PathId) -> LaneIx {
+    fn approach_lane(&self, p: PathId) -> LaneIx {
         let info = self.index.path(p);
         info.lanes[info.from_lane].0
     }
@@ -656,7 +659,7 @@ impl Extractor {
         let (active, point_s, point_path) = self.active_point(v, chain)?;
         let mut dias = vec![self.reference_dia(v, chain, &active, point_s)];
         let ego_path = chain.segments[0].0;
-        let ego_from = self.from_lane(point_path);
+        let ego_from = self.approach_lane(point_path);
         let mut through: Vec<PathId> = Vec::new();
         if let ActiveKind::Topological(point) = active.kind {
             let mut others: Vec<(PathId, f64)> = self
@@ -667,7 +670,7 @@ impl Extractor {
                 .iter()
                 .copied()
                 .filter(|(y, _)| {
-                    *y != point_path && *y != ego_path && self.from_lane(*y) != ego_from
+                    *y != point_path && *y != ego_path && self.approach_lane(*y) != ego_from
                 })
                 .collect();
             others.sort_by_key(|(y, _)| *y);

@@ -104,24 +104,21 @@ fn trace(
                 }
                 acc += len;
             }
-            if let Some((at, from, to)) = m.switch {
-                if t >= at && lane == from {
-                    lane = to;
-                }
+            if let Some((at, from, to)) = m.switch
+                && t >= at
+                && lane == from
+            {
+                lane = to;
             }
-            let edge = lane.rsplit_once('_').map_or(lane, |(e, _)| e);
-            let route_index = m.route.iter().position(|e| *e == edge).unwrap_or_else(|| {
-                // On an internal lane: the edge before the junction.
-                m.route
-                    .iter()
-                    .position(|e| {
-                        m.lanes
-                            .iter()
-                            .take_while(|l| l.0 != lane)
-                            .any(|l| l.0.starts_with(*e))
-                    })
-                    .map_or(0, |p| p.max(0))
-            });
+            // The route index names the current edge; on an internal lane, the edge before it.
+            let lane_k = m.lanes.iter().position(|l| l.0 == lane).unwrap_or(0);
+            let normal = m.lanes[..=lane_k]
+                .iter()
+                .rev()
+                .find(|l| !l.0.starts_with(':'))
+                .map_or(lane, |l| l.0);
+            let edge = normal.rsplit_once('_').map_or(normal, |(e, _)| e);
+            let route_index = m.route.iter().position(|e| *e == edge).unwrap_or(0);
             snap.vehicles.push(VehicleState {
                 id: VehicleId::new(m.id),
                 x: 0.0,

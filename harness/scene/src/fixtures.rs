@@ -1,6 +1,6 @@
 //! Hand-built one-junction networks for tests with known answers (here and downstream).
 //!
-//! ```ignore
+//! ```text
 //! let mut b = NetBuilder::new("priority");
 //! b.edge("in_a", &[vec![point(-100.0, 0.0), point(-5.0, 0.0)]], 13.89);
 //! b.edge("out_a", &[vec![point(5.0, 0.0), point(100.0, 0.0)]], 13.89);
