@@ -154,6 +154,14 @@ impl Extractor {
         self.world.name(v)
     }
 
+    /// (x, y, name) of every vehicle in the network now.
+    pub fn vehicle_positions(&self) -> impl Iterator<Item = (f64, f64, &str)> {
+        self.world.present.iter().map(|&v| {
+            let veh = self.world.vehicle(v);
+            (veh.x, veh.y, veh.name.as_str())
+        })
+    }
+
     /// Vehicles seen so far (interned indices run from 0 to this).
     pub fn vehicle_count(&self) -> u32 {
         u32::try_from(self.world.vehicles.len()).unwrap_or(u32::MAX)

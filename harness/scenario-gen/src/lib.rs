@@ -32,4 +32,4 @@ pub use spec::{Range, Spec};
 pub use suite::{Role, Suite, SuiteSet};
 
 /// Bumped whenever a change alters generated files for the same spec and seed.
-pub const GENERATOR_VERSION: &str = "1";
+pub const GENERATOR_VERSION: &str = "2";

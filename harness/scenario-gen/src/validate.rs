@@ -188,6 +188,9 @@ pub struct RunStats {
     pub teleports: u64,
     /// The longest time any vehicle stood still (speed < 0.1 m/s), s.
     pub max_standstill_s: f64,
+    /// Vehicles in the network at the end of the run, and how many of them stood still.
+    pub running_at_end: usize,
+    pub stopped_at_end: usize,
     /// Entries into a conflict junction (or lane changes on an acceleration lane) with
     /// another vehicle on a different lane within 30 m at that step.
     pub interactions: u64,
@@ -233,6 +236,8 @@ pub fn measure_run<S: Simulation>(
             }
             previous_lane.insert(v.id.as_str().to_owned(), lane.to_owned());
         }
+        stats.running_at_end = snapshot.vehicles.len();
+        stats.stopped_at_end = snapshot.vehicles.iter().filter(|v| v.speed < 0.1).count();
         for gone in &snapshot.arrived {
             previous_lane.remove(gone.as_str());
             still_since.remove(gone.as_str());
@@ -303,12 +308,13 @@ pub fn judge_run(stats: &RunStats, min_interactions: u32) -> Vec<CheckOutcome> {
             stats.teleports == 0,
             format!("{} teleports", stats.teleports),
         ),
+        // Gridlock: someone waits for minutes, or most of the network stands at the end.
         CheckOutcome::new(
             "no_gridlock",
-            stats.max_standstill_s <= 180.0 && stats.arrived * 2 >= stats.departed,
+            stats.max_standstill_s <= 180.0 && stats.stopped_at_end * 5 <= stats.running_at_end * 3,
             format!(
-                "longest standstill {:.1} s, {} of {} departed vehicles arrived",
-                stats.max_standstill_s, stats.arrived, stats.departed
+                "longest standstill {:.1} s, {} of {} vehicles standing at the end",
+                stats.max_standstill_s, stats.stopped_at_end, stats.running_at_end
             ),
         ),
         CheckOutcome::new(

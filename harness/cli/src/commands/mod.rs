@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use clap::Subcommand;
 
 mod bench_bridge;
+mod bench_extract;
 mod bench_generate;
 mod bench_map;
 mod doctor;
@@ -38,6 +39,8 @@ pub enum Command {
     BenchGenerate(bench_generate::Args),
     /// Benchmark the map: Frenet projection ns per call, map build time on the largest shipped net.
     BenchMap(bench_map::Args),
+    /// Benchmark extraction: µs per vehicle-step on a dense scene, beside SUMO's own cost.
+    BenchExtract(bench_extract::Args),
     /// Benchmark the bridge: SUMO step and state read per vehicle, against plain Python.
     BenchBridge(bench_bridge::Args),
 }
@@ -52,6 +55,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Map(args) => map::run(&args),
         Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),
+        Command::BenchExtract(args) => bench_extract::run(&args),
         Command::Generate(args) => generate::run(&args),
         Command::BenchGenerate(args) => bench_generate::run(&args),
         Command::BenchMap(args) => bench_map::run(&args),

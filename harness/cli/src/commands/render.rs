@@ -4,23 +4,118 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use scene::MapConfig;
+use scene::math::point;
 use scene::render::{Overlay, map_svg};
 
 use crate::atomic::write_atomic;
 
 #[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("what").required(true).args(["net", "scenario"])))]
 pub struct Args {
-    /// The network to draw.
+    /// The network to draw (lanes, reference paths and points).
     #[arg(long)]
-    net: PathBuf,
+    net: Option<PathBuf>,
+    /// A scenario to draw one frame of (with --time and --vehicle).
+    #[arg(long, requires_all = ["time", "vehicle"])]
+    scenario: Option<PathBuf>,
+    /// Simulation time of the frame, s.
+    #[arg(long)]
+    time: Option<f64>,
+    /// The ego vehicle of the frame.
+    #[arg(long)]
+    vehicle: Option<String>,
     /// The SVG to write.
     #[arg(long)]
     out: PathBuf,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let map = super::map::load(&args.net, MapConfig::default())?;
-    write_atomic(&args.out, map_svg(&map, &Overlay::default()).as_bytes())?;
+    let svg = match (&args.net, &args.scenario, args.time, &args.vehicle) {
+        (Some(net), _, _, _) => map_svg(
+            &super::map::load(net, MapConfig::default())?,
+            &Overlay::default(),
+        ),
+        (None, Some(dir), Some(time), Some(vehicle)) => frame_svg(dir, time, vehicle)?,
+        _ => anyhow::bail!("give --net, or --scenario with --time and --vehicle"),
+    };
+    write_atomic(&args.out, svg.as_bytes())?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// One frame like the paper's Fig. all_scene: the DIAs shaded along their paths, the
+/// active point, the ego highlighted, every other vehicle as a dot.
+fn frame_svg(dir: &std::path::Path, time: f64, vehicle: &str) -> anyhow::Result<String> {
+    let scene = crate::scene_loop::open(dir)?;
+    let mut picture: Option<String> = None;
+    let mut seen_vehicle = false;
+    let (_, _, _) =
+        crate::scene_loop::run(
+            &scene,
+            time + 0.05,
+            None,
+            extract::ExtractConfig::default(),
+            |ex, out| {
+                if picture.is_some() {
+                    return Ok(());
+                }
+                let Some(frame) = out.frames.iter().find(|f| {
+                    ex.vehicle_name(f.vehicle) == vehicle && (f.time - time).abs() < 0.05
+                }) else {
+                    seen_vehicle |= out
+                        .frames
+                        .iter()
+                        .any(|f| ex.vehicle_name(f.vehicle) == vehicle);
+                    return Ok(());
+                };
+                let map = ex.map();
+                let mut overlay = Overlay::default();
+                const COLOURS: [&str; 6] = [
+                    "#e15759", "#4e79a7", "#59a14f", "#f28e2b", "#b07aa1", "#76b7b2",
+                ];
+                for (k, dia) in frame.dias.iter().enumerate() {
+                    let line = &map.path(dia.key.path).line;
+                    let (lo, hi) = (dia.rear.s.max(0.0), dia.front.s.min(line.length()));
+                    if hi <= lo {
+                        continue;
+                    }
+                    let n = 24;
+                    let pts = (0..=n)
+                        .map(|i| line.point_at(lo + (hi - lo) * f64::from(i) / f64::from(n), 0.0))
+                        .collect();
+                    overlay
+                        .lines
+                        .push((pts, COLOURS[k % COLOURS.len()].to_owned(), 2.6, 0.45));
+                    let mid = line.point_at(0.5 * (lo + hi), 0.0);
+                    overlay
+                        .dots
+                        .push((mid, 0.3, "#333333".to_owned(), format!("A{k}")));
+                }
+                overlay.dots.push((
+                    point(frame.active.x, frame.active.y),
+                    1.0,
+                    "#000000".to_owned(),
+                    "active".to_owned(),
+                ));
+                for (x, y, name) in ex.vehicle_positions() {
+                    let ego = name == vehicle;
+                    overlay.dots.push((
+                        point(x, y),
+                        if ego { 1.4 } else { 0.9 },
+                        if ego { "#00bcd4" } else { "#555555" }.to_owned(),
+                        if ego { name.to_owned() } else { String::new() },
+                    ));
+                }
+                picture = Some(map_svg(map, &overlay));
+                Ok(())
+            },
+        )?;
+    picture.with_context(|| {
+        if seen_vehicle {
+            format!("vehicle {vehicle} has no frame at t = {time} s (it approaches no reference point then)")
+        } else {
+            format!("vehicle {vehicle} has no frame at t = {time} s in {}", dir.display())
+        }
+    })
 }

@@ -1,0 +1,69 @@
+//! `diabench bench-extract`: extraction cost per vehicle-step on a dense scene, next to
+//! SUMO's own step and the state read, with 1 and 2 rayon threads.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use extract::ExtractConfig;
+use scenario_gen::Spec;
+
+use crate::scene_loop;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Scenario folder (default: generate scenarios/bench/dense-merge.toml).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Simulated seconds.
+    #[arg(long, default_value_t = 600.0)]
+    end: f64,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let tmp = std::env::temp_dir().join(format!("diabench-bench-extract-{}", std::process::id()));
+    let scene_dir = match &args.scenario {
+        Some(dir) => dir.clone(),
+        None => {
+            let spec_path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../../scenarios/bench/dense-merge.toml");
+            let spec = Spec::load(&spec_path)?;
+            let mut dirs = Vec::new();
+            let failures =
+                super::generate::generate_all(&spec, &tmp, |s| dirs.push(s.dir.clone()))?;
+            anyhow::ensure!(
+                failures.is_empty(),
+                "the benchmark scene failed: {failures:?}"
+            );
+            dirs.pop().context("no scene generated")?
+        }
+    };
+    let scene = scene_loop::open(&scene_dir)?;
+    println!("scene {} · {} s simulated", scene.id, args.end);
+    println!(
+        "| threads | mean vehicles | SUMO step µs/veh | state read µs/veh | extraction µs/veh-step | step p50 ms | step p99 ms |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
+        let (timing, _, _) = pool.install(|| {
+            scene_loop::run(&scene, args.end, None, ExtractConfig::default(), |_, _| {
+                Ok(())
+            })
+        })?;
+        let per = |s: f64| s * 1e6 / timing.vehicle_steps.max(1) as f64;
+        println!(
+            "| {threads} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            timing.vehicle_steps as f64 / timing.steps.max(1) as f64,
+            per(timing.sumo_step_s),
+            per(timing.state_read_s),
+            timing.extraction_us_per_vehicle_step,
+            timing.step_p50_ms,
+            timing.step_p99_ms
+        );
+    }
+    std::fs::remove_dir_all(&tmp).ok();
+    Ok(ExitCode::SUCCESS)
+}
