@@ -21,8 +21,16 @@ $(VENV_STAMP): requirements.txt
 
 bench: build demo
 
+# Until the benchmark stage lands, the main job is a demo of the loop: generate one
+# validated roundabout scene, run it with SUMO in the loop and DIA extraction, and
+# print what happened (events by kind, labelled frames, timing).
+DEMO := results/demo
 demo:
-	./target/release/diabench simulate --scenario sumo_nets/t_priority_stop --end 600
+	rm -rf $(DEMO) && mkdir -p $(DEMO)
+	./target/release/diabench generate --family roundabout --regulation yield --seed 1 --out $(DEMO)/scenes
+	./target/release/diabench run --scenario $(DEMO)/scenes/roundabout-yield-s1-000 --out $(DEMO)/run
+	@echo "events by kind:" && cut -d'"' -f12 $(DEMO)/run/events.jsonl | sort | uniq -c
+	@echo "timing and counts: $(DEMO)/run/timing.json"; head -c 1200 $(DEMO)/run/timing.json; echo
 
 test: build
 	$(CARGO) test --release --locked --workspace

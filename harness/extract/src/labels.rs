@@ -135,11 +135,14 @@ impl Detector {
 
     /// Takes the vehicle's buffered frames whose active point matches.
     fn take_frames(&mut self, v: VehIx, matches: impl Fn(&ActiveKind) -> bool) -> Vec<Arc<Frame>> {
+        self.take_frames_where(v, |f| matches(&f.active.kind))
+    }
+
+    fn take_frames_where(&mut self, v: VehIx, matches: impl Fn(&Frame) -> bool) -> Vec<Arc<Frame>> {
         let Some(buffer) = self.buffers.get_mut(&v) else {
             return Vec::new();
         };
-        let (taken, kept): (Vec<_>, Vec<_>) =
-            buffer.drain(..).partition(|f| matches(&f.active.kind));
+        let (taken, kept): (Vec<_>, Vec<_>) = buffer.drain(..).partition(|f| matches(f));
         buffer.extend(kept);
         taken
     }
@@ -241,7 +244,10 @@ impl Detector {
             if let (Some(prev), Some(lane)) = (veh.prev_lane, veh.lane) {
                 let prev_info = index.lane(prev);
                 if prev != lane && (prev_info.left == Some(lane) || prev_info.right == Some(lane)) {
-                    let taken = self.take_frames(v, |a| *a == ActiveKind::Default);
+                    // Only frames taken on the lane it left had the target lane beside them.
+                    let taken = self.take_frames_where(v, |f| {
+                        f.active.kind == ActiveKind::Default && f.lane == Some(prev)
+                    });
                     self.lane_change_event(v, lane, taken, world, index, out);
                 }
             }
