@@ -76,6 +76,9 @@ pub struct GeometryRanges {
     /// T-intersection / cross: lanes per direction on the major and minor road (1–2).
     pub major_lanes: Option<Range>,
     pub minor_lanes: Option<Range>,
+    /// T-intersection / cross: 1 gives every approach an extra lane for its last 50 m
+    /// (a turn bay), 0 none; [0, 1] draws per scene.
+    pub turn_lanes: Option<Range>,
     /// Merge: main-road lanes (1–2), ramp angle (deg), ramp and acceleration-lane lengths (m).
     pub main_lanes: Option<Range>,
     pub ramp_angle: Option<Range>,

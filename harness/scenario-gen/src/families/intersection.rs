@@ -9,6 +9,9 @@ use crate::sample::Sampler;
 use crate::spec::{Range, Spec};
 use crate::validate::StaticCheck;
 
+/// Length of a turn bay (the approach's widened last part), m.
+const TURN_BAY_M: f64 = 50.0;
+
 struct Arm {
     name: &'static str,
     angle_deg: f64,
@@ -54,6 +57,13 @@ pub(super) fn build(
         1.0,
         2.0,
     )?;
+    let turn_bays = s.integer(
+        "geometry.turn_lanes",
+        g.turn_lanes,
+        Range::Span([0.0, 1.0]),
+        0.0,
+        1.0,
+    )? == 1;
     let leg_length = s.real(
         "geometry.leg_length",
         g.leg_length,
@@ -141,16 +151,51 @@ pub(super) fn build(
         } else {
             (1, minor_lanes, minor_speed)
         };
-        for (id, from, to) in [
-            (format!("in_{}", arm.name), outer.clone(), "C".to_owned()),
-            (format!("out_{}", arm.name), "C".to_owned(), outer.clone()),
+        // With a turn bay, the approach is split 50 m before the junction and its last
+        // part gets one more lane (netconvert assigns it to the turns).
+        let approach_start = if turn_bays {
+            let bay = format!("t_{}", arm.name);
+            let at = polar([0.0, 0.0], arm.angle_deg.to_radians(), TURN_BAY_M);
+            plain.nodes.push(PlainNode {
+                id: bay.clone(),
+                x: at[0],
+                y: at[1],
+                kind: "priority",
+            });
+            plain.edges.push(PlainEdge {
+                id: format!("in_far_{}", arm.name),
+                from: outer.clone(),
+                to: bay.clone(),
+                priority,
+                lanes,
+                speed,
+                shape: Vec::new(),
+            });
+            bay
+        } else {
+            outer.clone()
+        };
+        let approach_lanes = lanes + u32::from(turn_bays);
+        for (id, from, to, n) in [
+            (
+                format!("in_{}", arm.name),
+                approach_start,
+                "C".to_owned(),
+                approach_lanes,
+            ),
+            (
+                format!("out_{}", arm.name),
+                "C".to_owned(),
+                outer.clone(),
+                lanes,
+            ),
         ] {
             plain.edges.push(PlainEdge {
                 id,
                 from,
                 to,
                 priority,
-                lanes,
+                lanes: n,
                 speed,
                 shape: Vec::new(),
             });
@@ -181,10 +226,14 @@ pub(super) fn build(
             .zip(split)
             .map(|(&b, share)| {
                 (
-                    vec![
+                    [
+                        format!("in_far_{}", arm.name),
                         format!("in_{}", arm.name),
                         format!("out_{}", layout[b].name),
-                    ],
+                    ]
+                    .into_iter()
+                    .skip(usize::from(!turn_bays))
+                    .collect(),
                     share,
                 )
             })

@@ -155,7 +155,7 @@ impl FromStr for Family {
 /// Rejects geometry fields the family would silently ignore.
 pub(crate) fn check_applicable(spec: &Spec) -> Result<(), GenError> {
     let g = &spec.geometry;
-    let set: [(&str, Option<Range>); 14] = [
+    let set: [(&str, Option<Range>); 15] = [
         ("legs", g.legs),
         ("radius_per_leg", g.radius_per_leg),
         ("ring_lanes", g.ring_lanes),
@@ -164,6 +164,7 @@ pub(crate) fn check_applicable(spec: &Spec) -> Result<(), GenError> {
         ("road_angle", g.road_angle),
         ("major_lanes", g.major_lanes),
         ("minor_lanes", g.minor_lanes),
+        ("turn_lanes", g.turn_lanes),
         ("main_lanes", g.main_lanes),
         ("ramp_angle", g.ramp_angle),
         ("ramp_length", g.ramp_length),
