@@ -69,10 +69,22 @@ fn compare_scene(scene: &std::path::Path, agreement: &mut Agreement) {
                 ) else {
                     continue;
                 };
+                // The crossing of this lane pair: on both paths, inside both zone lanes.
+                let inside = |path: PathId, lane: &str, s: f64| {
+                    let p = map.path(path);
+                    p.lanes.iter().any(|l| {
+                        l.lane == lane && s >= l.s_start - 1e-9 && s <= l.s_start + l.length + 1e-9
+                    })
+                };
                 let crossing = map.points.iter().find(|pt| {
+                    let on = |path: PathId, lane: &str| {
+                        pt.paths
+                            .iter()
+                            .any(|&(p, s)| p == path && inside(p, lane, s))
+                    };
                     pt.kind == PointKind::Crossing
-                        && pt.paths.iter().any(|x| x.0 == ego_path)
-                        && pt.paths.iter().any(|x| x.0 == foe_path)
+                        && on(ego_path, foe.ego_lane.as_str())
+                        && on(foe_path, foe.foe_lane.as_str())
                 });
                 let Some(crossing) = crossing else { continue };
                 let Some(ego_s) = map.path(ego_path).s_of(v.lane.as_str(), v.lane_pos) else {

@@ -544,7 +544,9 @@ impl Builder<'_> {
                 {
                     continue;
                 }
-                if let Some((sa, sb, at)) = self.conflict_centres(la.path, lb.path) {
+                // One point per crossing pair of internal lanes: a split left turn can
+                // cross a foe with both parts, and SUMO keeps one conflict per lane pair.
+                for (sa, sb, at) in self.conflict_centres(la.path, lb.path) {
                     let yielding = yielders(requests, la, lb);
                     found.push((
                         PointKind::Crossing,
@@ -558,9 +560,10 @@ impl Builder<'_> {
         }
     }
 
-    /// The first (along `a`) pair of internal lanes of two paths whose shapes cross, with
-    /// SUMO's conflict-zone centre on each path and the centre-line intersection.
-    fn conflict_centres(&self, a: PathId, b: PathId) -> Option<(Real, Real, Point)> {
+    /// Every pair of internal lanes of two paths whose shapes cross, with SUMO's
+    /// conflict-zone centre on each path and the centre-line intersection.
+    fn conflict_centres(&self, a: PathId, b: PathId) -> Vec<(Real, Real, Point)> {
+        let mut out = Vec::new();
         let (pa, pb) = (&self.map.paths[a.0 as usize], &self.map.paths[b.0 as usize]);
         for la in &pa.lanes[pa.from_lane + 1..pa.to_lane] {
             for lb in &pb.lanes[pb.from_lane + 1..pb.to_lane] {
@@ -584,14 +587,14 @@ impl Builder<'_> {
                     let size = (foe_width * width_factor).min(geom.length);
                     lane.s_start + geom.s_scale() * (offset - size / 2.0).max(0.0) + size / 2.0
                 };
-                return Some((
+                out.push((
                     centre(la, ga, oa, gb.width),
                     centre(lb, gb, ob, ga.width),
                     at,
                 ));
             }
         }
-        None
+        out
     }
 
     /// Line-overlaps (links onto one lane: a merge at that lane's start) and diverges

@@ -123,6 +123,7 @@ impl Family {
                 "road_angle",
                 "major_lanes",
                 "minor_lanes",
+                "turn_lanes",
                 "leg_length",
                 "major_speed",
                 "minor_speed",
