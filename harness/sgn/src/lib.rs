@@ -1,0 +1,23 @@
+//! sgn: the Semantic Graph Network of Hu, Zhan and Tomizuka ("Scenario-Transferable
+//! Semantic Graph Reasoning for Interaction-Aware Probabilistic Prediction", paper §V),
+//! its ablations NC and UA (§IX), and the predictor baselines — behind one [`Predictor`]
+//! trait. Knows nothing of SUMO: it reads graphs (nodes × history × features) and writes
+//! per-DIA insertion probabilities and 3-D Gaussian mixtures over (y_s1, y_s2, y_t).
+//!
+//! Layout follows burn's examples: `model` (modules and `forward`), `data` (batching and
+//! standardisation), `loss` (mixture NLL + β·CE), `training`, `predictor` (the trait,
+//! baselines, and the learned models behind it). The device is chosen once, at the edge.
+
+pub mod baselines;
+pub mod data;
+pub mod inference;
+pub mod loss;
+pub mod model;
+pub mod predictor;
+#[cfg(test)]
+mod tests;
+pub mod training;
+
+pub use inference::SgnPredictor;
+pub use model::{Sgn, SgnConfig, Variant};
+pub use predictor::{Gaussian3, Graph, Prediction, Predictor};

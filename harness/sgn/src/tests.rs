@@ -1,0 +1,322 @@
+//! Unit tests with known answers: the mixture NLL against closed form, finite gradients on
+//! extreme inputs, permutation equivariance, padding invariance, normalised probabilities,
+//! config round trips, save → load, and bit-reproducible seeded training.
+
+use burn::prelude::*;
+
+use crate::data::{Normalizer, batch};
+use crate::loss::{insertion_probabilities, loss, mixture_log_density};
+use crate::model::{SgnConfig, Variant};
+use crate::predictor::Graph;
+use crate::training::{Example, TrainOptions, load, save, train};
+
+fn device() -> Device {
+    Device::flex()
+}
+
+/// burn's random state is shared by the process: tests that initialise or train models
+/// take this lock so that parallel tests cannot draw from it in between (which would break
+/// the reproducibility test, not the code).
+fn rng_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn graph(nodes: usize, seed: u32) -> Graph {
+    let h = 2;
+    let features = (0..nodes * h * 10)
+        .map(|i| (((i as u32 + 7) * (seed + 3)) % 97) as f32 / 9.0 - 5.0)
+        .collect();
+    Graph {
+        nodes,
+        history: h,
+        features_per_step: 10,
+        features,
+    }
+}
+
+fn identity_norm() -> Normalizer {
+    Normalizer {
+        feature_mean: vec![0.0; 10],
+        feature_std: vec![1.0; 10],
+        target_mean: [0.0; 3],
+        target_std: [1.0; 3],
+    }
+}
+
+fn vec_of<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().unwrap_or_default()
+}
+
+#[test]
+fn mixture_nll_matches_the_closed_form_on_hand_values() {
+    let d = device();
+    // One component; A = [[2,0,0],[0.5,1,0],[-0.3,0.4,1.5]], so Σ = A·Aᵀ (k = 0).
+    let chol = [2f32.ln(), 0.0, 1.5f32.ln(), 0.5, -0.3, 0.4];
+    let mean = [1.0f32, -2.0, 0.5];
+    let y = [2.0f32, -1.0, 1.0];
+    let got = vec_of(mixture_log_density(
+        Tensor::from_data(TensorData::new(vec![0.0f32], [1, 1]), &d),
+        Tensor::from_data(TensorData::new(mean.to_vec(), [1, 1, 3]), &d),
+        Tensor::from_data(TensorData::new(chol.to_vec(), [1, 1, 6]), &d),
+        Tensor::from_data(TensorData::new(y.to_vec(), [1, 3]), &d),
+        0.0,
+    ))[0];
+    // Reference in f64: Σ, its inverse by cofactors, and its determinant.
+    let a = [[2.0, 0.0, 0.0], [0.5, 1.0, 0.0], [-0.3, 0.4, 1.5]];
+    let mut s = [[0.0f64; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            s[i][j] = (0..3).map(|k| a[i][k] * a[j][k]).sum();
+        }
+    }
+    let det = s[0][0] * (s[1][1] * s[2][2] - s[1][2] * s[2][1])
+        - s[0][1] * (s[1][0] * s[2][2] - s[1][2] * s[2][0])
+        + s[0][2] * (s[1][0] * s[2][1] - s[1][1] * s[2][0]);
+    let cof = |i: usize, j: usize| {
+        let r: Vec<usize> = (0..3).filter(|&x| x != i).collect();
+        let c: Vec<usize> = (0..3).filter(|&x| x != j).collect();
+        let m = s[r[0]][c[0]] * s[r[1]][c[1]] - s[r[0]][c[1]] * s[r[1]][c[0]];
+        if (i + j) % 2 == 0 { m } else { -m }
+    };
+    let e = [1.0, 1.0, 0.5];
+    let mut maha = 0.0;
+    for i in 0..3 {
+        for j in 0..3 {
+            maha += e[i] * cof(j, i) / det * e[j];
+        }
+    }
+    let expected = -0.5 * maha - 0.5 * det.ln() - 1.5 * (2.0 * std::f64::consts::PI).ln();
+    assert!(
+        (f64::from(got) - expected).abs() < 1e-4,
+        "{got} vs {expected}"
+    );
+}
+
+#[test]
+fn a_two_component_mixture_is_the_weighted_sum() {
+    let d = device();
+    // Unit Gaussians at 0 and at (2,0,0) with weights 0.25 / 0.75 (logits 0 and ln 3).
+    let got = vec_of(mixture_log_density(
+        Tensor::from_data(TensorData::new(vec![0.0f32, 3f32.ln()], [1, 2]), &d),
+        Tensor::from_data(
+            TensorData::new(vec![0.0f32, 0.0, 0.0, 2.0, 0.0, 0.0], [1, 2, 3]),
+            &d,
+        ),
+        Tensor::from_data(TensorData::new(vec![0.0f32; 12], [1, 2, 6]), &d),
+        Tensor::from_data(TensorData::new(vec![1.0f32, 0.0, 0.0], [1, 3]), &d),
+        0.0,
+    ))[0];
+    let n = |sq: f64| (-0.5 * sq).exp() / (2.0 * std::f64::consts::PI).powf(1.5);
+    let expected = (0.25 * n(1.0) + 0.75 * n(1.0)).ln();
+    assert!(
+        (f64::from(got) - expected).abs() < 1e-5,
+        "{got} vs {expected}"
+    );
+}
+
+#[test]
+fn probabilities_sum_to_one_over_real_nodes_and_padding_changes_nothing() {
+    let _rng = rng_lock();
+    let d = device();
+    let model = SgnConfig::new(Variant::Full).init(&d);
+    let norm = identity_norm();
+    let (small, big) = (graph(3, 1), graph(5, 2));
+    let alone = batch(&[&small], &norm, &d);
+    let o = model.forward(alone.x, alone.node_mask.clone());
+    let p_alone = vec_of(insertion_probabilities(o.insertion_score, alone.node_mask));
+    let padded = batch(&[&small, &big], &norm, &d);
+    let o = model.forward(padded.x, padded.node_mask.clone());
+    let p_padded = vec_of(insertion_probabilities(o.insertion_score, padded.node_mask));
+    assert!((p_alone.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+    for j in 0..3 {
+        assert!(
+            (p_alone[j] - p_padded[j]).abs() < 1e-5,
+            "node {j}: {} vs {}",
+            p_alone[j],
+            p_padded[j]
+        );
+    }
+    assert!(
+        p_padded[3].abs() < 1e-9 && p_padded[4].abs() < 1e-9,
+        "padding gets no probability"
+    );
+    assert!((p_padded[5..].iter().sum::<f32>() - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn permuting_the_other_nodes_permutes_the_outputs() {
+    let _rng = rng_lock();
+    let d = device();
+    for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
+        let model = SgnConfig::new(variant).init(&d);
+        let norm = identity_norm();
+        let g = graph(4, 5);
+        let perm = [0usize, 3, 1, 2];
+        let mut features = Vec::new();
+        for &j in &perm {
+            features.extend_from_slice(&g.features[j * 20..(j + 1) * 20]);
+        }
+        let permuted = Graph {
+            features,
+            ..g.clone()
+        };
+        let run = |g: &Graph| {
+            let b = batch(&[g], &norm, &d);
+            let o = model.forward(b.x, b.node_mask.clone());
+            (
+                vec_of(insertion_probabilities(o.insertion_score, b.node_mask)),
+                vec_of(o.mean),
+            )
+        };
+        let (p, m) = run(&g);
+        let (pp, mp) = run(&permuted);
+        let per_node = m.len() / 4;
+        for (k, &j) in perm.iter().enumerate() {
+            assert!((pp[k] - p[j]).abs() < 1e-5, "{variant:?} prob of node {j}");
+            for c in 0..per_node {
+                assert!(
+                    (mp[k * per_node + c] - m[j * per_node + c]).abs() < 1e-4,
+                    "{variant:?} mean"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn gradients_stay_finite_on_extreme_inputs() {
+    let _rng = rng_lock();
+    use burn::optim::{AdamConfig, GradientsParams};
+    let d = device().autodiff();
+    let config = SgnConfig::new(Variant::Full);
+    let mut model = config.init(&d);
+    let norm = identity_norm();
+    let mut g = graph(4, 9);
+    for (i, v) in g.features.iter_mut().enumerate() {
+        *v = if i % 3 == 0 {
+            1e4
+        } else if i % 3 == 1 {
+            -1e4
+        } else {
+            0.0
+        };
+    }
+    let b = batch(&[&g, &graph(2, 3)], &norm, &d);
+    let onehot = Tensor::from_data(
+        TensorData::new(vec![0f32, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0], [2, 4]),
+        &d,
+    );
+    let y = Tensor::from_data(
+        TensorData::new(vec![1e3f32, -1e3, 1e3, 0.0, 0.0, 0.0], [2, 3]),
+        &d,
+    );
+    let out = model.forward(b.x.clone(), b.node_mask.clone());
+    let terms = loss(&out, &onehot, &b.node_mask, y, 1.0, config.covariance_floor);
+    let total = vec_of(terms.total.clone())[0];
+    assert!(total.is_finite(), "loss {total}");
+    let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+    model = AdamConfig::new().init().step(1e-3, model, grads);
+    let after = model.forward(b.x, b.node_mask);
+    for t in [
+        vec_of(after.insertion_score),
+        vec_of(after.mean),
+        vec_of(after.chol),
+    ] {
+        assert!(
+            t.iter().all(|v| v.is_finite()),
+            "non-finite after a step on extreme inputs"
+        );
+    }
+}
+
+#[test]
+fn a_config_round_trips_through_json() {
+    let config = SgnConfig::new(Variant::UniformAttention)
+        .with_mixtures(5)
+        .with_dropout(0.2);
+    let json = serde_json::to_string(&config).unwrap_or_default();
+    let back: SgnConfig = serde_json::from_str(&json).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(serde_json::to_string(&back).unwrap_or_default(), json);
+    assert_eq!(back.variant, Variant::UniformAttention);
+    assert_eq!(back.mixtures, 5);
+}
+
+fn examples() -> Vec<Example> {
+    (0..96u32)
+        .map(|i| {
+            let g = graph(2 + (i as usize % 3), i);
+            let class = (i as usize) % g.nodes;
+            Example {
+                y: [i as f32 * 0.5, (i % 7) as f32, (i % 5) as f32 * 0.3 + 0.1],
+                class,
+                run: i % 4,
+                graph: g,
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn seeded_training_is_bit_reproducible_and_save_load_is_exact() {
+    let _rng = rng_lock();
+    let config = SgnConfig::new(Variant::Full);
+    let options = TrainOptions {
+        seed: 11,
+        epochs: 2,
+        batch_size: 16,
+        ..TrainOptions::default()
+    };
+    let data = examples();
+    let a = train(&data, &config, &options, &device(), |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let b = train(&data, &config, &options, &device(), |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        serde_json::to_string(&a.card.epochs).ok(),
+        serde_json::to_string(&b.card.epochs).ok()
+    );
+    let norm = a.card.normalizer.clone();
+    let probe = batch(&[&graph(4, 99)], &norm, &device());
+    let out =
+        |m: &crate::model::Sgn| vec_of(m.forward(probe.x.clone(), probe.node_mask.clone()).mean);
+    assert_eq!(
+        out(&a.model),
+        out(&b.model),
+        "two seeded runs give identical weights"
+    );
+    let dir = std::env::temp_dir().join(format!("sgn-save-{}", std::process::id()));
+    save(&a, &dir).unwrap_or_else(|e| panic!("{e}"));
+    let loaded = load(&dir, &device()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        out(&a.model),
+        out(&loaded.model),
+        "save → load gives identical outputs"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(
+        a.card
+            .train_runs
+            .iter()
+            .all(|r| !a.card.validation_runs.contains(r)),
+        "split by run"
+    );
+}
+
+#[test]
+fn training_refuses_a_single_run() {
+    let _rng = rng_lock();
+    let mut data = examples();
+    for e in &mut data {
+        e.run = 0;
+    }
+    let err = train(
+        &data,
+        &SgnConfig::new(Variant::Full),
+        &TrainOptions::default(),
+        &device(),
+        |_| {},
+    )
+    .err()
+    .map(|e| e.to_string())
+    .unwrap_or_default();
+    assert!(err.contains("at least 2 scenario runs"), "{err}");
+}
