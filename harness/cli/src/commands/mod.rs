@@ -8,6 +8,7 @@ mod bench_bridge;
 mod bench_extract;
 mod bench_generate;
 mod bench_map;
+mod bench_model;
 mod doctor;
 mod extract;
 mod generate;
@@ -16,6 +17,7 @@ mod net;
 mod render;
 mod run;
 mod simulate;
+mod train;
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -41,6 +43,10 @@ pub enum Command {
     BenchMap(bench_map::Args),
     /// Benchmark extraction: µs per vehicle-step on a dense scene, beside SUMO's own cost.
     BenchExtract(bench_extract::Args),
+    /// Train SGN (or an ablation) on labelled samples.
+    Train(train::Args),
+    /// Benchmark the model: inference graphs/s and training samples/s.
+    BenchModel(bench_model::Args),
     /// Benchmark the bridge: SUMO step and state read per vehicle, against plain Python.
     BenchBridge(bench_bridge::Args),
 }
@@ -55,6 +61,8 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Map(args) => map::run(&args),
         Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::BenchModel(args) => bench_model::run(&args),
         Command::BenchExtract(args) => bench_extract::run(&args),
         Command::Generate(args) => generate::run(&args),
         Command::BenchGenerate(args) => bench_generate::run(&args),
