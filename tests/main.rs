@@ -1,6 +1,7 @@
 //! The integration tests: one binary, against the real SUMO from the pinned wheels.
 //!
 //! Table of contents:
+//! - `model`      — `diabench train` and `score` on real extracted samples; bad inputs.
 //! - `net_parser` — every network shipped with SUMO parses; counts agree with an
 //!   independent reader and with hand counts; broken files give positioned errors.
 //! - `bridge`     — libsumo in-process: start/step/read/close, determinism, restart, and
@@ -18,4 +19,5 @@ mod cli;
 mod extract;
 mod generate;
 mod map;
+mod model;
 mod net_parser;

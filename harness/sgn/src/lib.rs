@@ -20,4 +20,4 @@ pub mod training;
 
 pub use inference::SgnPredictor;
 pub use model::{Sgn, SgnConfig, Variant};
-pub use predictor::{Gaussian3, Graph, Prediction, Predictor};
+pub use predictor::{Gaussian3, Graph, Prediction, Predictor, mixture_log_density};

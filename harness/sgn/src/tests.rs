@@ -77,7 +77,7 @@ fn mixture_nll_matches_the_closed_form_on_hand_values() {
         let r: Vec<usize> = (0..3).filter(|&x| x != i).collect();
         let c: Vec<usize> = (0..3).filter(|&x| x != j).collect();
         let m = s[r[0]][c[0]] * s[r[1]][c[1]] - s[r[0]][c[1]] * s[r[1]][c[0]];
-        if (i + j) % 2 == 0 { m } else { -m }
+        if (i + j).is_multiple_of(2) { m } else { -m }
     };
     let e = [1.0, 1.0, 0.5];
     let mut maha = 0.0;

@@ -27,12 +27,17 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(args.threads.max(1)).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.max(1))
+        .build()?;
     let (infer, train) = pool.install(|| measure(args));
-    println!("{}", serde_json::to_string_pretty(&json!({
-        "batch": args.batch, "nodes": args.nodes, "hist": args.hist, "threads": args.threads,
-        "infer_graphs_per_s": infer, "train_samples_per_s": train,
-    }))?);
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&json!({
+            "batch": args.batch, "nodes": args.nodes, "hist": args.hist, "threads": args.threads,
+            "infer_graphs_per_s": infer, "train_samples_per_s": train,
+        }))?
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -40,16 +45,31 @@ fn measure(args: &Args) -> (f64, f64) {
     let device = Device::flex();
     device.seed(0);
     let graphs: Vec<Graph> = (0..args.batch)
-        .map(|i| Graph { nodes: args.nodes, history: args.hist, features_per_step: 10, features: (0..args.nodes * args.hist * 10).map(|k| ((i * 31 + k * 7) % 23) as f32 / 5.0 - 2.0).collect() })
+        .map(|i| Graph {
+            nodes: args.nodes,
+            history: args.hist,
+            features_per_step: 10,
+            features: (0..args.nodes * args.hist * 10)
+                .map(|k| ((i * 31 + k * 7) % 23) as f32 / 5.0 - 2.0)
+                .collect(),
+        })
         .collect();
     let refs: Vec<&Graph> = graphs.iter().collect();
-    let norm = Normalizer { feature_mean: vec![0.0; 10], feature_std: vec![1.0; 10], target_mean: [0.0; 3], target_std: [1.0; 3] };
+    let norm = Normalizer {
+        feature_mean: vec![0.0; 10],
+        feature_std: vec![1.0; 10],
+        target_mean: [0.0; 3],
+        target_std: [1.0; 3],
+    };
     let config = SgnConfig::new(Variant::Full);
     let train_device = device.clone().autodiff();
     let mut model = config.init(&train_device);
     let valid = model.valid();
     let b = batch(&refs, &norm, &device);
-    let _ = valid.forward(b.x.clone(), b.node_mask.clone()).insertion_score.into_data();
+    let _ = valid
+        .forward(b.x.clone(), b.node_mask.clone())
+        .insertion_score
+        .into_data();
     let t = Instant::now();
     for _ in 0..args.iters {
         let b = batch(&refs, &norm, &device);
@@ -57,7 +77,9 @@ fn measure(args: &Args) -> (f64, f64) {
     }
     let infer = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
     let classes: Vec<usize> = (0..args.batch).map(|i| i % args.nodes).collect();
-    let ys: Vec<[f32; 3]> = (0..args.batch).map(|i| [i as f32 % 7.0, 1.0, 0.5]).collect();
+    let ys: Vec<[f32; 3]> = (0..args.batch)
+        .map(|i| [i as f32 % 7.0, 1.0, 0.5])
+        .collect();
     let mut optim = AdamConfig::new().init();
     let t = Instant::now();
     for _ in 0..args.iters {

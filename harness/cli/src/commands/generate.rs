@@ -10,7 +10,7 @@ use sim_api::install::SumoInstall;
 use sumo_bridge::{SimInput, StartOptions, SumoSession};
 
 #[derive(Debug, clap::Args)]
-#[command(group(clap::ArgGroup::new("source").required(true).args(["family", "spec"])))]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["family", "spec", "suite"])))]
 pub struct Args {
     /// roundabout, t-intersection, cross or merge (default ranges of that family).
     #[arg(long)]
@@ -27,12 +27,21 @@ pub struct Args {
     /// A spec file (TOML; see scenarios/).
     #[arg(long, conflicts_with = "family")]
     spec: Option<PathBuf>,
+    /// A suite file: generates the set named by --set (or every set).
+    #[arg(long, conflicts_with_all = ["family", "spec"])]
+    suite: Option<PathBuf>,
+    /// With --suite: the set to generate.
+    #[arg(long, requires = "suite")]
+    set: Option<String>,
     /// Output folder; each scene goes to OUT/<scene-id>/.
     #[arg(long)]
     out: PathBuf,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    if let Some(suite) = &args.suite {
+        return run_suite(suite, args.set.as_deref(), &args.out);
+    }
     let spec = match (&args.spec, &args.family) {
         (Some(path), _) => Spec::load(path)?,
         (None, Some(family)) => {
@@ -61,6 +70,35 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         );
         Ok(ExitCode::FAILURE)
     }
+}
+
+fn run_suite(path: &Path, set: Option<&str>, out: &Path) -> anyhow::Result<ExitCode> {
+    let suite = scenario_gen::Suite::load(path)?;
+    let sets: Vec<_> = suite
+        .sets
+        .iter()
+        .filter(|s| set.is_none_or(|n| n == s.name))
+        .collect();
+    anyhow::ensure!(
+        !sets.is_empty(),
+        "{}: no set named {:?}",
+        path.display(),
+        set.unwrap_or("")
+    );
+    let mut failures = Vec::new();
+    for s in sets {
+        failures.extend(generate_all(&s.spec, &out.join(&s.name), |scene| {
+            println!("{}", scene.dir.display())
+        })?);
+    }
+    for failure in &failures {
+        eprintln!("error: {failure}");
+    }
+    Ok(if failures.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }
 
 /// Generates every scene of a spec; returns the failures (each names its check).

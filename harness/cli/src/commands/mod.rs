@@ -16,6 +16,7 @@ mod map;
 mod net;
 mod render;
 mod run;
+mod score;
 mod simulate;
 mod train;
 
@@ -43,6 +44,8 @@ pub enum Command {
     BenchMap(bench_map::Args),
     /// Benchmark extraction: µs per vehicle-step on a dense scene, beside SUMO's own cost.
     BenchExtract(bench_extract::Args),
+    /// Score predictors offline on labelled samples (accuracy, NLL, Brier, mixture NLL).
+    Score(score::Args),
     /// Train SGN (or an ablation) on labelled samples.
     Train(train::Args),
     /// Benchmark the model: inference graphs/s and training samples/s.
@@ -62,6 +65,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),
         Command::Train(args) => train::run(&args),
+        Command::Score(args) => score::run(&args),
         Command::BenchModel(args) => bench_model::run(&args),
         Command::BenchExtract(args) => bench_extract::run(&args),
         Command::Generate(args) => generate::run(&args),

@@ -31,6 +31,15 @@ pub struct Args {
     batch: usize,
     #[arg(long, default_value_t = 1e-3)]
     lr: f64,
+    /// Train on interactive frames only (two or more candidate DIAs).
+    #[arg(long)]
+    interactive_only: bool,
+    /// Keep every k-th frame of each run (consecutive 0.1 s frames are nearly identical).
+    #[arg(long, default_value_t = 1)]
+    stride: usize,
+    /// Epochs without validation improvement before stopping.
+    #[arg(long, default_value_t = 5)]
+    patience: usize,
     /// Compute device: `flex` (CPU, the default and the only one this build has).
     #[arg(long, default_value = "flex")]
     device: String,
@@ -48,7 +57,9 @@ pub fn parse_variant(name: &str) -> anyhow::Result<Variant> {
 pub fn device(name: &str) -> anyhow::Result<Device> {
     match name {
         "flex" | "cpu" => Ok(Device::flex()),
-        other => anyhow::bail!("device `{other}` is not available in this build (only `flex`; a GPU backend of burn 0.22 cannot be built offline here)"),
+        other => anyhow::bail!(
+            "device `{other}` is not available in this build (only `flex`; a GPU backend of burn 0.22 cannot be built offline here)"
+        ),
     }
 }
 
@@ -76,7 +87,12 @@ pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)>
         for s in samples {
             max_run = max_run.max(s.run);
             examples.push(Example {
-                graph: Graph { nodes: usize::from(s.nodes), history: header.history, features_per_step: f, features: s.features },
+                graph: Graph {
+                    nodes: usize::from(s.nodes),
+                    history: header.history,
+                    features_per_step: f,
+                    features: s.features,
+                },
                 class: usize::from(s.class),
                 y: s.y,
                 run: run_base + s.run,
@@ -90,17 +106,57 @@ pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)>
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let variant = parse_variant(&args.variant)?;
     let device = device(&args.device)?;
-    let (examples, _) = load_examples(&args.data)?;
-    anyhow::ensure!(!examples.is_empty(), "no samples in {:?}", args.data);
+    let (all, _) = load_examples(&args.data)?;
+    let total = all.len();
+    let stride = args.stride.max(1);
+    let examples: Vec<Example> = all
+        .into_iter()
+        .filter(|e| !args.interactive_only || e.graph.nodes >= 2)
+        .enumerate()
+        .filter(|(i, _)| i % stride == 0)
+        .map(|(_, e)| e)
+        .collect();
+    anyhow::ensure!(
+        !examples.is_empty(),
+        "no samples to train on in {:?}",
+        args.data
+    );
+    eprintln!(
+        "{} of {total} samples kept (interactive only: {}, stride {stride})",
+        examples.len(),
+        args.interactive_only
+    );
     let config = SgnConfig::new(variant);
-    let options = TrainOptions { seed: args.seed, epochs: args.epochs, batch_size: args.batch, learning_rate: args.lr, ..TrainOptions::default() };
-    eprintln!("training {} on {} samples from {} file(s)", args.variant, examples.len(), args.data.len());
+    let options = TrainOptions {
+        seed: args.seed,
+        epochs: args.epochs,
+        batch_size: args.batch,
+        learning_rate: args.lr,
+        patience: args.patience,
+        ..TrainOptions::default()
+    };
+    eprintln!(
+        "training {} on {} samples from {} file(s)",
+        args.variant,
+        examples.len(),
+        args.data.len()
+    );
     let mut curve = String::from("epoch,train_loss,val_nll,val_ce,val_accuracy\n");
     let mut trained = train(&examples, &config, &options, &device, |s| {
-        eprintln!("epoch {:>3}  train loss {:.4}  val NLL {:.4}  val CE {:.4}  val acc {:.3}", s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy);
-        curve.push_str(&format!("{},{},{},{},{}\n", s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy));
+        eprintln!(
+            "epoch {:>3}  train loss {:.4}  val NLL {:.4}  val CE {:.4}  val acc {:.3}",
+            s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
+        );
+        curve.push_str(&format!(
+            "{},{},{},{},{}\n",
+            s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
+        ));
     })?;
-    let hashes: Vec<serde_json::Value> = args.data.iter().map(|p| Ok(json!({ "file": p, "fnv1a": file_hash(p)? }))).collect::<anyhow::Result<_>>()?;
+    let hashes: Vec<serde_json::Value> = args
+        .data
+        .iter()
+        .map(|p| Ok(json!({ "file": p, "fnv1a": file_hash(p)? })))
+        .collect::<anyhow::Result<_>>()?;
     trained.card.provenance = json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "data": hashes,
@@ -108,22 +164,60 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     });
     save(&trained, &args.out)?;
     write_atomic(&args.out.join("loss.csv"), curve.as_bytes())?;
-    write_atomic(&args.out.join("loss.svg"), loss_svg(&trained.card.epochs).as_bytes())?;
-    eprintln!("best epoch {} → {}", trained.card.best_epoch, args.out.display());
+    write_atomic(
+        &args.out.join("loss.svg"),
+        loss_svg(&trained.card.epochs).as_bytes(),
+    )?;
+    eprintln!(
+        "best epoch {} → {}",
+        trained.card.best_epoch,
+        args.out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
 /// The loss curves (train loss, validation NLL) as a small SVG.
 fn loss_svg(epochs: &[sgn::training::EpochStats]) -> String {
     let (w, h, pad) = (640.0, 360.0, 40.0);
-    let series: [(&str, &str, Vec<f64>); 2] = [("train loss", "#4e79a7", epochs.iter().map(|e| e.train_loss).collect()), ("val NLL", "#e15759", epochs.iter().map(|e| e.val_nll).collect())];
-    let all: Vec<f64> = series.iter().flat_map(|s| s.2.iter().copied()).filter(|v| v.is_finite()).collect();
-    let (lo, hi) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let series: [(&str, &str, Vec<f64>); 2] = [
+        (
+            "train loss",
+            "#4e79a7",
+            epochs.iter().map(|e| e.train_loss).collect(),
+        ),
+        (
+            "val NLL",
+            "#e15759",
+            epochs.iter().map(|e| e.val_nll).collect(),
+        ),
+    ];
+    let all: Vec<f64> = series
+        .iter()
+        .flat_map(|s| s.2.iter().copied())
+        .filter(|v| v.is_finite())
+        .collect();
+    let (lo, hi) = all
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     let span = if hi > lo { hi - lo } else { 1.0 };
     let n = epochs.len().max(2) as f64 - 1.0;
-    let mut svg = format!(r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}"><rect width="100%" height="100%" fill="white"/>"#);
+    let mut svg = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}"><rect width="100%" height="100%" fill="white"/>"#
+    );
     for (i, (name, colour, values)) in series.iter().enumerate() {
-        let pts: Vec<String> = values.iter().enumerate().map(|(k, v)| format!("{:.1},{:.1}", pad + (w - 2.0 * pad) * k as f64 / n, h - pad - (h - 2.0 * pad) * (v - lo) / span)).collect();
+        let pts: Vec<String> = values
+            .iter()
+            .enumerate()
+            .map(|(k, v)| {
+                format!(
+                    "{:.1},{:.1}",
+                    pad + (w - 2.0 * pad) * k as f64 / n,
+                    h - pad - (h - 2.0 * pad) * (v - lo) / span
+                )
+            })
+            .collect();
         svg.push_str(&format!(r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2"/><text x="{}" y="20" fill="{colour}" font-family="sans-serif" font-size="13">{name}</text>"#, pts.join(" "), pad + 120.0 * i as f64));
     }
     svg.push_str(&format!(r#"<text x="{pad}" y="{}" font-family="sans-serif" font-size="11">epochs 1–{} · range {lo:.3} … {hi:.3}</text></svg>"#, h - 10.0, epochs.len()));

@@ -1,0 +1,89 @@
+//! `diabench score --data FILE --predictors LIST`: offline scores of predictors on
+//! labelled samples (accuracy, NLL, Brier, mixture NLL), interactive frames and all.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use sgn::baselines::{ConstantVelocity, NearestGap};
+use sgn::{Predictor, SgnPredictor, mixture_log_density};
+
+use super::train::{device, load_examples};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Sample files (binary form).
+    #[arg(long, required = true, num_args = 1..)]
+    data: Vec<PathBuf>,
+    /// Comma-separated: `sgn:MODEL_DIR`, `cv`, `nearest`.
+    #[arg(long, default_value = "cv,nearest")]
+    predictors: String,
+}
+
+pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
+    let mut out: Vec<Box<dyn Predictor>> = Vec::new();
+    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        match name.split_once(':') {
+            None if name == "cv" => out.push(Box::new(ConstantVelocity)),
+            None if name == "nearest" => out.push(Box::new(NearestGap)),
+            Some((kind @ ("sgn" | "sgn-nc" | "sgn-ua"), dir)) => {
+                let dev = device("flex")?;
+                let trained = sgn::training::load(std::path::Path::new(dir), &dev)?;
+                out.push(Box::new(SgnPredictor::new(kind, trained, dev)));
+            }
+            _ => anyhow::bail!(
+                "unknown predictor `{name}` (cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR)"
+            ),
+        }
+    }
+    anyhow::ensure!(!out.is_empty(), "no predictors given");
+    Ok(out)
+}
+
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let (examples, _) = load_examples(&args.data)?;
+    let graphs: Vec<sgn::Graph> = examples.iter().map(|e| e.graph.clone()).collect();
+    println!(
+        "{} samples ({} interactive)",
+        examples.len(),
+        examples.iter().filter(|e| e.graph.nodes >= 2).count()
+    );
+    println!("| predictor | frames | top-1 | top-2 | NLL class | Brier | mixture NLL (true DIA) |");
+    println!("|---|---|---|---|---|---|---|");
+    for p in predictors(&args.predictors)? {
+        let preds = p.predict(&graphs);
+        for (label, interactive_only) in [("interactive", true), ("all", false)] {
+            let (mut n, mut top1, mut top2, mut nll, mut brier, mut gmm) =
+                (0usize, 0usize, 0usize, 0.0, 0.0, 0.0);
+            for (e, pr) in examples.iter().zip(&preds) {
+                if interactive_only && e.graph.nodes < 2 {
+                    continue;
+                }
+                n += 1;
+                let mut order: Vec<usize> = (0..pr.probs.len()).collect();
+                order.sort_by(|&a, &b| pr.probs[b].total_cmp(&pr.probs[a]).then(a.cmp(&b)));
+                top1 += usize::from(order.first() == Some(&e.class));
+                top2 += usize::from(order.iter().take(2).any(|&k| k == e.class));
+                nll -= pr.probs[e.class].max(1e-9).ln();
+                brier += pr
+                    .probs
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &q)| (q - if k == e.class { 1.0 } else { 0.0 }).powi(2))
+                    .sum::<f64>();
+                let y = [f64::from(e.y[0]), f64::from(e.y[1]), f64::from(e.y[2])];
+                gmm -= mixture_log_density(&pr.mixtures[e.class], y).max(-1e6);
+            }
+            let d = n.max(1) as f64;
+            println!(
+                "| {} ({label}) | {n} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} |",
+                p.name(),
+                top1 as f64 / d,
+                top2 as f64 / d,
+                nll / d,
+                brier / d,
+                gmm / d
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
