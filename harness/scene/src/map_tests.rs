@@ -1,11 +1,9 @@
 //! Hand-built networks with known answers: a right-angle and an oblique crossing, a merge,
 //! a diverge, a roundabout entry, and the stop-line family of regulatory points.
 
-use std::fmt::Write;
-use std::path::Path;
-
 use sumo_net::Net;
 
+use crate::fixtures::NetBuilder;
 use crate::map::{Map, MapConfig, PointKind};
 use crate::math::{Point, point};
 
@@ -20,104 +18,62 @@ struct TestLink {
     internal_scale: f64,
 }
 
-fn shape(points: &[Point]) -> String {
-    points
-        .iter()
-        .map(|p| format!("{:.4},{:.4}", p.x, p.y))
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
-fn length(points: &[Point]) -> f64 {
-    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-}
-
-/// Builds a net where link i drives `in_<name>` → `:J_i_0` → `out_<name>`; links that share
-/// an approach or exit shape (same points) share the lane. `foes[i]` / `response[i]` list
-/// link indices. Lanes are written in link order, so link order = request order.
+/// Builds a net where link i drives `in_<name>` → its internal lane → `out_<name>`; links
+/// that share an approach or exit shape (same points) share the lane. `foes[i]` /
+/// `response[i]` list link indices; link order is request order.
 fn net(links: &[TestLink], foes: &[&[usize]], response: &[&[usize]]) -> Net {
-    let mut lanes_in: Vec<(String, Vec<Point>)> = Vec::new();
-    let mut lanes_out: Vec<(String, Vec<Point>)> = Vec::new();
-    let mut x = String::from("<net version=\"1.20\">\n");
-    let lane_for = |list: &mut Vec<(String, Vec<Point>)>,
-                    prefix: &str,
-                    name: &str,
-                    pts: &Vec<Point>|
-     -> String {
-        if let Some((id, _)) = list.iter().find(|(_, p)| p == pts) {
+    let mut b = NetBuilder::new("priority");
+    let mut edges: Vec<(String, Vec<Point>)> = Vec::new();
+    let mut edge_for = |prefix: &str, name: &str, pts: &Vec<Point>| -> String {
+        if let Some((id, _)) = edges
+            .iter()
+            .find(|(id, p)| p == pts && id.starts_with(prefix))
+        {
             return id.clone();
         }
         let id = format!("{prefix}_{name}");
-        list.push((id.clone(), pts.clone()));
+        edges.push((id.clone(), pts.clone()));
         id
     };
     let ids: Vec<(String, String)> = links
         .iter()
         .map(|l| {
             (
-                lane_for(&mut lanes_in, "in", l.name, &l.approach),
-                lane_for(&mut lanes_out, "out", l.name, &l.exit),
+                edge_for("in", l.name, &l.approach),
+                edge_for("out", l.name, &l.exit),
             )
         })
         .collect();
-    for (i, l) in links.iter().enumerate() {
-        let _ = writeln!(
-            x,
-            "<edge id=\":J_{i}\" function=\"internal\"><lane id=\":J_{i}_0\" index=\"0\" speed=\"10\" length=\"{:.4}\" shape=\"{}\"/></edge>",
-            length(&l.internal) * l.internal_scale,
-            shape(&l.internal)
-        );
+    // Approach edges first, so that request order is link order.
+    for (id, pts) in edges
+        .iter()
+        .filter(|(id, _)| id.starts_with("in"))
+        .chain(edges.iter().filter(|(id, _)| id.starts_with("out")))
+    {
+        b.edge(id, std::slice::from_ref(pts), 13.89);
     }
-    for (id, pts) in lanes_in.iter().chain(&lanes_out) {
-        let _ = writeln!(
-            x,
-            "<edge id=\"{id}\" from=\"a\" to=\"b\" priority=\"1\"><lane id=\"{id}_0\" index=\"0\" speed=\"13.89\" length=\"{:.4}\" shape=\"{}\"/></edge>",
-            length(pts),
-            shape(pts)
-        );
-    }
-    let n = links.len();
-    let bits = |set: &[usize]| -> String {
-        (0..n)
-            .rev()
-            .map(|j| if set.contains(&j) { '1' } else { '0' })
-            .collect()
-    };
-    let inc: Vec<String> = lanes_in.iter().map(|(id, _)| format!("{id}_0")).collect();
-    let _ = writeln!(
-        x,
-        "<junction id=\"J\" type=\"priority\" x=\"0\" y=\"0\" incLanes=\"{}\" intLanes=\"\" shape=\"\">",
-        inc.join(" ")
-    );
-    for i in 0..n {
-        let _ = writeln!(
-            x,
-            "<request index=\"{i}\" response=\"{}\" foes=\"{}\" cont=\"0\"/>",
-            bits(response[i]),
-            bits(foes[i])
-        );
-    }
-    x.push_str("</junction>\n");
-    // Connections in incLanes order, so the link index order matches the link list.
-    for lane in &lanes_in {
-        for (i, l) in links.iter().enumerate() {
-            if ids[i].0 == lane.0 {
-                let _ = writeln!(
-                    x,
-                    "<connection from=\"{}\" to=\"{}\" fromLane=\"0\" toLane=\"0\" via=\":J_{i}_0\" dir=\"s\" state=\"{}\"/>",
-                    ids[i].0, ids[i].1, l.state
-                );
-                let _ = writeln!(
-                    x,
-                    "<connection from=\":J_{i}\" to=\"{}\" fromLane=\"0\" toLane=\"0\" dir=\"s\" state=\"M\"/>",
-                    ids[i].1
-                );
-            }
+    let handles: Vec<usize> = links
+        .iter()
+        .zip(&ids)
+        .map(|(l, (from, to))| {
+            let h = b.link((from, 0), (to, 0), l.internal.clone(), l.state);
+            b.via_scale(h, l.internal_scale);
+            h
+        })
+        .collect();
+    for (i, row) in foes.iter().enumerate() {
+        for &j in row.iter().filter(|&&j| j > i) {
+            let yields = if response[i].contains(&j) {
+                Some(handles[i])
+            } else if response[j].contains(&i) {
+                Some(handles[j])
+            } else {
+                None
+            };
+            b.conflict(handles[i], handles[j], yields);
         }
     }
-    x.push_str("</net>\n");
-    Net::from_bytes(x.as_bytes(), Path::new("hand-built.net.xml"))
-        .unwrap_or_else(|e| panic!("{e}\n{x}"))
+    b.build()
 }
 
 fn straight(from: Point, to: Point) -> Vec<Point> {

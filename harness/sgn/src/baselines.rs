@@ -44,6 +44,24 @@ fn mixtures(graph: &Graph) -> Vec<Vec<Gaussian3>> {
         .collect()
 }
 
+/// Predicts with a rule that picks one node per graph.
+fn predict_by(graphs: &[Graph], choose: impl Fn(&Graph) -> usize) -> Vec<Prediction> {
+    graphs
+        .iter()
+        .map(|g| Prediction {
+            probs: soft_choice(g.nodes, choose(g), 0.8),
+            mixtures: mixtures(g),
+        })
+        .collect()
+}
+
+/// The node with the smallest score (ties: the lower index); node 0 when none qualifies.
+fn argmin(candidates: impl Iterator<Item = (usize, f64)>) -> usize {
+    candidates
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+        .map_or(0, |(j, _)| j)
+}
+
 /// Puts `p` on the chosen node and spreads the rest evenly (finite NLL for the others).
 fn soft_choice(nodes: usize, chosen: usize, p: f64) -> Vec<f64> {
     if nodes <= 1 {
@@ -66,26 +84,16 @@ impl Predictor for ConstantVelocity {
     }
 
     fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
-        graphs
-            .iter()
-            .map(|g| {
-                let (d_e, v_e) = ego(g);
-                let t = arrival_time(d_e, v_e);
-                let chosen = (1..g.nodes)
-                    .filter_map(|j| {
-                        let n = g.current(j);
-                        let rear = f64::from(n[f::D_LON_R]) + f64::from(n[f::V_R]) * t;
-                        let front = f64::from(n[f::D_LON_F]) + f64::from(n[f::V_F]) * t;
-                        (rear <= 0.0 && front >= 0.0).then_some((j, (rear + front).abs()))
-                    })
-                    .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
-                    .map_or(0, |(j, _)| j);
-                Prediction {
-                    probs: soft_choice(g.nodes, chosen, 0.8),
-                    mixtures: mixtures(g),
-                }
-            })
-            .collect()
+        predict_by(graphs, |g| {
+            let (d_e, v_e) = ego(g);
+            let t = arrival_time(d_e, v_e);
+            argmin((1..g.nodes).filter_map(|j| {
+                let n = g.current(j);
+                let rear = f64::from(n[f::D_LON_R]) + f64::from(n[f::V_R]) * t;
+                let front = f64::from(n[f::D_LON_F]) + f64::from(n[f::V_F]) * t;
+                (rear <= 0.0 && front >= 0.0).then_some((j, (rear + front).abs()))
+            }))
+        })
     }
 }
 
@@ -99,25 +107,15 @@ impl Predictor for NearestGap {
     }
 
     fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
-        graphs
-            .iter()
-            .map(|g| {
-                let chosen = (1..g.nodes)
-                    .map(|j| {
-                        let n = g.current(j);
-                        (
-                            j,
-                            (0.5 * (f64::from(n[f::D_LON_F]) + f64::from(n[f::D_LON_R]))).abs(),
-                        )
-                    })
-                    .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
-                    .map_or(0, |(j, _)| j);
-                Prediction {
-                    probs: soft_choice(g.nodes, chosen, 0.8),
-                    mixtures: mixtures(g),
-                }
-            })
-            .collect()
+        predict_by(graphs, |g| {
+            argmin((1..g.nodes).map(|j| {
+                let n = g.current(j);
+                (
+                    j,
+                    (0.5 * (f64::from(n[f::D_LON_F]) + f64::from(n[f::D_LON_R]))).abs(),
+                )
+            }))
+        })
     }
 }
 
