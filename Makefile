@@ -6,7 +6,7 @@ VENV := .venv
 VENV_STAMP := $(VENV)/.requirements-installed
 CARGO ?= cargo
 
-.PHONY: build bench test demo lint clean
+.PHONY: build bench test demo lint clean ci-baseline
 
 build: $(VENV_STAMP)
 	$(CARGO) build --release --locked --bin diabench
@@ -19,11 +19,12 @@ $(VENV_STAMP): requirements.txt
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	touch $@
 
-bench: build demo
+bench: build
+	./target/release/diabench bench --suite scenarios/suites/default.toml --out results/default --jobs 2
+	@echo "report: results/default/report.md (machine-readable: report.json, results.csv)"
 
-# Until the benchmark stage lands, the main job is a demo of the loop: generate one
-# validated roundabout scene, run it with SUMO in the loop and DIA extraction, and
-# print what happened (events by kind, labelled frames, timing).
+# A one-scene demo of the loop: generate one validated roundabout scene, run it with SUMO
+# in the loop and DIA extraction, and print what happened (events by kind, timing).
 DEMO := results/demo
 demo:
 	rm -rf $(DEMO) && mkdir -p $(DEMO)
@@ -34,6 +35,14 @@ demo:
 
 test: build
 	$(CARGO) test --release --locked --workspace
+	# The CI gate: the tiny suite against its golden baseline.
+	./target/release/diabench bench --suite scenarios/suites/ci.toml --out target/ci-suite --jobs 2
+	./target/release/diabench check --report target/ci-suite/report.json --baseline scenarios/suites/ci.baseline.json
+
+# Regenerate the CI gate's golden baseline (commit it with the change that moved it).
+ci-baseline: build
+	./target/release/diabench bench --suite scenarios/suites/ci.toml --out target/ci-suite --jobs 2
+	cp target/ci-suite/report.json scenarios/suites/ci.baseline.json
 
 lint: $(VENV_STAMP)
 	$(CARGO) fmt --all -- --check

@@ -1,6 +1,7 @@
 //! The integration tests: one binary, against the real SUMO from the pinned wheels.
 //!
 //! Table of contents:
+//! - `bench`      — the benchmark on the CI suite: 1 vs 2 workers, resume, the gate, errors.
 //! - `model`      — `diabench train` and `score` on real extracted samples; bad inputs.
 //! - `net_parser` — every network shipped with SUMO parses; counts agree with an
 //!   independent reader and with hand counts; broken files give positioned errors.
@@ -14,6 +15,7 @@
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
 //!   positions on every family × regulation; every shipped net builds a map.
 
+mod bench;
 mod bridge;
 mod cli;
 mod extract;

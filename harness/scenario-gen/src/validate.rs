@@ -360,6 +360,8 @@ mod tests {
             departed: 10,
             arrived: 2,
             interactions: 0,
+            running_at_end: 8,
+            stopped_at_end: 7,
             ..RunStats::default()
         };
         let failed: Vec<String> = judge_run(&stats, 5)

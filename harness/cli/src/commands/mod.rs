@@ -4,11 +4,14 @@ use std::process::ExitCode;
 
 use clap::Subcommand;
 
+mod bench;
 mod bench_bridge;
 mod bench_extract;
 mod bench_generate;
 mod bench_map;
 mod bench_model;
+mod bench_scene;
+mod check;
 mod doctor;
 mod extract;
 mod generate;
@@ -46,6 +49,13 @@ pub enum Command {
     BenchExtract(bench_extract::Args),
     /// Score predictors offline on labelled samples (accuracy, NLL, Brier, mixture NLL).
     Score(score::Args),
+    /// The main job: a whole suite with SUMO in the loop → report.json, report.md, results.csv.
+    Bench(bench::Args),
+    /// One scene of a benchmark (a worker process of `bench`).
+    #[command(hide = true)]
+    BenchScene(bench_scene::Args),
+    /// The CI gate: compare a report with a baseline; exit 1 listing what regressed.
+    Check(check::Args),
     /// Train SGN (or an ablation) on labelled samples.
     Train(train::Args),
     /// Benchmark the model: inference graphs/s and training samples/s.
@@ -66,6 +76,9 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::BenchBridge(args) => bench_bridge::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Score(args) => score::run(&args),
+        Command::Bench(args) => bench::run(&args),
+        Command::Check(args) => check::run(&args),
+        Command::BenchScene(args) => bench_scene::run(&args),
         Command::BenchModel(args) => bench_model::run(&args),
         Command::BenchExtract(args) => bench_extract::run(&args),
         Command::Generate(args) => generate::run(&args),

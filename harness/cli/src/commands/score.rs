@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use sgn::baselines::{ConstantVelocity, NearestGap};
 use sgn::{Predictor, SgnPredictor, mixture_log_density};
 
@@ -14,20 +15,30 @@ pub struct Args {
     /// Sample files (binary form).
     #[arg(long, required = true, num_args = 1..)]
     data: Vec<PathBuf>,
-    /// Comma-separated: `sgn:MODEL_DIR`, `cv`, `nearest`.
+    /// Comma-separated: `sgn` (the shipped model), `sgn:MODEL_DIR`, `sgn-nc:DIR`, `sgn-ua:DIR`, `cv`, `nearest`.
     #[arg(long, default_value = "cv,nearest")]
     predictors: String,
 }
 
+/// The zero-shot model shipped in the repository (models/sgn-roundabout).
+pub const SHIPPED_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/sgn-roundabout");
+
 pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
     let mut out: Vec<Box<dyn Predictor>> = Vec::new();
     for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let name = if name == "sgn" {
+            format!("sgn:{SHIPPED_MODEL}")
+        } else {
+            name.to_owned()
+        };
+        let name = name.as_str();
         match name.split_once(':') {
             None if name == "cv" => out.push(Box::new(ConstantVelocity)),
             None if name == "nearest" => out.push(Box::new(NearestGap)),
             Some((kind @ ("sgn" | "sgn-nc" | "sgn-ua"), dir)) => {
                 let dev = device("flex")?;
-                let trained = sgn::training::load(std::path::Path::new(dir), &dev)?;
+                let trained = sgn::training::load(std::path::Path::new(dir), &dev)
+                    .with_context(|| format!("predictor {kind}: cannot load the model"))?;
                 out.push(Box::new(SgnPredictor::new(kind, trained, dev)));
             }
             _ => anyhow::bail!(

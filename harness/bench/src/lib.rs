@@ -1,0 +1,13 @@
+//! bench: scores predictions against labels and reports with run-level uncertainty.
+//!
+//! Every labelled frame gets a [`FrameScore`] per predictor; scores add up into [`Sums`]
+//! per (predictor, regulation, horizon bin, interactive) cell of one scenario run
+//! ([`RunResult`]). Runs are the unit of independence: the report resamples runs, not
+//! frames, for its 95 % intervals ([`report`]), and compares two predictors with a paired
+//! bootstrap of the difference. Metric definitions: DESIGN.md, "Benchmark protocol".
+
+pub mod metrics;
+pub mod report;
+
+pub use metrics::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
+pub use report::{Report, build_report};

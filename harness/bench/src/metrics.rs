@@ -1,0 +1,378 @@
+//! Per-frame scores and their additive sums.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+/// Horizon-to-event bins (s): ≤1, 1–2, 2–3, 3–5, >5.
+pub const HORIZON_BINS: [&str; 5] = ["0-1", "1-2", "2-3", "3-5", "5+"];
+
+pub fn horizon_bin(y_t: f64) -> &'static str {
+    match y_t {
+        t if t <= 1.0 => HORIZON_BINS[0],
+        t if t <= 2.0 => HORIZON_BINS[1],
+        t if t <= 3.0 => HORIZON_BINS[2],
+        t if t <= 5.0 => HORIZON_BINS[3],
+        _ => HORIZON_BINS[4],
+    }
+}
+
+/// One mixture component: (weight, mean, covariance) over (y_s1, y_s2, y_t).
+pub type Component = (f64, [f64; 3], [[f64; 3]; 3]);
+
+/// What scoring one frame needs: the predictor's output and the ground truth.
+#[derive(Debug, Clone)]
+pub struct FrameInput<'a> {
+    pub probs: &'a [f64],
+    /// The true DIA's mixture: (weight, mean, cov).
+    pub mixture: &'a [Component],
+    pub class: usize,
+    pub y: [f64; 3],
+}
+
+/// ECE uses 15 equal-width confidence bins.
+pub const ECE_BINS: usize = 15;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameScore {
+    pub top1: bool,
+    pub top2: bool,
+    pub nll_class: f64,
+    pub brier: f64,
+    pub confidence: f64,
+    /// Most likely mode of the true DIA's mixture minus the truth, (s1, s2, t).
+    pub error: [f64; 3],
+    pub nll_gmm: f64,
+    /// Share of the three dimensions inside the mode's 50 % / 90 % marginal intervals.
+    pub cover50: f64,
+    pub cover90: f64,
+    pub top1_class: usize,
+}
+
+fn log_density(mean: &[f64; 3], cov: &[[f64; 3]; 3], y: [f64; 3]) -> f64 {
+    let s = cov;
+    let l11 = s[0][0].sqrt();
+    let l21 = s[1][0] / l11;
+    let l31 = s[2][0] / l11;
+    let l22 = (s[1][1] - l21 * l21).sqrt();
+    let l32 = (s[2][1] - l31 * l21) / l22;
+    let l33 = (s[2][2] - l31 * l31 - l32 * l32).sqrt();
+    let e = [y[0] - mean[0], y[1] - mean[1], y[2] - mean[2]];
+    let z1 = e[0] / l11;
+    let z2 = (e[1] - l21 * z1) / l22;
+    let z3 = (e[2] - l31 * z1 - l32 * z2) / l33;
+    -0.5 * (z1 * z1 + z2 * z2 + z3 * z3)
+        - (l11 * l22 * l33).ln()
+        - 1.5 * (2.0 * std::f64::consts::PI).ln()
+}
+
+/// NLL values are capped so one degenerate frame cannot dominate a mean.
+const NLL_CAP: f64 = 50.0;
+
+impl FrameScore {
+    pub fn of(input: &FrameInput<'_>) -> Self {
+        let mut order: Vec<usize> = (0..input.probs.len()).collect();
+        order.sort_by(|&a, &b| input.probs[b].total_cmp(&input.probs[a]).then(a.cmp(&b)));
+        let top1_class = order.first().copied().unwrap_or(0);
+        let p_true = input.probs.get(input.class).copied().unwrap_or(0.0);
+        let brier = input
+            .probs
+            .iter()
+            .enumerate()
+            .map(|(k, &q)| (q - if k == input.class { 1.0 } else { 0.0 }).powi(2))
+            .sum();
+        let mode = input.mixture.iter().max_by(|a, b| a.0.total_cmp(&b.0));
+        let (error, cover50, cover90) = match mode {
+            Some((_, mean, cov)) => {
+                let error = [0, 1, 2].map(|d| mean[d] - input.y[d]);
+                let inside = |z: f64| {
+                    (0..3)
+                        .filter(|&d| error[d].abs() <= z * cov[d][d].max(0.0).sqrt())
+                        .count() as f64
+                        / 3.0
+                };
+                (error, inside(0.674_49), inside(1.644_85))
+            }
+            None => ([f64::NAN; 3], 0.0, 0.0),
+        };
+        let terms: Vec<f64> = input
+            .mixture
+            .iter()
+            .map(|(w, m, c)| w.max(1e-300).ln() + log_density(m, c, input.y))
+            .filter(|v| !v.is_nan())
+            .collect();
+        let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let log_p = if max.is_finite() {
+            max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln()
+        } else {
+            f64::NEG_INFINITY
+        };
+        Self {
+            top1: top1_class == input.class,
+            top2: order.iter().take(2).any(|&k| k == input.class),
+            nll_class: (-p_true.max(1e-12).ln()).min(NLL_CAP),
+            brier,
+            confidence: input.probs.get(top1_class).copied().unwrap_or(0.0),
+            error,
+            nll_gmm: (-log_p).min(NLL_CAP),
+            cover50,
+            cover90,
+            top1_class,
+        }
+    }
+}
+
+/// Additive sufficient statistics of a set of frames.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Sums {
+    pub frames: u64,
+    pub top1: f64,
+    pub top2: f64,
+    pub nll_class: f64,
+    pub brier: f64,
+    pub nll_gmm: f64,
+    pub cover50: f64,
+    pub cover90: f64,
+    /// Σ e and Σ e² for (s1, s2, t).
+    pub err: [f64; 3],
+    pub err2: [f64; 3],
+    /// Per confidence bin: (frames, Σ confidence, Σ correct).
+    pub ece: Vec<(f64, f64, f64)>,
+    /// Events with an anticipation time, and its sum (s).
+    pub anticipation_events: f64,
+    pub anticipation_s: f64,
+    /// Consecutive frame pairs of an event, and how often the top-1 DIA changed.
+    pub flip_pairs: f64,
+    pub flips: f64,
+}
+
+impl Sums {
+    pub fn add(&mut self, s: &FrameScore) {
+        if self.ece.is_empty() {
+            self.ece = vec![(0.0, 0.0, 0.0); ECE_BINS];
+        }
+        self.frames += 1;
+        self.top1 += f64::from(u8::from(s.top1));
+        self.top2 += f64::from(u8::from(s.top2));
+        self.nll_class += s.nll_class;
+        self.brier += s.brier;
+        self.nll_gmm += s.nll_gmm;
+        self.cover50 += s.cover50;
+        self.cover90 += s.cover90;
+        for d in 0..3 {
+            if s.error[d].is_finite() {
+                self.err[d] += s.error[d];
+                self.err2[d] += s.error[d] * s.error[d];
+            }
+        }
+        let bin = ((s.confidence * ECE_BINS as f64) as usize).min(ECE_BINS - 1);
+        self.ece[bin].0 += 1.0;
+        self.ece[bin].1 += s.confidence;
+        self.ece[bin].2 += f64::from(u8::from(s.top1));
+    }
+
+    pub fn merge(&mut self, other: &Sums) {
+        if self.ece.is_empty() {
+            self.ece = vec![(0.0, 0.0, 0.0); ECE_BINS];
+        }
+        self.frames += other.frames;
+        self.top1 += other.top1;
+        self.top2 += other.top2;
+        self.nll_class += other.nll_class;
+        self.brier += other.brier;
+        self.nll_gmm += other.nll_gmm;
+        self.cover50 += other.cover50;
+        self.cover90 += other.cover90;
+        for d in 0..3 {
+            self.err[d] += other.err[d];
+            self.err2[d] += other.err2[d];
+        }
+        for (a, b) in self.ece.iter_mut().zip(other.ece.iter()) {
+            a.0 += b.0;
+            a.1 += b.1;
+            a.2 += b.2;
+        }
+        self.anticipation_events += other.anticipation_events;
+        self.anticipation_s += other.anticipation_s;
+        self.flip_pairs += other.flip_pairs;
+        self.flips += other.flips;
+    }
+
+    /// Adds one event's frames in time order: (top-1 correct, top-1 DIA id, frame time),
+    /// with the event time. Anticipation = time before the event from which the top-1
+    /// stays correct (0 if the last frame is wrong); flips = top-1 DIA changes.
+    pub fn add_event(&mut self, frames: &[(bool, String, f64)], event_time: f64) {
+        if frames.is_empty() {
+            return;
+        }
+        let mut from = None;
+        for (k, f) in frames.iter().enumerate().rev() {
+            if f.0 {
+                from = Some(k);
+            } else {
+                break;
+            }
+        }
+        self.anticipation_events += 1.0;
+        self.anticipation_s += from.map_or(0.0, |k| event_time - frames[k].2);
+        for w in frames.windows(2) {
+            self.flip_pairs += 1.0;
+            self.flips += f64::from(u8::from(w[0].1 != w[1].1));
+        }
+    }
+
+    /// The named metric, or NaN when undefined (no frames).
+    pub fn metric(&self, name: &str) -> f64 {
+        let n = self.frames as f64;
+        let mean = |x: f64| if n > 0.0 { x / n } else { f64::NAN };
+        let rmse = |d: usize| mean(self.err2[d]).sqrt();
+        let std = |d: usize| {
+            (mean(self.err2[d]) - mean(self.err[d]).powi(2))
+                .max(0.0)
+                .sqrt()
+        };
+        match name {
+            "accuracy" => mean(self.top1),
+            "top2_accuracy" => mean(self.top2),
+            "nll_class" => mean(self.nll_class),
+            "brier" => mean(self.brier),
+            "ece" => {
+                if n == 0.0 {
+                    return f64::NAN;
+                }
+                self.ece
+                    .iter()
+                    .filter(|b| b.0 > 0.0)
+                    .map(|(c, conf, ok)| (c / n) * (conf / c - ok / c).abs())
+                    .sum()
+            }
+            "rmse_s1" => rmse(0),
+            "rmse_s2" => rmse(1),
+            "rmse_t" => rmse(2),
+            "std_s1" => std(0),
+            "std_s2" => std(1),
+            "std_t" => std(2),
+            "nll_gmm" => mean(self.nll_gmm),
+            "coverage_50" => mean(self.cover50),
+            "coverage_90" => mean(self.cover90),
+            "anticipation_s" => {
+                if self.anticipation_events > 0.0 {
+                    self.anticipation_s / self.anticipation_events
+                } else {
+                    f64::NAN
+                }
+            }
+            "flip_rate" => {
+                if self.flip_pairs > 0.0 {
+                    self.flips / self.flip_pairs
+                } else {
+                    f64::NAN
+                }
+            }
+            _ => f64::NAN,
+        }
+    }
+}
+
+pub const METRICS: [&str; 16] = [
+    "accuracy",
+    "top2_accuracy",
+    "nll_class",
+    "brier",
+    "ece",
+    "rmse_t",
+    "std_t",
+    "rmse_s1",
+    "std_s1",
+    "rmse_s2",
+    "std_s2",
+    "nll_gmm",
+    "coverage_50",
+    "coverage_90",
+    "anticipation_s",
+    "flip_rate",
+];
+
+/// A cell of a run's results.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Cell {
+    pub predictor: String,
+    pub regulation: String,
+    pub horizon: String,
+    /// Frames with two or more candidate DIAs.
+    pub interactive: bool,
+}
+
+/// Everything one scenario run contributes to a report (one file per run).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    pub scene: String,
+    /// The report's family label (the suite set's name).
+    pub family: String,
+    pub regulation: String,
+    pub cells: Vec<(Cell, Sums)>,
+    pub events: u64,
+    pub frames: u64,
+    pub dropped_frames: u64,
+    pub collisions: u64,
+    pub teleports: u64,
+    /// Seconds spent per stage, and per-step wall times (ms) summarised.
+    pub timing: BTreeMap<String, f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn unit() -> [[f64; 3]; 3] {
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    }
+
+    #[test]
+    fn a_frame_score_has_known_values() {
+        let mix = [(1.0, [1.0, 2.0, 3.0], unit())];
+        let s = FrameScore::of(&FrameInput {
+            probs: &[0.2, 0.5, 0.3],
+            mixture: &mix,
+            class: 2,
+            y: [1.0, 2.5, 3.0],
+        });
+        assert!(!s.top1 && s.top2);
+        assert!((s.nll_class + 0.3f64.ln()).abs() < 1e-12);
+        assert!((s.brier - (0.04 + 0.25 + 0.49)).abs() < 1e-12);
+        assert_eq!(s.error, [0.0, -0.5, 0.0]);
+        assert!((s.cover50 - 1.0).abs() < 1e-12, "0.5 < 0.674 σ");
+        let expected = 0.5 * 0.25 + 1.5 * (2.0 * std::f64::consts::PI).ln();
+        assert!((s.nll_gmm - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sums_give_accuracy_rmse_ece_anticipation_and_flips() {
+        let mix = [(1.0, [0.0, 0.0, 0.0], unit())];
+        let mut sums = Sums::default();
+        for (probs, class, y) in [([0.9, 0.1], 0, 1.0), ([0.6, 0.4], 1, -1.0)] {
+            sums.add(&FrameScore::of(&FrameInput {
+                probs: &probs,
+                mixture: &mix,
+                class,
+                y: [y, 0.0, 0.0],
+            }));
+        }
+        assert_eq!(sums.metric("accuracy"), 0.5);
+        assert_eq!(sums.metric("rmse_s1"), 1.0);
+        assert_eq!(sums.metric("std_s1"), 1.0);
+        // Bins: 0.9 (correct) and 0.6 (wrong): ECE = ½·|0.9 − 1| + ½·|0.6 − 0| = 0.35.
+        assert!((sums.metric("ece") - 0.35).abs() < 1e-12);
+        sums.add_event(
+            &[
+                (false, "a".into(), 1.0),
+                (true, "b".into(), 2.0),
+                (true, "b".into(), 3.0),
+            ],
+            4.0,
+        );
+        assert_eq!(sums.metric("anticipation_s"), 2.0);
+        assert_eq!(sums.metric("flip_rate"), 0.5);
+        assert!(Sums::default().metric("accuracy").is_nan());
+    }
+}

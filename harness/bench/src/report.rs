@@ -1,0 +1,538 @@
+//! Aggregation over runs with seeded run-bootstrap CIs, paired comparisons, and the
+//! report.json / report.md renderings.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use crate::metrics::{METRICS, RunResult, Sums};
+
+/// Bootstrap resamples per interval.
+pub const RESAMPLES: usize = 1000;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct MetricValue {
+    pub value: f64,
+    pub ci: [f64; 2],
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Counts {
+    pub runs: u64,
+    pub events: u64,
+    pub frames: u64,
+    pub dropped_frames: u64,
+    pub collisions: u64,
+    pub teleports: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub predictor: String,
+    pub family: String,
+    pub regulation: String,
+    pub horizon: String,
+    pub counts: Counts,
+    /// Over interactive frames (≥ 2 candidates), except `accuracy_all_frames`.
+    pub metrics: BTreeMap<String, MetricValue>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    pub family: String,
+    pub metric: String,
+    pub a: String,
+    pub b: String,
+    /// a − b, with a paired run-bootstrap interval.
+    pub difference: MetricValue,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    pub suite: String,
+    pub seed: u64,
+    pub versions: BTreeMap<String, String>,
+    pub config: serde_json::Value,
+    pub results: Vec<Row>,
+    pub comparisons: Vec<Comparison>,
+    pub failed_runs: Vec<String>,
+    pub timing: BTreeMap<String, f64>,
+}
+
+fn cell_sums(
+    run: &RunResult,
+    predictor: &str,
+    regulation: &str,
+    horizon: &str,
+    interactive: Option<bool>,
+) -> Sums {
+    let mut s = Sums::default();
+    for (cell, sums) in &run.cells {
+        if cell.predictor == predictor
+            && (regulation == "all" || cell.regulation == regulation)
+            && (horizon == "all" || cell.horizon == horizon)
+            && interactive.is_none_or(|i| cell.interactive == i)
+        {
+            s.merge(sums);
+        }
+    }
+    s
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() as f64 - 1.0) * q).round() as usize]
+}
+
+fn seed_for(base: u64, key: &str) -> u64 {
+    key.bytes().fold(base ^ 0x9e37_79b9_7f4a_7c15, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// Value and 95 % interval of `metric` over runs, resampling runs with replacement.
+fn bootstrap(per_run: &[Sums], metric: impl Fn(&Sums) -> f64, seed: u64) -> MetricValue {
+    let mut total = Sums::default();
+    for s in per_run {
+        total.merge(s);
+    }
+    let value = metric(&total);
+    if per_run.len() < 2 || !value.is_finite() {
+        return MetricValue {
+            value,
+            ci: [value, value],
+        };
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut draws: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let mut s = Sums::default();
+            for _ in 0..per_run.len() {
+                s.merge(&per_run[rng.random_range(0..per_run.len())]);
+            }
+            metric(&s)
+        })
+        .filter(|v| v.is_finite())
+        .collect();
+    draws.sort_by(f64::total_cmp);
+    MetricValue {
+        value,
+        ci: [percentile(&draws, 0.025), percentile(&draws, 0.975)],
+    }
+}
+
+/// Paired bootstrap of metric(a) − metric(b) over the same resampled runs.
+fn paired(a: &[Sums], b: &[Sums], metric: &str, seed: u64) -> MetricValue {
+    let total = |xs: &[Sums]| {
+        let mut s = Sums::default();
+        xs.iter().for_each(|x| s.merge(x));
+        s
+    };
+    let value = total(a).metric(metric) - total(b).metric(metric);
+    if a.len() < 2 || !value.is_finite() {
+        return MetricValue {
+            value,
+            ci: [value, value],
+        };
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut draws: Vec<f64> = (0..RESAMPLES)
+        .map(|_| {
+            let (mut sa, mut sb) = (Sums::default(), Sums::default());
+            for _ in 0..a.len() {
+                let k = rng.random_range(0..a.len());
+                sa.merge(&a[k]);
+                sb.merge(&b[k]);
+            }
+            sa.metric(metric) - sb.metric(metric)
+        })
+        .filter(|v| v.is_finite())
+        .collect();
+    draws.sort_by(f64::total_cmp);
+    MetricValue {
+        value,
+        ci: [percentile(&draws, 0.025), percentile(&draws, 0.975)],
+    }
+}
+
+fn counts(runs: &[&RunResult], regulation: &str, frames: u64) -> Counts {
+    let chosen: Vec<&&RunResult> = runs
+        .iter()
+        .filter(|r| regulation == "all" || r.regulation == regulation)
+        .collect();
+    Counts {
+        runs: chosen.len() as u64,
+        events: chosen.iter().map(|r| r.events).sum(),
+        frames,
+        dropped_frames: chosen.iter().map(|r| r.dropped_frames).sum(),
+        collisions: chosen.iter().map(|r| r.collisions).sum(),
+        teleports: chosen.iter().map(|r| r.teleports).sum(),
+    }
+}
+
+/// Builds every row: predictor × family × regulation (+ all) × horizon (+ all), plus
+/// `all` (micro) and `macro` family rows, and SGN-vs-baseline comparisons.
+pub fn build_report(
+    suite: &str,
+    seed: u64,
+    runs: &[RunResult],
+    predictors: &[String],
+    versions: BTreeMap<String, String>,
+    config: serde_json::Value,
+    failed: Vec<String>,
+) -> Report {
+    let families: BTreeSet<&str> = runs.iter().map(|r| r.family.as_str()).collect();
+    let mut results = Vec::new();
+    let mut comparisons = Vec::new();
+    for family in families.iter().copied().chain(["all"]) {
+        let fam_runs: Vec<&RunResult> = runs
+            .iter()
+            .filter(|r| family == "all" || r.family == family)
+            .collect();
+        let regulations: BTreeSet<&str> = fam_runs.iter().map(|r| r.regulation.as_str()).collect();
+        for predictor in predictors {
+            for regulation in std::iter::once("all").chain(regulations.iter().copied()) {
+                for horizon in std::iter::once("all").chain(crate::metrics::HORIZON_BINS) {
+                    let per_run: Vec<Sums> = fam_runs
+                        .iter()
+                        .filter(|r| regulation == "all" || r.regulation == regulation)
+                        .map(|r| cell_sums(r, predictor, regulation, horizon, Some(true)))
+                        .collect();
+                    let frames: u64 = per_run.iter().map(|s| s.frames).sum();
+                    if frames == 0 {
+                        continue;
+                    }
+                    let key = format!("{predictor}|{family}|{regulation}|{horizon}");
+                    let mut metrics = BTreeMap::new();
+                    for (i, name) in METRICS.iter().enumerate() {
+                        metrics.insert(
+                            (*name).to_owned(),
+                            bootstrap(
+                                &per_run,
+                                |s| s.metric(name),
+                                seed_for(seed, &format!("{key}|{i}")),
+                            ),
+                        );
+                    }
+                    let all_frames: Vec<Sums> = fam_runs
+                        .iter()
+                        .filter(|r| regulation == "all" || r.regulation == regulation)
+                        .map(|r| cell_sums(r, predictor, regulation, horizon, None))
+                        .collect();
+                    metrics.insert(
+                        "accuracy_all_frames".into(),
+                        bootstrap(
+                            &all_frames,
+                            |s| s.metric("accuracy"),
+                            seed_for(seed, &format!("{key}|all")),
+                        ),
+                    );
+                    results.push(Row {
+                        predictor: predictor.clone(),
+                        family: family.to_owned(),
+                        regulation: regulation.to_owned(),
+                        horizon: horizon.to_owned(),
+                        counts: counts(&fam_runs, regulation, frames),
+                        metrics,
+                    });
+                }
+            }
+        }
+        // Paired comparisons of the first predictor (the SGN when present) with the others.
+        if let Some(first) = predictors.first() {
+            let a: Vec<Sums> = fam_runs
+                .iter()
+                .map(|r| cell_sums(r, first, "all", "all", Some(true)))
+                .collect();
+            for other in predictors.iter().skip(1) {
+                let b: Vec<Sums> = fam_runs
+                    .iter()
+                    .map(|r| cell_sums(r, other, "all", "all", Some(true)))
+                    .collect();
+                for metric in ["accuracy", "nll_class"] {
+                    comparisons.push(Comparison {
+                        family: family.to_owned(),
+                        metric: metric.into(),
+                        a: first.clone(),
+                        b: other.clone(),
+                        difference: paired(
+                            &a,
+                            &b,
+                            metric,
+                            seed_for(seed, &format!("cmp|{family}|{other}|{metric}")),
+                        ),
+                    });
+                }
+            }
+        }
+    }
+    // Macro average over families (each family weighs the same), all regulations/horizons.
+    for predictor in predictors {
+        let rows: Vec<&Row> = results
+            .iter()
+            .filter(|r| {
+                &r.predictor == predictor
+                    && r.family != "all"
+                    && r.regulation == "all"
+                    && r.horizon == "all"
+            })
+            .collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let mut metrics = BTreeMap::new();
+        for name in METRICS.iter().copied().chain(["accuracy_all_frames"]) {
+            let vals: Vec<f64> = rows
+                .iter()
+                .filter_map(|r| r.metrics.get(name))
+                .map(|m| m.value)
+                .filter(|v| v.is_finite())
+                .collect();
+            let lo: Vec<f64> = rows
+                .iter()
+                .filter_map(|r| r.metrics.get(name))
+                .map(|m| m.ci[0])
+                .filter(|v| v.is_finite())
+                .collect();
+            let hi: Vec<f64> = rows
+                .iter()
+                .filter_map(|r| r.metrics.get(name))
+                .map(|m| m.ci[1])
+                .filter(|v| v.is_finite())
+                .collect();
+            let mean = |v: &[f64]| {
+                if v.is_empty() {
+                    f64::NAN
+                } else {
+                    v.iter().sum::<f64>() / v.len() as f64
+                }
+            };
+            // The mean of the family intervals' ends: a conservative, not a resampled, band.
+            metrics.insert(
+                name.to_owned(),
+                MetricValue {
+                    value: mean(&vals),
+                    ci: [mean(&lo), mean(&hi)],
+                },
+            );
+        }
+        let mut c = Counts::default();
+        for r in &rows {
+            c.runs += r.counts.runs;
+            c.events += r.counts.events;
+            c.frames += r.counts.frames;
+            c.dropped_frames += r.counts.dropped_frames;
+            c.collisions += r.counts.collisions;
+            c.teleports += r.counts.teleports;
+        }
+        results.push(Row {
+            predictor: predictor.clone(),
+            family: "macro".into(),
+            regulation: "all".into(),
+            horizon: "all".into(),
+            counts: c,
+            metrics,
+        });
+    }
+    let mut timing = BTreeMap::new();
+    for r in runs {
+        for (k, v) in &r.timing {
+            *timing.entry(k.clone()).or_insert(0.0) += v;
+        }
+    }
+    Report {
+        suite: suite.to_owned(),
+        seed,
+        versions,
+        config,
+        results,
+        comparisons,
+        failed_runs: failed,
+        timing,
+    }
+}
+
+fn fmt(m: Option<&MetricValue>) -> String {
+    match m {
+        Some(m) if m.value.is_finite() => {
+            format!("{:.3} [{:.3}, {:.3}]", m.value, m.ci[0], m.ci[1])
+        }
+        _ => "–".into(),
+    }
+}
+
+impl Report {
+    fn row(&self, predictor: &str, family: &str, regulation: &str, horizon: &str) -> Option<&Row> {
+        self.results.iter().find(|r| {
+            r.predictor == predictor
+                && r.family == family
+                && r.regulation == regulation
+                && r.horizon == horizon
+        })
+    }
+
+    /// The human-readable report: tables like the paper's Table III and the transfer
+    /// table, a per-regulation stress table, accuracy by horizon, and a short reading.
+    pub fn markdown(&self) -> String {
+        let mut out = String::new();
+        let predictors: Vec<String> = {
+            let mut seen = Vec::new();
+            for r in &self.results {
+                if !seen.contains(&r.predictor) {
+                    seen.push(r.predictor.clone());
+                }
+            }
+            seen
+        };
+        let families: Vec<String> = {
+            let mut seen = Vec::new();
+            for r in &self.results {
+                if r.family != "all" && r.family != "macro" && !seen.contains(&r.family) {
+                    seen.push(r.family.clone());
+                }
+            }
+            seen
+        };
+        let _ = writeln!(
+            out,
+            "# diabench report — suite `{}` (seed {})\n",
+            self.suite, self.seed
+        );
+        let _ = writeln!(
+            out,
+            "Values are over interactive frames (≥ 2 candidate DIAs) unless named otherwise; brackets are 95 % intervals from a seeded bootstrap over scenario runs ({RESAMPLES} resamples).\n"
+        );
+        let _ = writeln!(out, "## Zero-shot results by family\n");
+        let _ = writeln!(
+            out,
+            "| family | predictor | runs | events | frames | accuracy | top-2 | NLL class | Brier | ECE | RMSE t (s) | NLL mixture | anticipation (s) | flip rate |"
+        );
+        let _ = writeln!(
+            out,
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        );
+        for family in families.iter().map(String::as_str).chain(["all", "macro"]) {
+            for p in &predictors {
+                if let Some(r) = self.row(p, family, "all", "all") {
+                    let m = |k: &str| fmt(r.metrics.get(k));
+                    let _ = writeln!(
+                        out,
+                        "| {family} | {p} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                        r.counts.runs,
+                        r.counts.events,
+                        r.counts.frames,
+                        m("accuracy"),
+                        m("top2_accuracy"),
+                        m("nll_class"),
+                        m("brier"),
+                        m("ece"),
+                        m("rmse_t"),
+                        m("nll_gmm"),
+                        m("anticipation_s"),
+                        m("flip_rate")
+                    );
+                }
+            }
+        }
+        let _ = writeln!(out, "\n## Regulation stress table (accuracy)\n");
+        let _ = writeln!(out, "| family | regulation | {} |", predictors.join(" | "));
+        let _ = writeln!(out, "|---|---|{}", "---|".repeat(predictors.len()));
+        for family in &families {
+            let regs: BTreeSet<&str> = self
+                .results
+                .iter()
+                .filter(|r| &r.family == family && r.regulation != "all")
+                .map(|r| r.regulation.as_str())
+                .collect();
+            for reg in regs {
+                let cells: Vec<String> = predictors
+                    .iter()
+                    .map(|p| {
+                        fmt(self
+                            .row(p, family, reg, "all")
+                            .and_then(|r| r.metrics.get("accuracy")))
+                    })
+                    .collect();
+                let _ = writeln!(out, "| {family} | {reg} | {} |", cells.join(" | "));
+            }
+        }
+        let _ = writeln!(out, "\n## Accuracy by horizon to the event\n");
+        let _ = writeln!(
+            out,
+            "| family | predictor | {} |",
+            crate::metrics::HORIZON_BINS
+                .map(|h| format!("{h} s"))
+                .join(" | ")
+        );
+        let _ = writeln!(
+            out,
+            "|---|---|{}",
+            "---|".repeat(crate::metrics::HORIZON_BINS.len())
+        );
+        for family in families.iter().map(String::as_str).chain(["all"]) {
+            for p in &predictors {
+                let cells: Vec<String> = crate::metrics::HORIZON_BINS
+                    .iter()
+                    .map(|h| {
+                        self.row(p, family, "all", h)
+                            .and_then(|r| r.metrics.get("accuracy"))
+                            .map_or("–".into(), |m| format!("{:.3}", m.value))
+                    })
+                    .collect();
+                let _ = writeln!(out, "| {family} | {p} | {} |", cells.join(" | "));
+            }
+        }
+        if !self.comparisons.is_empty() {
+            let _ = writeln!(
+                out,
+                "\n## Paired comparisons (difference a − b, paired run bootstrap)\n"
+            );
+            let _ = writeln!(out, "| family | metric | a | b | a − b |");
+            let _ = writeln!(out, "|---|---|---|---|---|");
+            for c in &self.comparisons {
+                let _ = writeln!(
+                    out,
+                    "| {} | {} | {} | {} | {} |",
+                    c.family,
+                    c.metric,
+                    c.a,
+                    c.b,
+                    fmt(Some(&c.difference))
+                );
+            }
+        }
+        let _ = writeln!(out, "\n## Reading\n");
+        for c in self
+            .comparisons
+            .iter()
+            .filter(|c| c.metric == "accuracy" && c.family != "all")
+        {
+            let d = &c.difference;
+            let verdict = if d.ci[0] > 0.0 {
+                "better, and the interval excludes zero"
+            } else if d.ci[1] < 0.0 {
+                "worse, and the interval excludes zero"
+            } else {
+                "not distinguishable at this sample size (the interval contains zero)"
+            };
+            let _ = writeln!(
+                out,
+                "- {}: {} is {verdict} than {} on top-1 accuracy ({:+.3} [{:+.3}, {:+.3}]).",
+                c.family, c.a, c.b, d.value, d.ci[0], d.ci[1]
+            );
+        }
+        if !self.failed_runs.is_empty() {
+            let _ = writeln!(
+                out,
+                "\nFailed runs (excluded): {}",
+                self.failed_runs.join(", ")
+            );
+        }
+        out
+    }
+}

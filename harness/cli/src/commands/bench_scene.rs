@@ -1,0 +1,188 @@
+//! `diabench bench-scene` (a worker; `diabench bench` starts one per scene): one scene in
+//! the loop with every predictor asked about every frame each step — before the outcome
+//! exists — and scored when the labels arrive. Writes one RunResult JSON atomically.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use bench::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
+use extract::{ExtractConfig, Frame};
+use sgn::{Graph, Prediction};
+
+use crate::atomic::write_atomic;
+use crate::scene_loop;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[arg(long)]
+    scenario: PathBuf,
+    /// The family label in the report (the suite set).
+    #[arg(long)]
+    family: String,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value = "sgn,cv,nearest")]
+    predictors: String,
+    #[arg(long, default_value_t = 3600.0)]
+    end: f64,
+}
+
+/// The model's view of a frame: nodes × history × features, f32.
+pub fn graph_of(frame: &Frame) -> Graph {
+    Graph {
+        nodes: frame.dias.len(),
+        history: frame.history.first().map_or(1, Vec::len),
+        features_per_step: extract::FEATURE_NAMES.len(),
+        features: frame
+            .history
+            .iter()
+            .flatten()
+            .flatten()
+            .map(|&x| x as f32)
+            .collect(),
+    }
+}
+
+/// An event: (ego, event time bits).
+type EventKey = (u32, u64);
+/// A labelled frame of an event: (index in the step's labels, predictor, frame time).
+type EventFrame = (usize, usize, f64);
+
+fn frame_key(frame: &Frame) -> (u32, i64) {
+    (frame.vehicle, (frame.time * 10.0).round() as i64)
+}
+
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let predictors = super::score::predictors(&args.predictors)?;
+    let names: Vec<String> = predictors.iter().map(|p| p.name().to_owned()).collect();
+    let scene = scene_loop::open(&args.scenario)?;
+    let config = ExtractConfig::default();
+    let mut stored: HashMap<(u32, i64), Vec<Prediction>> = HashMap::new();
+    let mut cells: HashMap<Cell, Sums> = HashMap::new();
+    let mut events = 0u64;
+    let mut frames_scored = 0u64;
+    let mut predict_s = 0.0;
+    let (timing, counts, extractor) = scene_loop::run(&scene, args.end, None, config, |_, out| {
+        let t0 = Instant::now();
+        if !out.frames.is_empty() {
+            let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
+            let per_predictor: Vec<Vec<Prediction>> =
+                predictors.iter().map(|p| p.predict(&graphs)).collect();
+            for (k, frame) in out.frames.iter().enumerate() {
+                stored.insert(
+                    frame_key(frame),
+                    per_predictor.iter().map(|v| v[k].clone()).collect(),
+                );
+            }
+        }
+        predict_s += t0.elapsed().as_secs_f64();
+        events += out.events.len() as u64;
+        // Group the labelled frames of each event (for anticipation and flips).
+        let mut by_event: Vec<(EventKey, Vec<EventFrame>)> = Vec::new();
+        for (i, lf) in out.labelled.iter().enumerate() {
+            let Some(preds) = stored.get(&frame_key(&lf.frame)) else {
+                continue;
+            };
+            frames_scored += 1;
+            let y = [lf.label.y_s1, lf.label.y_s2, lf.label.y_t];
+            for (p, pred) in preds.iter().enumerate() {
+                let mixture: Vec<bench::metrics::Component> = pred.mixtures[lf.label.class]
+                    .iter()
+                    .map(|g| (g.weight, g.mean, g.cov))
+                    .collect();
+                let score = FrameScore::of(&FrameInput {
+                    probs: &pred.probs,
+                    mixture: &mixture,
+                    class: lf.label.class,
+                    y,
+                });
+                let cell = Cell {
+                    predictor: names[p].clone(),
+                    regulation: scene.regulation.clone(),
+                    horizon: horizon_bin(lf.label.y_t).to_owned(),
+                    interactive: lf.frame.is_interactive(),
+                };
+                cells.entry(cell).or_default().add(&score);
+                let key = (lf.frame.vehicle, lf.label.event_time.to_bits());
+                match by_event.iter_mut().find(|(k, _)| *k == key) {
+                    Some((_, list)) => list.push((i, p, lf.frame.time)),
+                    None => by_event.push((key, vec![(i, p, lf.frame.time)])),
+                }
+            }
+        }
+        for ((_, event_bits), list) in &by_event {
+            for (p, name) in names.iter().enumerate() {
+                let mut seq: Vec<(bool, String, f64, bool)> = list
+                    .iter()
+                    .filter(|(_, q, _)| *q == p)
+                    .filter_map(|&(i, _, t)| {
+                        let lf = &out.labelled[i];
+                        let pred = &stored.get(&frame_key(&lf.frame))?[p];
+                        let top = (0..pred.probs.len())
+                            .max_by(|&a, &b| {
+                                pred.probs[a].total_cmp(&pred.probs[b]).then(b.cmp(&a))
+                            })
+                            .unwrap_or(0);
+                        Some((
+                            top == lf.label.class,
+                            format!("{:?}", lf.frame.dias[top].key),
+                            t,
+                            lf.frame.is_interactive(),
+                        ))
+                    })
+                    .collect();
+                seq.sort_by(|a, b| a.2.total_cmp(&b.2));
+                if let Some(first) = seq.first() {
+                    let cell = Cell {
+                        predictor: name.clone(),
+                        regulation: scene.regulation.clone(),
+                        horizon: "event".into(),
+                        interactive: first.3,
+                    };
+                    let frames: Vec<(bool, String, f64)> =
+                        seq.into_iter().map(|(a, b, c, _)| (a, b, c)).collect();
+                    cells
+                        .entry(cell)
+                        .or_default()
+                        .add_event(&frames, f64::from_bits(*event_bits));
+                }
+            }
+        }
+        // Frames older than T_max can no longer be labelled.
+        let horizon = ((out.frames.first().map_or(0.0, |f| f.time) - config.t_max - 1.0) * 10.0)
+            .round() as i64;
+        stored.retain(|(_, t), _| *t >= horizon);
+        Ok(())
+    })?;
+    let mut cells: Vec<(Cell, Sums)> = cells.into_iter().collect();
+    cells.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut timing_map = std::collections::BTreeMap::new();
+    for (k, v) in [
+        ("sumo_step_s", timing.sumo_step_s),
+        ("state_read_s", timing.state_read_s),
+        ("extraction_s", timing.extraction_s),
+        ("prediction_and_scoring_s", timing.consumer_s),
+        ("prediction_s", predict_s),
+        ("wall_s", timing.wall_s),
+        ("simulated_s", timing.simulated_s),
+        ("steps", timing.steps as f64),
+    ] {
+        timing_map.insert(k.to_owned(), v);
+    }
+    let result = RunResult {
+        scene: scene.id.clone(),
+        family: args.family.clone(),
+        regulation: scene.regulation.clone(),
+        cells,
+        events,
+        frames: frames_scored,
+        dropped_frames: extractor.dropped().values().sum(),
+        collisions: counts.collisions,
+        teleports: counts.teleports,
+        timing: timing_map,
+    };
+    write_atomic(&args.out, serde_json::to_string(&result)?.as_bytes())?;
+    Ok(ExitCode::SUCCESS)
+}
