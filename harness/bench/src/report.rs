@@ -345,6 +345,27 @@ pub fn build_report(
             *timing.entry(k.clone()).or_insert(0.0) += v;
         }
     }
+    // Percentiles do not add: report their mean over runs; and the in-the-loop ratio.
+    let n = runs.len().max(1) as f64;
+    for k in ["step_p50_ms", "step_p99_ms"] {
+        if let Some(v) = timing.get_mut(k) {
+            *v /= n;
+        }
+    }
+    if let (Some(wall), Some(plain)) = (
+        timing.get("wall_s").copied(),
+        timing.get("plain_sumo_wall_s").copied(),
+    ) && plain > 0.0
+    {
+        timing.insert("ratio_to_plain_sumo".into(), wall / plain);
+    }
+    if let (Some(sim), Some(wall)) = (
+        timing.get("simulated_s").copied(),
+        timing.get("wall_s").copied(),
+    ) && wall > 0.0
+    {
+        timing.insert("real_time_factor".into(), sim / wall);
+    }
     Report {
         suite: suite.to_owned(),
         seed,
@@ -525,6 +546,12 @@ impl Report {
                 "- {}: {} is {verdict} than {} on top-1 accuracy ({:+.3} [{:+.3}, {:+.3}]).",
                 c.family, c.a, c.b, d.value, d.ci[0], d.ci[1]
             );
+        }
+        let _ = writeln!(out, "\n## Timing\n");
+        let _ = writeln!(out, "| what | value |");
+        let _ = writeln!(out, "|---|---|");
+        for (k, v) in &self.timing {
+            let _ = writeln!(out, "| {k} | {v:.3} |");
         }
         if !self.failed_runs.is_empty() {
             let _ = writeln!(

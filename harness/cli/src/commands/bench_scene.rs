@@ -29,6 +29,24 @@ pub struct Args {
     end: f64,
 }
 
+/// Wall time of the plain `sumo` binary simulating the same scene for the same time
+/// (the baseline of the in-the-loop speed target).
+fn plain_sumo_wall(input: &sumo_bridge::SimInput, end: f64) -> anyhow::Result<f64> {
+    let install = sim_api::install::SumoInstall::locate()?;
+    let options = sumo_bridge::StartOptions::new(input.clone());
+    let args = options.to_args();
+    let started = Instant::now();
+    let status = std::process::Command::new(install.sumo_binary())
+        .args(&args[1..])
+        .args(["--end", &format!("{end}")])
+        .env("SUMO_HOME", install.sumo_home())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()?;
+    anyhow::ensure!(status.success(), "the plain sumo run failed ({status})");
+    Ok(started.elapsed().as_secs_f64())
+}
+
 /// The model's view of a frame: nodes × history × features, f32.
 pub fn graph_of(frame: &Frame) -> Graph {
     Graph {
@@ -156,6 +174,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         stored.retain(|(_, t), _| *t >= horizon);
         Ok(())
     })?;
+    let plain_sumo_s = plain_sumo_wall(&scene.input, timing.simulated_s)?;
     let mut cells: Vec<(Cell, Sums)> = cells.into_iter().collect();
     cells.sort_by(|a, b| a.0.cmp(&b.0));
     let mut timing_map = std::collections::BTreeMap::new();
@@ -168,6 +187,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         ("wall_s", timing.wall_s),
         ("simulated_s", timing.simulated_s),
         ("steps", timing.steps as f64),
+        ("step_p50_ms", timing.step_p50_ms),
+        ("step_p99_ms", timing.step_p99_ms),
+        ("plain_sumo_wall_s", plain_sumo_s),
     ] {
         timing_map.insert(k.to_owned(), v);
     }
