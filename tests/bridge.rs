@@ -186,3 +186,44 @@ fn dropping_a_session_frees_the_slot() {
         .close()
         .expect("close");
 }
+
+#[test]
+fn a_session_that_failed_refuses_further_steps() {
+    let _sumo = support::sumo_lock();
+    // SUMO reads route files ahead in 200 s chunks (it stops at the first departure past
+    // the chunk), so a bad route departing at 400 s behind one at 300 s fails a step.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let routes = dir.path().join("late.rou.xml");
+    std::fs::write(
+        &routes,
+        r#"<routes><vType id="car"/><vehicle id="ok" type="car" depart="0"><route edges="WC CE"/></vehicle><vehicle id="ok2" type="car" depart="300"><route edges="WC CE"/></vehicle><vehicle id="bad" type="car" depart="400"><route edges="WC NOPE"/></vehicle></routes>"#,
+    )
+    .expect("write");
+    let options = StartOptions::new(SimInput::NetRoutes {
+        net: support::fixture("t_priority_stop/scene.net.xml"),
+        routes: vec![routes],
+    });
+    let mut session = SumoSession::start(&options).expect("the first chunk is fine");
+    let mut failure = None;
+    for _ in 0..5000 {
+        if let Err(e) = session.step() {
+            failure = Some(e);
+            break;
+        }
+    }
+    let failure = failure.expect("the late bad route fails a step");
+    assert!(
+        matches!(&failure, BridgeError::Sumo { message, .. } if message.contains("NOPE")),
+        "{failure}"
+    );
+    let again = session
+        .step()
+        .map(|_| ())
+        .expect_err("a failed session cannot step");
+    assert!(matches!(again, BridgeError::Failed(_)), "{again}");
+    drop(session);
+    SumoSession::start(&t_scene())
+        .expect("a fresh start works")
+        .close()
+        .expect("close");
+}
