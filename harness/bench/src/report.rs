@@ -95,27 +95,30 @@ fn seed_for(base: u64, key: &str) -> u64 {
     })
 }
 
-/// Value and 95 % interval of `metric` over runs, resampling runs with replacement.
-fn bootstrap(per_run: &[Sums], metric: impl Fn(&Sums) -> f64, seed: u64) -> MetricValue {
-    let mut total = Sums::default();
-    for s in per_run {
-        total.merge(s);
+fn total(runs: &[Sums], picks: impl Iterator<Item = usize>) -> Sums {
+    let mut s = Sums::default();
+    for k in picks {
+        s.merge(&runs[k]);
     }
-    let value = metric(&total);
-    if per_run.len() < 2 || !value.is_finite() {
+    s
+}
+
+/// A 95 % interval of `stat` over `n` runs resampled with replacement (seeded); `stat`
+/// gets the indices of one resample. Fewer than two runs give a zero-width interval.
+fn resampled(n: usize, seed: u64, stat: impl Fn(&[usize]) -> f64) -> MetricValue {
+    let value = stat(&(0..n).collect::<Vec<_>>());
+    if n < 2 || !value.is_finite() {
         return MetricValue {
             value,
             ci: [value, value],
         };
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut picks = vec![0usize; n];
     let mut draws: Vec<f64> = (0..RESAMPLES)
         .map(|_| {
-            let mut s = Sums::default();
-            for _ in 0..per_run.len() {
-                s.merge(&per_run[rng.random_range(0..per_run.len())]);
-            }
-            metric(&s)
+            picks.iter_mut().for_each(|p| *p = rng.random_range(0..n));
+            stat(&picks)
         })
         .filter(|v| v.is_finite())
         .collect();
@@ -126,38 +129,18 @@ fn bootstrap(per_run: &[Sums], metric: impl Fn(&Sums) -> f64, seed: u64) -> Metr
     }
 }
 
+/// Value and interval of `metric` over runs.
+fn bootstrap(per_run: &[Sums], metric: impl Fn(&Sums) -> f64, seed: u64) -> MetricValue {
+    resampled(per_run.len(), seed, |ix| {
+        metric(&total(per_run, ix.iter().copied()))
+    })
+}
+
 /// Paired bootstrap of metric(a) − metric(b) over the same resampled runs.
 fn paired(a: &[Sums], b: &[Sums], metric: &str, seed: u64) -> MetricValue {
-    let total = |xs: &[Sums]| {
-        let mut s = Sums::default();
-        xs.iter().for_each(|x| s.merge(x));
-        s
-    };
-    let value = total(a).metric(metric) - total(b).metric(metric);
-    if a.len() < 2 || !value.is_finite() {
-        return MetricValue {
-            value,
-            ci: [value, value],
-        };
-    }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut draws: Vec<f64> = (0..RESAMPLES)
-        .map(|_| {
-            let (mut sa, mut sb) = (Sums::default(), Sums::default());
-            for _ in 0..a.len() {
-                let k = rng.random_range(0..a.len());
-                sa.merge(&a[k]);
-                sb.merge(&b[k]);
-            }
-            sa.metric(metric) - sb.metric(metric)
-        })
-        .filter(|v| v.is_finite())
-        .collect();
-    draws.sort_by(f64::total_cmp);
-    MetricValue {
-        value,
-        ci: [percentile(&draws, 0.025), percentile(&draws, 0.975)],
-    }
+    resampled(a.len(), seed, |ix| {
+        total(a, ix.iter().copied()).metric(metric) - total(b, ix.iter().copied()).metric(metric)
+    })
 }
 
 fn counts(runs: &[&RunResult], regulation: &str, frames: u64) -> Counts {
