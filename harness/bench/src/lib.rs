@@ -7,6 +7,7 @@
 //! bootstrap of the difference. Metric definitions: DESIGN.md, "Benchmark protocol".
 
 pub mod metrics;
+pub mod plots;
 pub mod report;
 
 pub use metrics::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};

@@ -38,6 +38,10 @@ pub struct Row {
     pub counts: Counts,
     /// Over interactive frames (≥ 2 candidates), except `accuracy_all_frames`.
     pub metrics: BTreeMap<String, MetricValue>,
+    /// Reliability diagram (rows over all regulations and horizons): per confidence bin
+    /// with frames, (mean confidence, accuracy, frames).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub reliability: Vec<[f64; 3]>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -215,6 +219,16 @@ pub fn build_report(
                             seed_for(seed, &format!("{key}|all")),
                         ),
                     );
+                    let reliability = if regulation == "all" && horizon == "all" {
+                        total(&per_run, 0..per_run.len())
+                            .ece
+                            .iter()
+                            .filter(|b| b.0 > 0.0)
+                            .map(|(n, conf, ok)| [conf / n, ok / n, *n])
+                            .collect()
+                    } else {
+                        Vec::new()
+                    };
                     results.push(Row {
                         predictor: predictor.clone(),
                         family: family.to_owned(),
@@ -222,6 +236,7 @@ pub fn build_report(
                         horizon: horizon.to_owned(),
                         counts: counts(&fam_runs, regulation, frames),
                         metrics,
+                        reliability,
                     });
                 }
             }
@@ -320,6 +335,7 @@ pub fn build_report(
             horizon: "all".into(),
             counts: c,
             metrics,
+            reliability: Vec::new(),
         });
     }
     let mut timing = BTreeMap::new();

@@ -102,6 +102,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     )?;
     write_atomic(&args.out.join("report.md"), report.markdown().as_bytes())?;
     write_atomic(&args.out.join("results.csv"), csv(&report).as_bytes())?;
+    for (name, svg) in bench::plots::plots(&report) {
+        write_atomic(&args.out.join("plots").join(name), svg.as_bytes())?;
+    }
     eprintln!(
         "{} runs scored ({} failed) → {}",
         runs.len(),
