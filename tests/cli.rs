@@ -99,9 +99,82 @@ fn simulate_on_a_missing_folder_exits_1() {
 
 #[test]
 fn every_subcommand_has_help() {
-    for sub in ["doctor", "net", "simulate", "bench-bridge"] {
+    for sub in [
+        "doctor",
+        "net",
+        "generate",
+        "map",
+        "render",
+        "run",
+        "extract",
+        "simulate",
+        "train",
+        "score",
+        "bench",
+        "check",
+        "bench-model",
+        "bench-bridge",
+        "bench-generate",
+        "bench-map",
+        "bench-extract",
+    ] {
         let out = diabench(&[sub, "--help"]);
         assert!(out.status.success(), "{sub} --help");
         assert!(stdout(&out).contains("Usage"), "{sub}");
     }
+}
+
+#[test]
+fn run_with_predictors_writes_events_and_metrics() {
+    let scene = support::scenes()
+        .iter()
+        .find(|s| s.to_string_lossy().contains("t-intersection-yield"))
+        .expect("scene")
+        .clone();
+    let out = tempfile::tempdir().expect("tempdir");
+    let o = diabench(&[
+        "run",
+        "--scenario",
+        scene.to_str().expect("utf-8"),
+        "--out",
+        out.path().to_str().expect("utf-8"),
+        "--end",
+        "90",
+        "--predictors",
+        "sgn,cv,nearest",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::read_to_string(out.path().join("events.jsonl"))
+            .expect("events")
+            .lines()
+            .count()
+            > 0
+    );
+    let metrics: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("metrics.json")).expect("metrics"),
+    )
+    .expect("JSON");
+    assert!(
+        metrics["run"]["frames"].as_u64().is_some_and(|n| n > 0),
+        "{metrics}"
+    );
+    let rows = metrics["report"]["results"].as_array().expect("rows");
+    for p in ["sgn", "cv", "nearest"] {
+        assert!(
+            rows.iter()
+                .any(|r| r["predictor"] == p && r["horizon"] == "all"),
+            "{p}"
+        );
+    }
+    let o = diabench(&[
+        "run",
+        "--scenario",
+        scene.to_str().expect("utf-8"),
+        "--out",
+        out.path().to_str().expect("utf-8"),
+        "--predictors",
+        "oracle",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
 }

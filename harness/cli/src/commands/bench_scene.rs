@@ -73,16 +73,31 @@ fn frame_key(frame: &Frame) -> (u32, i64) {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let predictors = super::score::predictors(&args.predictors)?;
-    let names: Vec<String> = predictors.iter().map(|p| p.name().to_owned()).collect();
     let scene = scene_loop::open(&args.scenario)?;
+    let result = score_scene(&scene, &args.family, &args.predictors, args.end, |_| {})?;
+    write_atomic(&args.out, serde_json::to_string(&result)?.as_bytes())?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs one scene with every predictor in the loop and scores it; `observe` sees each
+/// step's output too (for `diabench run --predictors`, which also writes the events).
+pub fn score_scene(
+    scene: &scene_loop::Scene,
+    family: &str,
+    predictor_list: &str,
+    end: f64,
+    mut observe: impl FnMut(&extract::StepOutput),
+) -> anyhow::Result<RunResult> {
+    let predictors = super::score::predictors(predictor_list)?;
+    let names: Vec<String> = predictors.iter().map(|p| p.name().to_owned()).collect();
     let config = ExtractConfig::default();
     let mut stored: HashMap<(u32, i64), Vec<Prediction>> = HashMap::new();
     let mut cells: HashMap<Cell, Sums> = HashMap::new();
     let mut events = 0u64;
     let mut frames_scored = 0u64;
     let mut predict_s = 0.0;
-    let (timing, counts, extractor) = scene_loop::run(&scene, args.end, None, config, |_, out| {
+    let (timing, counts, extractor) = scene_loop::run(scene, end, None, config, |_, out| {
+        observe(out);
         let t0 = Instant::now();
         if !out.frames.is_empty() {
             let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
@@ -193,9 +208,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     ] {
         timing_map.insert(k.to_owned(), v);
     }
-    let result = RunResult {
+    Ok(RunResult {
         scene: scene.id.clone(),
-        family: args.family.clone(),
+        family: family.to_owned(),
         regulation: scene.regulation.clone(),
         cells,
         events,
@@ -204,7 +219,5 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         collisions: counts.collisions,
         teleports: counts.teleports,
         timing: timing_map,
-    };
-    write_atomic(&args.out, serde_json::to_string(&result)?.as_bytes())?;
-    Ok(ExitCode::SUCCESS)
+    })
 }

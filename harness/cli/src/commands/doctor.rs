@@ -59,9 +59,39 @@ fn checks() -> Vec<Check> {
     });
     checks.push(Check {
         name: "model backend",
-        outcome: Ok("none in this build (the SGN crate is not part of it yet)".into()),
+        outcome: model_backend(),
     });
     checks
+}
+
+/// burn's CPU backend, proven by loading the shipped model and predicting once.
+fn model_backend() -> Result<String, String> {
+    let dir = std::path::Path::new(super::score::SHIPPED_MODEL);
+    let device = burn::prelude::Device::flex();
+    let trained = sgn::training::load(dir, &device).map_err(|e| {
+        format!(
+            "{e} — fix: restore models/sgn-roundabout (git checkout) or retrain it (see its README)"
+        )
+    })?;
+    let predictor = sgn::SgnPredictor::new("sgn", trained, device);
+    let graph = sgn::Graph {
+        nodes: 2,
+        history: predictor.trained().card.history,
+        features_per_step: 10,
+        features: vec![0.0; 2 * predictor.trained().card.history * 10],
+    };
+    let p = sgn::Predictor::predict(&predictor, &[graph]);
+    let sum: f64 = p.first().map_or(0.0, |p| p.probs.iter().sum());
+    if (sum - 1.0).abs() < 1e-4 {
+        Ok(format!(
+            "burn 0.22 flex (CPU); shipped model {} loads and predicts",
+            dir.display()
+        ))
+    } else {
+        Err(format!(
+            "the shipped model predicts probabilities summing to {sum} — fix: retrain it (see models/sgn-roundabout/README.md)"
+        ))
+    }
 }
 
 fn python_checks() -> Vec<Check> {

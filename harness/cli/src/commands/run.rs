@@ -24,6 +24,73 @@ pub struct Args {
     /// SUMO's random seed (default: the scenario configuration's).
     #[arg(long)]
     seed: Option<u64>,
+    /// Predictors to ask every step (e.g. `sgn,cv,nearest`); their scores go to metrics.json.
+    #[arg(long, conflicts_with = "seed")]
+    predictors: Option<String>,
+}
+
+/// The loop with predictors: events.jsonl as without, plus metrics.json (the scene's
+/// scored sums, as `diabench bench` stores per scene) and timing.json.
+fn run_with_predictors(
+    args: &Args,
+    scene: &scene_loop::Scene,
+    list: &str,
+) -> anyhow::Result<ExitCode> {
+    let mut events: Vec<InsertionEvent> = Vec::new();
+    let result = super::bench_scene::score_scene(scene, &scene.family, list, args.end, |out| {
+        events.extend(out.events.iter().cloned())
+    })?;
+    write_events(&args.out, &mut events)?;
+    let summary = bench::build_report(
+        &scene.id,
+        0,
+        std::slice::from_ref(&result),
+        &result_predictors(&result),
+        Default::default(),
+        serde_json::Value::Null,
+        Vec::new(),
+    );
+    write_atomic(
+        &args.out.join("metrics.json"),
+        serde_json::to_string_pretty(&serde_json::json!({ "run": result, "report": summary }))?
+            .as_bytes(),
+    )?;
+    write_atomic(
+        &args.out.join("timing.json"),
+        serde_json::to_string_pretty(&result.timing)?.as_bytes(),
+    )?;
+    eprintln!(
+        "{}: {} events, {} frames scored → {}",
+        scene.id,
+        events.len(),
+        result.frames,
+        args.out.join("metrics.json").display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn result_predictors(result: &bench::RunResult) -> Vec<String> {
+    let mut names: Vec<String> = Vec::new();
+    for (cell, _) in &result.cells {
+        if !names.contains(&cell.predictor) {
+            names.push(cell.predictor.clone());
+        }
+    }
+    names
+}
+
+fn write_events(out: &std::path::Path, events: &mut [InsertionEvent]) -> anyhow::Result<()> {
+    events.sort_by(|a, b| {
+        a.time
+            .total_cmp(&b.time)
+            .then_with(|| a.vehicle.cmp(&b.vehicle))
+    });
+    let mut lines = String::new();
+    for event in events.iter() {
+        lines.push_str(&serde_json::to_string(event)?);
+        lines.push('\n');
+    }
+    write_atomic(&out.join("events.jsonl"), lines.as_bytes())
 }
 
 #[derive(Serialize)]
@@ -39,6 +106,9 @@ struct TimingFile<'a> {
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let scene = scene_loop::open(&args.scenario)?;
+    if let Some(list) = &args.predictors {
+        return run_with_predictors(args, &scene, list);
+    }
     let config = ExtractConfig::default();
     let mut events: Vec<InsertionEvent> = Vec::new();
     let mut labelled = 0u64;
