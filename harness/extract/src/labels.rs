@@ -334,17 +334,14 @@ impl Detector {
                     _ => range,
                 }
             };
-            out.labelled.push(LabelledFrame {
-                frame: Arc::clone(frame),
-                label: Label {
-                    class,
-                    y_s1: event.odometer - frame.odometer,
-                    y_s2,
-                    y_t: event.time - frame.time,
-                    event_kind: kind,
-                    event_time: event.time,
-                },
-            });
+            out.labelled.push(label_frame(
+                frame,
+                class,
+                event.odometer,
+                y_s2,
+                kind,
+                event.time,
+            ));
             labelled += 1;
             if frame.time > last_time {
                 last_time = frame.time;
@@ -388,17 +385,14 @@ impl Detector {
         let now = world.time;
         let odometer = world.vehicle(v).odometer;
         for frame in &frames {
-            out.labelled.push(LabelledFrame {
-                frame: Arc::clone(frame),
-                label: Label {
-                    class: 0,
-                    y_s1: odometer - frame.odometer,
-                    y_s2: 0.0,
-                    y_t: now - frame.time,
-                    event_kind: EventKind::StopLine,
-                    event_time: now,
-                },
-            });
+            out.labelled.push(label_frame(
+                frame,
+                0,
+                odometer,
+                0.0,
+                EventKind::StopLine,
+                now,
+            ));
         }
         let rp = index.map.point(point);
         let leader = current.and_then(|f| match f.dias[0].front.kind {
@@ -496,17 +490,14 @@ impl Detector {
                 }
                 _ => range,
             };
-            out.labelled.push(LabelledFrame {
-                frame: Arc::clone(frame),
-                label: Label {
-                    class,
-                    y_s1: ego.odometer - frame.odometer,
-                    y_s2,
-                    y_t: now - frame.time,
-                    event_kind: EventKind::LaneChange,
-                    event_time: now,
-                },
-            });
+            out.labelled.push(label_frame(
+                frame,
+                class,
+                ego.odometer,
+                y_s2,
+                EventKind::LaneChange,
+                now,
+            ));
             labelled += 1;
             last = Some(dia);
         }
@@ -524,6 +515,28 @@ impl Detector {
             labelled_frames: labelled,
             dropped_frames: dropped,
         });
+    }
+}
+
+/// A frame's label for an event at `event_time` where the ego's odometer reads `odometer`.
+fn label_frame(
+    frame: &Arc<Frame>,
+    class: usize,
+    odometer: f64,
+    y_s2: f64,
+    event_kind: EventKind,
+    event_time: f64,
+) -> LabelledFrame {
+    LabelledFrame {
+        frame: Arc::clone(frame),
+        label: Label {
+            class,
+            y_s1: odometer - frame.odometer,
+            y_s2,
+            y_t: event_time - frame.time,
+            event_kind,
+            event_time,
+        },
     }
 }
 

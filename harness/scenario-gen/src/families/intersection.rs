@@ -117,19 +117,8 @@ pub(super) fn build(
             major: false,
         });
     }
-    let kind = match regulation {
-        Regulation::Yield => "priority",
-        Regulation::Stop => "priority_stop",
-        Regulation::AllwayStop => "allway_stop",
-        Regulation::TrafficLight => "traffic_light",
-        Regulation::RightBeforeLeft => "right_before_left",
-        other => {
-            return Err(GenError::parameter(
-                "regulation",
-                format!("{} is not an intersection regulation", other.name()),
-            ));
-        }
-    };
+    // `families::build` has checked that the family supports the regulation.
+    let kind = regulation.junction_type();
     let mut plain = PlainNet::default();
     plain.nodes.push(PlainNode {
         id: "C".into(),

@@ -47,6 +47,20 @@ impl Regulation {
         Regulation::Zipper,
     ];
 
+    /// The netconvert node type of a junction under this regulation (notes §1.1: a yield
+    /// sign is a `priority` node with a lower-priority minor road). Merges build their own
+    /// junctions and do not use this.
+    pub(crate) fn junction_type(self) -> &'static str {
+        match self {
+            Regulation::Yield | Regulation::AccelerationLane => "priority",
+            Regulation::Stop => "priority_stop",
+            Regulation::AllwayStop => "allway_stop",
+            Regulation::TrafficLight => "traffic_light",
+            Regulation::RightBeforeLeft => "right_before_left",
+            Regulation::Zipper => "zipper",
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Regulation::Yield => "yield",

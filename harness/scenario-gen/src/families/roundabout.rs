@@ -71,17 +71,8 @@ pub(super) fn build(
         .map(|i| i as f64 * spacing + (2.0 * s.unit() - 1.0) * jitter * spacing)
         .collect();
 
-    let node_kind = match regulation {
-        Regulation::Yield => "priority",
-        Regulation::Stop => "priority_stop",
-        Regulation::TrafficLight => "traffic_light",
-        other => {
-            return Err(GenError::parameter(
-                "regulation",
-                format!("{} is not a roundabout regulation", other.name()),
-            ));
-        }
-    };
+    // `families::build` has checked that the family supports the regulation.
+    let node_kind = regulation.junction_type();
     let mut plain = PlainNet::default();
     for (i, &a) in angles.iter().enumerate() {
         let r = polar([0.0, 0.0], a, radius);
