@@ -1,17 +1,14 @@
 //! A trained SGN (or ablation) behind the [`Predictor`] trait.
 
-use burn::prelude::*;
-use burn::tensor::activation::softmax;
-
-use crate::data::batch;
-use crate::loss::insertion_probabilities;
+use crate::fast::FastSgn;
 use crate::predictor::{Gaussian3, Graph, Prediction, Predictor};
 use crate::training::Trained;
 
 pub struct SgnPredictor {
     name: String,
     trained: Trained,
-    device: Device,
+    /// The same weights laid out for the f32 inference path (what `predict` runs).
+    fast: FastSgn,
     /// Graphs per forward pass: one step's frames go through in few passes.
     pub batch_size: usize,
 }
@@ -25,11 +22,12 @@ impl std::fmt::Debug for SgnPredictor {
 }
 
 impl SgnPredictor {
-    pub fn new(name: impl Into<String>, trained: Trained, device: Device) -> Self {
+    pub fn new(name: impl Into<String>, trained: Trained) -> Self {
+        let fast = FastSgn::from_model(&trained.model);
         Self {
             name: name.into(),
             trained,
-            device,
+            fast,
             batch_size: 512,
         }
     }
@@ -40,70 +38,72 @@ impl SgnPredictor {
 
     /// Predictions and the attention coefficients α_jk of each graph (for heatmaps).
     pub fn predict_with_attention(&self, graphs: &[Graph]) -> Vec<(Prediction, Vec<Vec<f64>>)> {
+        self.run(graphs, true)
+    }
+
+    fn run(&self, graphs: &[Graph], with_attention: bool) -> Vec<(Prediction, Vec<Vec<f64>>)> {
         let mut out = Vec::with_capacity(graphs.len());
         let norm = &self.trained.card.normalizer;
         let k = self.trained.card.model.covariance_floor;
+        let m = self.fast.mixtures();
         for chunk in graphs.chunks(self.batch_size.max(1)) {
             let refs: Vec<&Graph> = chunk.iter().collect();
-            let b = batch(&refs, norm, &self.device);
-            let n = b.node_mask.dims()[1];
-            let o = self.trained.model.forward(b.x, b.node_mask.clone());
-            let m = o.mix_logits.dims()[2];
-            let probs = values(insertion_probabilities(o.insertion_score, b.node_mask).into_data());
-            let weights = values(softmax(o.mix_logits, 2).into_data());
-            let mean = values(o.mean.into_data());
-            let chol = values(o.chol.into_data());
-            let att = values(o.attention.into_data());
-            for (row, g) in chunk.iter().enumerate() {
-                let p: Vec<f64> = (0..g.nodes).map(|j| probs[row * n + j]).collect();
-                let mixtures = (0..g.nodes)
+            for (g, o) in chunk.iter().zip(self.fast.forward(&refs, norm)) {
+                let n = g.nodes;
+                let probs = insertion_probabilities(&o.insertion_score);
+                let mixtures = (0..n)
                     .map(|j| {
-                        (0..m)
-                            .map(|c| {
-                                let at = (row * n + j) * m + c;
-                                gaussian(
-                                    weights[at],
-                                    &mean[at * 3..at * 3 + 3],
-                                    &chol[at * 6..at * 6 + 6],
-                                    k,
-                                    norm,
-                                )
-                            })
+                        let rows = &o.mixture[j * m * 10..(j + 1) * m * 10];
+                        let weights = softmax(rows.chunks_exact(10).map(|r| f64::from(r[0])));
+                        rows.chunks_exact(10)
+                            .zip(weights)
+                            .map(|(r, w)| gaussian(w, &r[1..4], &r[4..10], k, norm))
                             .collect()
                     })
                     .collect();
-                let attention = (0..g.nodes)
-                    .map(|j| (0..g.nodes).map(|l| att[(row * n + j) * n + l]).collect())
-                    .collect();
-                out.push((Prediction { probs: p, mixtures }, attention));
+                let attention = if with_attention {
+                    o.attention
+                        .chunks_exact(n.max(1))
+                        .map(|row| row.iter().map(|&a| f64::from(a)).collect())
+                        .collect()
+                } else {
+                    Vec::new()
+                };
+                out.push((Prediction { probs, mixtures }, attention));
             }
         }
         out
     }
 }
 
-fn values(data: TensorData) -> Vec<f64> {
-    data.try_to_vec::<f32>()
-        .unwrap_or_default()
-        .into_iter()
-        .map(f64::from)
-        .collect()
+/// Eq. 15: w_j = 1/(1 + exp(s_j)), normalised over the graph's DIAs.
+fn insertion_probabilities(scores: &[f32]) -> Vec<f64> {
+    let w: Vec<f64> = scores
+        .iter()
+        .map(|&s| 1.0 / (1.0 + f64::from(s).exp()))
+        .collect();
+    let total = w.iter().sum::<f64>() + 1e-12;
+    w.iter().map(|v| v / total).collect()
+}
+
+fn softmax(logits: impl Iterator<Item = f64> + Clone) -> Vec<f64> {
+    let max = logits.clone().fold(f64::NEG_INFINITY, f64::max);
+    let e: Vec<f64> = logits.map(|l| (l - max).exp()).collect();
+    let total: f64 = e.iter().sum();
+    e.iter().map(|v| v / total).collect()
 }
 
 /// A component in original units: mean μ·σ + m, covariance D·(L·Lᵀ + kI)·D with D = diag(σ).
 fn gaussian(
     weight: f64,
-    mean: &[f64],
-    chol: &[f64],
+    mean: &[f32],
+    chol: &[f32],
     k: f64,
     norm: &crate::data::Normalizer,
 ) -> Gaussian3 {
-    let d = |i: usize| chol[i].clamp(-7.0, 7.0).exp();
-    let a = [
-        [d(0), 0.0, 0.0],
-        [chol[3], d(1), 0.0],
-        [chol[4], chol[5], d(2)],
-    ];
+    let c = |i: usize| f64::from(chol[i]);
+    let d = |i: usize| c(i).clamp(-7.0, 7.0).exp();
+    let a = [[d(0), 0.0, 0.0], [c(3), d(1), 0.0], [c(4), c(5), d(2)]];
     let std = norm.target_std.map(f64::from);
     let mut cov = [[0.0; 3]; 3];
     for i in 0..3 {
@@ -113,7 +113,7 @@ fn gaussian(
             cov[i][j] = s * std[i] * std[j];
         }
     }
-    let mean = [0, 1, 2].map(|i| mean[i] * std[i] + f64::from(norm.target_mean[i]));
+    let mean = [0, 1, 2].map(|i| f64::from(mean[i]) * std[i] + f64::from(norm.target_mean[i]));
     Gaussian3 { weight, mean, cov }
 }
 
@@ -123,7 +123,7 @@ impl Predictor for SgnPredictor {
     }
 
     fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
-        self.predict_with_attention(graphs)
+        self.run(graphs, false)
             .into_iter()
             .map(|(p, _)| p)
             .collect()

@@ -10,6 +10,7 @@
 
 pub mod baselines;
 pub mod data;
+pub mod fast;
 pub mod inference;
 pub mod loss;
 pub mod model;

@@ -109,7 +109,46 @@ impl SgnConfig {
     }
 }
 
+/// Borrowed parameters, for the f32 inference path (`crate::fast`).
+pub(crate) struct SgnParts<'a> {
+    pub relative: &'a Linear,
+    pub gru_relative: &'a Gru,
+    pub gru_reference: &'a Gru,
+    pub enc1: &'a Linear,
+    pub att_left: &'a Linear,
+    pub att_right: &'a Linear,
+    pub att_out: &'a Linear,
+    pub enc2: &'a Linear,
+    pub pred: &'a Linear,
+    pub mixture: &'a Linear,
+    pub insertion: &'a Linear,
+    pub epsilon: &'a Param<Tensor<1>>,
+    pub mixtures: usize,
+    pub uniform_attention: bool,
+    pub concat: bool,
+}
+
 impl Sgn {
+    pub(crate) fn parts(&self) -> SgnParts<'_> {
+        SgnParts {
+            relative: &self.relative,
+            gru_relative: &self.gru_relative,
+            gru_reference: &self.gru_reference,
+            enc1: &self.enc1,
+            att_left: &self.att_left,
+            att_right: &self.att_right,
+            att_out: &self.att_out,
+            enc2: &self.enc2,
+            pred: &self.pred,
+            mixture: &self.mixture,
+            insertion: &self.insertion,
+            epsilon: &self.epsilon,
+            mixtures: self.mixtures,
+            uniform_attention: self.uniform_attention,
+            concat: self.concat,
+        }
+    }
+
     /// # Shapes
     /// - `x`: [B, N, H, F] node features, node 0 the reference DIA (standardised)
     /// - `node_mask`: [B, N], 1 for real nodes, 0 for padding

@@ -320,3 +320,82 @@ fn training_refuses_a_single_run() {
     .unwrap_or_default();
     assert!(err.contains("at least 2 scenario runs"), "{err}");
 }
+
+#[test]
+fn fast_tanh_is_within_a_few_ulp_of_the_exact_one() {
+    let mut worst = 0f32;
+    for i in -200_000..=200_000 {
+        let x = i as f32 * 1e-4;
+        worst = worst.max((crate::fast::tanh(x) - x.tanh()).abs());
+    }
+    assert!(worst < 1e-6, "max |fast − exact| = {worst}");
+    assert_eq!(crate::fast::tanh(1e30), 1.0);
+    assert_eq!(crate::fast::tanh(-1e30), -1.0);
+    assert!(crate::fast::tanh(f32::NAN).is_nan());
+}
+
+/// The f32 inference path computes the burn forward's function (every variant, ragged
+/// batches of 1–7 nodes, three history steps, a non-trivial standardisation).
+#[test]
+fn fast_path_matches_burn_forward() {
+    let d = device();
+    let norm = Normalizer {
+        feature_mean: (0..10).map(|k| k as f32 * 0.3 - 1.0).collect(),
+        feature_std: (0..10).map(|k| 0.5 + k as f32 * 0.2).collect(),
+        target_mean: [0.0; 3],
+        target_std: [1.0; 3],
+    };
+    let graphs: Vec<Graph> = (0..9)
+        .map(|i| {
+            let nodes = 1 + (i * 5) % 7;
+            let h = 3;
+            Graph {
+                nodes,
+                history: h,
+                features_per_step: 10,
+                features: (0..nodes * h * 10)
+                    .map(|k| ((k * 37 + i * 11) % 101) as f32 / 17.0 - 3.0)
+                    .collect(),
+            }
+        })
+        .collect();
+    let refs: Vec<&Graph> = graphs.iter().collect();
+    for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
+        let model = {
+            let _g = rng_lock();
+            SgnConfig::new(variant).init(&d)
+        };
+        let fast = crate::fast::FastSgn::from_model(&model).forward(&refs, &norm);
+        let b = batch(&refs, &norm, &d);
+        let n = b.node_mask.dims()[1];
+        let o = model.forward(b.x, b.node_mask);
+        let m = o.mix_logits.dims()[2];
+        let score = vec_of(o.insertion_score);
+        let logits = vec_of(o.mix_logits);
+        let mean = vec_of(o.mean);
+        let chol = vec_of(o.chol);
+        let att = vec_of(o.attention);
+        let mut worst = 0f32;
+        let mut diff = |a: f32, b: f32| worst = worst.max((a - b).abs());
+        for (bi, (g, out)) in graphs.iter().zip(&fast).enumerate() {
+            for j in 0..g.nodes {
+                diff(out.insertion_score[j], score[bi * n + j]);
+                for c in 0..m {
+                    let at = (bi * n + j) * m + c;
+                    let row = &out.mixture[(j * m + c) * 10..(j * m + c + 1) * 10];
+                    diff(row[0], logits[at]);
+                    for k in 0..3 {
+                        diff(row[1 + k], mean[at * 3 + k]);
+                    }
+                    for k in 0..6 {
+                        diff(row[4 + k], chol[at * 6 + k]);
+                    }
+                }
+                for k in 0..g.nodes {
+                    diff(out.attention[j * g.nodes + k], att[(bi * n + j) * n + k]);
+                }
+            }
+        }
+        assert!(worst < 2e-5, "{variant:?}: max |fast − burn| = {worst}");
+    }
+}

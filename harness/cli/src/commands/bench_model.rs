@@ -24,24 +24,38 @@ pub struct Args {
     /// Timed iterations of each.
     #[arg(long, default_value_t = 20)]
     iters: usize,
+    /// Measure inference only (e.g. to profile it).
+    #[arg(long)]
+    skip_training: bool,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.max(1))
         .build()?;
-    let (infer, train) = pool.install(|| measure(args));
+    let m = pool.install(|| measure(args));
     println!(
         "{}",
         serde_json::to_string_pretty(&json!({
             "batch": args.batch, "nodes": args.nodes, "hist": args.hist, "threads": args.threads,
-            "infer_graphs_per_s": infer, "train_samples_per_s": train,
+            "infer_graphs_per_s": m.infer_fast,
+            "infer_burn_graphs_per_s": m.infer_burn,
+            "train_samples_per_s": (!m.train.is_nan()).then_some(m.train),
         }))?
     );
     Ok(ExitCode::SUCCESS)
 }
 
-fn measure(args: &Args) -> (f64, f64) {
+/// Throughputs measured side by side in one process.
+struct Measured {
+    /// The f32 inference path `SgnPredictor` runs (standardisation included).
+    infer_fast: f64,
+    /// burn's forward on the flex backend (batching included).
+    infer_burn: f64,
+    train: f64,
+}
+
+fn measure(args: &Args) -> Measured {
     let device = Device::flex();
     device.seed(0);
     let graphs: Vec<Graph> = (0..args.batch)
@@ -75,7 +89,21 @@ fn measure(args: &Args) -> (f64, f64) {
         let b = batch(&refs, &norm, &device);
         let _ = valid.forward(b.x, b.node_mask).insertion_score.into_data();
     }
-    let infer = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
+    let infer_burn = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
+    let fast = sgn::fast::FastSgn::from_model(&valid);
+    let _ = fast.forward(&refs, &norm);
+    let t = Instant::now();
+    for _ in 0..args.iters {
+        let _ = fast.forward(&refs, &norm);
+    }
+    let infer_fast = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
+    if args.skip_training {
+        return Measured {
+            infer_fast,
+            infer_burn,
+            train: f64::NAN,
+        };
+    }
     let classes: Vec<usize> = (0..args.batch).map(|i| i % args.nodes).collect();
     let ys: Vec<[f32; 3]> = (0..args.batch)
         .map(|i| [i as f32 % 7.0, 1.0, 0.5])
@@ -91,5 +119,9 @@ fn measure(args: &Args) -> (f64, f64) {
         model = optim.step(1e-3, model, grads);
     }
     let train = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
-    (infer, train)
+    Measured {
+        infer_fast,
+        infer_burn,
+        train,
+    }
 }

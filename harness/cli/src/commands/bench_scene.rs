@@ -101,13 +101,16 @@ pub fn score_scene(
         let t0 = Instant::now();
         if !out.frames.is_empty() {
             let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
-            let per_predictor: Vec<Vec<Prediction>> =
-                predictors.iter().map(|p| p.predict(&graphs)).collect();
-            for (k, frame) in out.frames.iter().enumerate() {
-                stored.insert(
-                    frame_key(frame),
-                    per_predictor.iter().map(|v| v[k].clone()).collect(),
-                );
+            let mut per_predictor: Vec<std::vec::IntoIter<Prediction>> = predictors
+                .iter()
+                .map(|p| p.predict(&graphs).into_iter())
+                .collect();
+            for frame in &out.frames {
+                let preds: Vec<Prediction> = per_predictor
+                    .iter_mut()
+                    .filter_map(Iterator::next)
+                    .collect();
+                stored.insert(frame_key(frame), preds);
             }
         }
         predict_s += t0.elapsed().as_secs_f64();

@@ -73,7 +73,7 @@ fn model_backend() -> Result<String, String> {
             "{e} — fix: restore models/sgn-roundabout (git checkout) or retrain it (see its README)"
         )
     })?;
-    let predictor = sgn::SgnPredictor::new("sgn", trained, device);
+    let predictor = sgn::SgnPredictor::new("sgn", trained);
     let graph = sgn::Graph {
         nodes: 2,
         history: predictor.trained().card.history,

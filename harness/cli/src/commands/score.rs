@@ -15,7 +15,7 @@ pub struct Args {
     /// Sample files (binary form).
     #[arg(long, required = true, num_args = 1..)]
     data: Vec<PathBuf>,
-    /// Comma-separated: `sgn` (the shipped model), `sgn:MODEL_DIR`, `sgn-nc:DIR`, `sgn-ua:DIR`, `cv`, `nearest`.
+    /// Comma-separated: `sgn` (the shipped model), `sgn:MODEL_DIR`, `sgn-nc:DIR`, `sgn-ua:DIR`, `cv`, `nearest`; `LABEL=sgn:DIR` names a model in reports.
     #[arg(long, default_value = "cv,nearest")]
     predictors: String,
 }
@@ -25,7 +25,21 @@ pub const SHIPPED_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../mode
 
 pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
     let mut out: Vec<Box<dyn Predictor>> = Vec::new();
-    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+    for entry in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        // `LABEL=SPEC` names a predictor in reports (e.g. `sgn-in-domain=sgn:DIR`).
+        let (label, name) = match entry.split_once('=') {
+            Some((label, spec)) => (Some(label.trim()), spec.trim()),
+            None => (None, entry),
+        };
+        if let Some(label) = label {
+            anyhow::ensure!(
+                !label.is_empty()
+                    && label
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || "-_".contains(c)),
+                "predictor label `{label}` must be letters, digits, `-` or `_`"
+            );
+        }
         let name = if name == "sgn" {
             format!("sgn:{SHIPPED_MODEL}")
         } else {
@@ -33,16 +47,16 @@ pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
         };
         let name = name.as_str();
         match name.split_once(':') {
-            None if name == "cv" => out.push(Box::new(ConstantVelocity)),
-            None if name == "nearest" => out.push(Box::new(NearestGap)),
+            None if name == "cv" && label.is_none() => out.push(Box::new(ConstantVelocity)),
+            None if name == "nearest" && label.is_none() => out.push(Box::new(NearestGap)),
             Some((kind @ ("sgn" | "sgn-nc" | "sgn-ua"), dir)) => {
                 let dev = device("flex")?;
                 let trained = sgn::training::load(std::path::Path::new(dir), &dev)
                     .with_context(|| format!("predictor {kind}: cannot load the model"))?;
-                out.push(Box::new(SgnPredictor::new(kind, trained, dev)));
+                out.push(Box::new(SgnPredictor::new(label.unwrap_or(kind), trained)));
             }
             _ => anyhow::bail!(
-                "unknown predictor `{name}` (cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR)"
+                "unknown predictor `{entry}` (cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR; LABEL=sgn:MODEL_DIR renames a model)"
             ),
         }
     }

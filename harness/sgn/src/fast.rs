@@ -1,0 +1,563 @@
+//! A dedicated f32 inference path over a trained SGN's weights (paper §V, eqs. 1–15).
+//!
+//! Why: burn's `flex` backend pays a fixed cost per tensor op (~1.9 ms per forward at
+//! batch 16), which dominated the in-the-loop benchmark. This path computes the same
+//! function as [`Sgn::forward`] in eval mode (no dropout) with a handful of matrix products
+//! (register-tiled fused multiply-adds) and fused element-wise loops, compiled for the
+//! CPU's SIMD level at run time (pulp), on *ragged* batches: graphs are not padded, so a batch of graphs
+//! of 2–10 nodes costs what its real nodes cost. Algebraic shortcuts that keep the
+//! function exact (up to float rounding):
+//! - eq. 1's linear map of [x_i; x_j] is split into a per-graph part (x_i) and a per-node
+//!   part (x_j);
+//! - the GRU's first step starts from h = 0, so its hidden product is just the bias;
+//! - eq. 9's f_enc2 over [ĥ_{j→i}; ĥ_i] is split likewise, the ĥ_i part once per graph.
+//!
+//! `tests::fast_path_matches_burn_forward` checks it against the burn forward.
+
+use burn::prelude::*;
+use nalgebra::{DMatrixView, DMatrixViewMut};
+
+use crate::data::Normalizer;
+use crate::model::Sgn;
+use crate::predictor::Graph;
+
+/// A dense layer y = x·W + b, W stored row-major as [in, out] (burn's layout).
+#[derive(Debug, Clone)]
+struct Dense {
+    input: usize,
+    output: usize,
+    weight: Vec<f32>,
+    bias: Vec<f32>,
+}
+
+fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data()
+        .convert::<f32>()
+        .try_to_vec::<f32>()
+        .unwrap_or_default()
+}
+
+impl Dense {
+    fn from_linear(l: &burn::nn::Linear) -> Self {
+        let [input, output] = l.weight.val().dims();
+        let bias = l
+            .bias
+            .as_ref()
+            .map_or_else(|| vec![0.0; output], |b| tensor_values(b.val()));
+        Self {
+            input,
+            output,
+            weight: tensor_values(l.weight.val()),
+            bias,
+        }
+    }
+
+    /// The rows `[from, to)` of W as a layer of its own (splitting a concatenated input).
+    fn rows(&self, from: usize, to: usize, with_bias: bool) -> Self {
+        Self {
+            input: to - from,
+            output: self.output,
+            weight: self.weight[from * self.output..to * self.output].to_vec(),
+            bias: if with_bias {
+                self.bias.clone()
+            } else {
+                vec![0.0; self.output]
+            },
+        }
+    }
+
+    /// Layers side by side: one product computes all their outputs.
+    fn side_by_side(parts: &[Dense]) -> Self {
+        let input = parts[0].input;
+        let output = parts.iter().map(|p| p.output).sum();
+        let mut weight = Vec::with_capacity(input * output);
+        for r in 0..input {
+            for p in parts {
+                weight.extend_from_slice(&p.weight[r * p.output..(r + 1) * p.output]);
+            }
+        }
+        let bias = parts.iter().flat_map(|p| p.bias.iter().copied()).collect();
+        Self {
+            input,
+            output,
+            weight,
+            bias,
+        }
+    }
+
+    /// # Shapes
+    /// - `x`: [rows, input] row-major; returns [rows, output] row-major.
+    #[inline(always)]
+    fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let mut y: Vec<f32> = Vec::with_capacity(rows * self.output);
+        for _ in 0..rows {
+            y.extend_from_slice(&self.bias);
+        }
+        self.accumulate(x, rows, &mut y);
+        y
+    }
+
+    /// y += x·W. Large products go to matrixmultiply (nalgebra's f32 GEMM, whose
+    /// AVX-512 kernels are twice as fast as anything AVX2 here); small ones — a simulation
+    /// step's few graphs — to a register-tiled kernel without packing overhead.
+    #[inline(always)]
+    fn accumulate(&self, x: &[f32], rows: usize, y: &mut [f32]) {
+        const GEMM_ROWS: usize = 64;
+        if rows >= GEMM_ROWS {
+            // Row-major [rows, k] read column-major is its transpose: yᵀ += Wᵀ·xᵀ in place.
+            let wt = DMatrixView::from_slice(&self.weight, self.output, self.input);
+            let xt = DMatrixView::from_slice(&x[..rows * self.input], self.input, rows);
+            let mut yt =
+                DMatrixViewMut::from_slice(&mut y[..rows * self.output], self.output, rows);
+            yt.gemm(1.0, &wt, &xt, 1.0);
+        } else {
+            self.accumulate_tiled(x, rows, y);
+        }
+    }
+
+    /// y += x·W by register tiles of 4 rows × 16 outputs (compute-bound once compiled for
+    /// AVX2 + FMA, see `FastSgn::forward`), each element a chain of fused multiply-adds.
+    #[inline(always)]
+    fn accumulate_tiled(&self, x: &[f32], rows: usize, y: &mut [f32]) {
+        const TILE_ROWS: usize = 4;
+        const TILE_COLS: usize = 16;
+        let (k_in, out) = (self.input, self.output);
+        let w = &self.weight;
+        let full_cols = out / TILE_COLS * TILE_COLS;
+        let mut r0 = 0;
+        // The tile's inputs transposed, [k][row], so the inner loop reads one chunk per k.
+        let mut xt = vec![0f32; k_in * TILE_ROWS];
+        while r0 + TILE_ROWS <= rows {
+            for r in 0..TILE_ROWS {
+                for (k, v) in x[(r0 + r) * k_in..(r0 + r + 1) * k_in].iter().enumerate() {
+                    xt[k * TILE_ROWS + r] = *v;
+                }
+            }
+            for c0 in (0..full_cols).step_by(TILE_COLS) {
+                let mut acc = [[0f32; TILE_COLS]; TILE_ROWS];
+                for (r, a) in acc.iter_mut().enumerate() {
+                    a.copy_from_slice(&y[(r0 + r) * out + c0..(r0 + r) * out + c0 + TILE_COLS]);
+                }
+                for (xk, wrow) in xt.chunks_exact(TILE_ROWS).zip(w.chunks_exact(out)) {
+                    let wk = &wrow[c0..c0 + TILE_COLS];
+                    for (a, xv) in acc.iter_mut().zip(xk) {
+                        for (acc_l, w_l) in a.iter_mut().zip(wk) {
+                            *acc_l = xv.mul_add(*w_l, *acc_l);
+                        }
+                    }
+                }
+                for (r, a) in acc.iter().enumerate() {
+                    y[(r0 + r) * out + c0..(r0 + r) * out + c0 + TILE_COLS].copy_from_slice(a);
+                }
+            }
+            for r in r0..r0 + TILE_ROWS {
+                self.accumulate_cells(x, r, full_cols..out, y);
+            }
+            r0 += TILE_ROWS;
+        }
+        for r in r0..rows {
+            self.accumulate_cells(x, r, 0..out, y);
+        }
+    }
+
+    /// The same chains of fused multiply-adds for one row's outputs `cols`, k outermost
+    /// so the weights are read contiguously.
+    #[inline(always)]
+    fn accumulate_cells(&self, x: &[f32], row: usize, cols: std::ops::Range<usize>, y: &mut [f32]) {
+        let (k_in, out) = (self.input, self.output);
+        let xr = &x[row * k_in..(row + 1) * k_in];
+        let yr = &mut y[row * out + cols.start..row * out + cols.end];
+        for (xv, wrow) in xr.iter().zip(self.weight.chunks_exact(out)) {
+            for (acc, w) in yr.iter_mut().zip(&wrow[cols.clone()]) {
+                *acc = xv.mul_add(*w, *acc);
+            }
+        }
+    }
+}
+
+/// A GRU (burn's, reset gate applied after the hidden product, like PyTorch's) with the
+/// three gates' weights side by side: gate order (z, r, n).
+#[derive(Debug, Clone)]
+struct FastGru {
+    hidden: usize,
+    input: Dense,
+    state: Dense,
+}
+
+impl FastGru {
+    fn from_gru(g: &burn::nn::Gru) -> Self {
+        let gates = [&g.update_gate, &g.reset_gate, &g.new_gate];
+        let input = Dense::side_by_side(&gates.map(|c| Dense::from_linear(&c.input_transform)));
+        let state = Dense::side_by_side(&gates.map(|c| Dense::from_linear(&c.hidden_transform)));
+        Self {
+            hidden: state.input,
+            input,
+            state,
+        }
+    }
+
+    /// # Shapes
+    /// - `x`: [rows, steps, input] row-major; returns the last hidden state [rows, hidden].
+    #[inline(always)]
+    fn last_state(&self, x: &[f32], rows: usize, steps: usize) -> Vec<f32> {
+        let g = self.hidden;
+        // Input products of every step at once: [rows·steps, 3G].
+        let gx = self.input.forward(x, rows * steps);
+        let mut h = vec![0f32; rows * g];
+        let mut gh = vec![0f32; rows * 3 * g];
+        for t in 0..steps {
+            // h = 0 before the first step: its hidden product is the bias alone.
+            for row in gh.chunks_exact_mut(3 * g) {
+                row.copy_from_slice(&self.state.bias);
+            }
+            if t > 0 {
+                self.state.accumulate(&h, rows, &mut gh);
+            }
+            for r in 0..rows {
+                let xg = &gx[(r * steps + t) * 3 * g..(r * steps + t + 1) * 3 * g];
+                let hg = &gh[r * 3 * g..(r + 1) * 3 * g];
+                gru_cell(xg, hg, &mut h[r * g..(r + 1) * g]);
+            }
+        }
+        h
+    }
+}
+
+/// h' = (1 − z)·n + z·h with z = σ(x_z + h_z), r = σ(x_r + h_r), n = tanh(x_n + r·h_n).
+#[inline(always)]
+fn gru_cell(xg: &[f32], hg: &[f32], h: &mut [f32]) {
+    let g = h.len();
+    let (xz, rest) = xg.split_at(g);
+    let (xr, xn) = rest.split_at(g);
+    let (hz, rest) = hg.split_at(g);
+    let (hr, hn) = rest.split_at(g);
+    for k in 0..g {
+        let z = sigmoid(xz[k] + hz[k]);
+        let r = sigmoid(xr[k] + hr[k]);
+        let n = tanh(xn[k] + r * hn[k]);
+        h[k] = (1.0 - z) * n + z * h[k];
+    }
+}
+
+/// tanh as a clamped 13/6 rational approximation (the one Eigen uses for f32): within a
+/// few ulp of `f32::tanh`, branch-free, so the loops above vectorise.
+#[inline(always)]
+pub(crate) fn tanh(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    let x = x.clamp(-CLAMP, CLAMP);
+    let x2 = x * x;
+    let mut p = -2.760_768_5e-16_f32;
+    p = p * x2 + 2.000_188e-13;
+    p = p * x2 - 8.604_672e-11;
+    p = p * x2 + 5.122_297e-8;
+    p = p * x2 + 1.485_722_4e-5;
+    p = p * x2 + 6.372_619_3e-4;
+    p = p * x2 + 4.893_524_6e-3;
+    p *= x;
+    let mut q = 1.198_258_4e-6_f32;
+    q = q * x2 + 1.185_347e-4;
+    q = q * x2 + 2.268_434_6e-3;
+    q = q * x2 + 4.893_525e-3;
+    p / q
+}
+
+#[inline(always)]
+fn sigmoid(x: f32) -> f32 {
+    0.5 + 0.5 * tanh(0.5 * x)
+}
+
+#[inline(always)]
+fn tanh_all(v: &mut [f32]) {
+    for x in v {
+        *x = tanh(*x);
+    }
+}
+
+/// The outputs of one graph, per real node.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphOutput {
+    /// s_ij (eq. 15: w_ij = 1/(1 + exp(s_ij))). [nodes]
+    pub insertion_score: Vec<f32>,
+    /// Per node and component: (logit, mean ×3, Cholesky ×6), standardised. [nodes, M, 10]
+    pub mixture: Vec<f32>,
+    /// α_jk. [nodes, nodes]
+    pub attention: Vec<f32>,
+}
+
+/// The SGN's weights laid out for [`FastSgn::forward`].
+#[derive(Debug, Clone)]
+pub struct FastSgn {
+    features: usize,
+    hidden: usize,
+    encoding: usize,
+    attention_width: usize,
+    mixtures: usize,
+    uniform_attention: bool,
+    relative_ref: Dense,
+    relative_node: Dense,
+    gru_relative: FastGru,
+    gru_reference: FastGru,
+    enc1: Dense,
+    /// att_left and att_right side by side (att_right has no bias).
+    att_in: Dense,
+    att_out: Vec<f32>,
+    /// f_enc2's rows for ĥ_{j→i} (None in the NC ablation) and for ĥ_i (with the bias).
+    enc2_relative: Option<Dense>,
+    enc2_reference: Dense,
+    one_plus_epsilon: f32,
+    pred: Dense,
+    /// mixture and insertion side by side: M·10 + 1 outputs.
+    heads: Dense,
+}
+
+impl FastSgn {
+    pub fn from_model(model: &Sgn) -> Self {
+        let p = model.parts();
+        let relative = Dense::from_linear(p.relative);
+        let features = relative.input / 2;
+        let gru_relative = FastGru::from_gru(p.gru_relative);
+        let gru_reference = FastGru::from_gru(p.gru_reference);
+        let hidden = gru_relative.hidden;
+        let enc2 = Dense::from_linear(p.enc2);
+        let (enc2_relative, enc2_reference) = if p.concat {
+            (
+                Some(enc2.rows(0, hidden, false)),
+                enc2.rows(hidden, 2 * hidden, true),
+            )
+        } else {
+            (None, enc2)
+        };
+        let att_left = Dense::from_linear(p.att_left);
+        let att_right = Dense::from_linear(p.att_right);
+        let attention_width = att_left.output;
+        let heads = Dense::side_by_side(&[
+            Dense::from_linear(p.mixture),
+            Dense::from_linear(p.insertion),
+        ]);
+        let enc1 = Dense::from_linear(p.enc1);
+        Self {
+            features,
+            hidden,
+            encoding: enc1.output,
+            attention_width,
+            mixtures: p.mixtures,
+            uniform_attention: p.uniform_attention,
+            relative_ref: relative.rows(0, features, true),
+            relative_node: relative.rows(features, 2 * features, false),
+            gru_relative,
+            gru_reference,
+            enc1,
+            att_in: Dense::side_by_side(&[att_left, att_right]),
+            att_out: tensor_values(p.att_out.weight.val()),
+            enc2_relative,
+            enc2_reference,
+            one_plus_epsilon: 1.0 + tensor_values(p.epsilon.val())[0],
+            pred: Dense::from_linear(p.pred),
+            heads,
+        }
+    }
+
+    pub fn mixtures(&self) -> usize {
+        self.mixtures
+    }
+
+    /// # Shapes
+    /// - `graphs`: B graphs of n_b nodes × H steps × F raw features (all with one H)
+    /// - returns, per graph, scores [n_b], mixtures [n_b, M, 10], attention [n_b, n_b]
+    pub fn forward(&self, graphs: &[&Graph], norm: &Normalizer) -> Vec<GraphOutput> {
+        // Compiles the (inlined) element-wise loops for the best SIMD level this CPU has,
+        // chosen at run time. No float reassociation happens: results are the same.
+        pulp::Arch::new().dispatch(Forward {
+            model: self,
+            graphs,
+            norm,
+        })
+    }
+
+    #[inline(always)]
+    fn forward_inlined(&self, graphs: &[&Graph], norm: &Normalizer) -> Vec<GraphOutput> {
+        let (f, g, e) = (self.features, self.hidden, self.encoding);
+        let steps = graphs.first().map_or(1, |gr| gr.history);
+        let offsets: Vec<usize> = graphs
+            .iter()
+            .scan(0, |acc, gr| {
+                let start = *acc;
+                *acc += gr.nodes;
+                Some(start)
+            })
+            .collect();
+        let rows = graphs.iter().map(|gr| gr.nodes).sum::<usize>();
+        let (x, x_ref) = standardised(graphs, norm, steps, f);
+        // Eq. 1, split: x_{j→i} = W_a·x_i + W_b·x_j + b.
+        let ref_part = self.relative_ref.forward(&x_ref, graphs.len() * steps); // [B·H, R]
+        let mut rel = self.relative_node.forward(&x, rows * steps); // [ΣN·H, R]
+        let r = self.relative_node.output;
+        for (bi, gr) in graphs.iter().enumerate() {
+            for j in 0..gr.nodes {
+                for t in 0..steps {
+                    let at = ((offsets[bi] + j) * steps + t) * r;
+                    let from = (bi * steps + t) * r;
+                    for k in 0..r {
+                        rel[at + k] += ref_part[from + k];
+                    }
+                }
+            }
+        }
+        // Eqs. 2–3.
+        let h_rel = self.gru_relative.last_state(&rel, rows, steps); // [ΣN, G]
+        let h_ref = self.gru_reference.last_state(&x_ref, graphs.len(), steps); // [B, G]
+        // Eq. 4.
+        let mut enc = self.enc1.forward(&h_rel, rows); // [ΣN, E]
+        tanh_all(&mut enc);
+        // Eqs. 5–7 per graph.
+        let a = self.attention_width;
+        let att_in = if self.uniform_attention {
+            Vec::new()
+        } else {
+            self.att_in.forward(&enc, rows) // [ΣN, 2A]: left | right
+        };
+        let mut aggregated = vec![0f32; rows * e];
+        let mut attention = Vec::with_capacity(graphs.len());
+        for (bi, gr) in graphs.iter().enumerate() {
+            let (o, n) = (offsets[bi], gr.nodes);
+            let alpha = if self.uniform_attention {
+                vec![1.0 / n as f32; n * n]
+            } else {
+                self.attention_coefficients(&att_in[o * 2 * a..(o + n) * 2 * a], n)
+            };
+            for j in 0..n {
+                let out = &mut aggregated[(o + j) * e..(o + j + 1) * e];
+                for k in 0..n {
+                    let w = alpha[j * n + k];
+                    let src = &enc[(o + k) * e..(o + k + 1) * e];
+                    for (y, v) in out.iter_mut().zip(src) {
+                        *y += w * v;
+                    }
+                }
+            }
+            attention.push(alpha);
+        }
+        // Eqs. 8–9, split: f_enc2(ĥ_{j→i}) part per node + f_enc2(ĥ_i) part per graph.
+        let ref_enc = self.enc2_reference.forward(&h_ref, graphs.len()); // [B, E]
+        let mut edge = vec![0f32; rows * e];
+        for (bi, gr) in graphs.iter().enumerate() {
+            for j in 0..gr.nodes {
+                edge[(offsets[bi] + j) * e..(offsets[bi] + j + 1) * e]
+                    .copy_from_slice(&ref_enc[bi * e..(bi + 1) * e]);
+            }
+        }
+        if let Some(enc2_relative) = &self.enc2_relative {
+            debug_assert_eq!(enc2_relative.input, g);
+            enc2_relative.accumulate(&h_rel, rows, &mut edge);
+        }
+        tanh_all(&mut edge);
+        // Eq. 10.
+        for (y, v) in edge.iter_mut().zip(&aggregated) {
+            *y += self.one_plus_epsilon * v;
+        }
+        let mut o = self.pred.forward(&edge, rows);
+        tanh_all(&mut o);
+        // Eqs. 11–15: the heads.
+        let heads = self.heads.forward(&o, rows); // [ΣN, M·10 + 1]
+        let width = self.heads.output;
+        graphs
+            .iter()
+            .enumerate()
+            .zip(attention)
+            .map(|((bi, gr), attention)| {
+                let nodes = offsets[bi]..offsets[bi] + gr.nodes;
+                let mut mixture = Vec::with_capacity(gr.nodes * (width - 1));
+                let mut insertion_score = Vec::with_capacity(gr.nodes);
+                for node in nodes {
+                    let row = &heads[node * width..(node + 1) * width];
+                    mixture.extend_from_slice(&row[..width - 1]);
+                    insertion_score.push(row[width - 1]);
+                }
+                GraphOutput {
+                    insertion_score,
+                    mixture,
+                    attention,
+                }
+            })
+            .collect()
+    }
+
+    /// Eqs. 5–6 for one graph: a_jk = w·tanh(left_j + right_k), softmax over k.
+    /// `att_in`: [n, 2A] (left | right); returns α [n, n].
+    #[inline(always)]
+    fn attention_coefficients(&self, att_in: &[f32], n: usize) -> Vec<f32> {
+        let a = self.attention_width;
+        let mut scores = vec![0f32; n * n];
+        let mut sum = vec![0f32; a];
+        for j in 0..n {
+            let left = &att_in[j * 2 * a..j * 2 * a + a];
+            for k in 0..n {
+                let right = &att_in[k * 2 * a + a..(k + 1) * 2 * a];
+                for ((s, l), r) in sum.iter_mut().zip(left).zip(right) {
+                    *s = tanh(l + r);
+                }
+                scores[j * n + k] = sum.iter().zip(&self.att_out).map(|(s, w)| s * w).sum();
+            }
+        }
+        for row in scores.chunks_exact_mut(n) {
+            let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let mut total = 0.0;
+            for v in row.iter_mut() {
+                *v = (*v - max).exp();
+                total += *v;
+            }
+            for v in row.iter_mut() {
+                *v /= total;
+            }
+        }
+        scores
+    }
+}
+
+/// [`FastSgn::forward`] as a pulp operation: `with_simd` is inlined into a function
+/// compiled with the CPU's SIMD features, and everything it calls is `inline(always)`.
+struct Forward<'a> {
+    model: &'a FastSgn,
+    graphs: &'a [&'a Graph],
+    norm: &'a Normalizer,
+}
+
+impl pulp::WithSimd for Forward<'_> {
+    type Output = Vec<GraphOutput>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        self.model.forward_inlined(self.graphs, self.norm)
+    }
+}
+
+/// Standardised node features [ΣN, H, F] and the reference nodes' [B, H, F].
+#[inline(always)]
+fn standardised(
+    graphs: &[&Graph],
+    norm: &Normalizer,
+    steps: usize,
+    f: usize,
+) -> (Vec<f32>, Vec<f32>) {
+    let rows = graphs.iter().map(|g| g.nodes).sum::<usize>();
+    let mut x = Vec::with_capacity(rows * steps * f);
+    let mut x_ref = Vec::with_capacity(graphs.len() * steps * f);
+    for gr in graphs {
+        if gr.nodes == 0 {
+            // Keeps the reference rows aligned with the graphs.
+            x_ref.extend(std::iter::repeat_n(0.0, steps * f));
+        }
+        for j in 0..gr.nodes {
+            for t in 0..steps {
+                for k in 0..f {
+                    let v = (gr.feature(j, t, k) - norm.feature_mean[k]) / norm.feature_std[k];
+                    x.push(v);
+                    if j == 0 {
+                        x_ref.push(v);
+                    }
+                }
+            }
+        }
+    }
+    (x, x_ref)
+}
