@@ -189,3 +189,199 @@ fn bad_suites_predictors_and_models_fail_clearly_without_a_report() {
     ]);
     assert_eq!(o.status.code(), Some(1));
 }
+
+/// The pids of running `diabench bench-scene` workers whose command line mentions `out`.
+fn workers_of(out: &Path) -> Vec<String> {
+    let needle = out.to_string_lossy().into_owned();
+    std::fs::read_dir("/proc")
+        .map(|dir| {
+            dir.filter_map(Result::ok)
+                .filter_map(|e| {
+                    let pid = e.file_name().to_string_lossy().into_owned();
+                    let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+                    let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+                    (cmd.contains("bench-scene") && cmd.contains(&needle)).then_some(pid)
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[test]
+fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("killed");
+    let out_s = out.to_string_lossy().into_owned();
+    let s = suite();
+    let mut bench_run = std::process::Command::new(support::diabench_bin())
+        .args(["bench", "--suite", &s, "--out", &out_s, "--jobs", "1"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn bench");
+    // The first worker spends ~0.2 s starting Python and libsumo: catch it there.
+    let started = std::time::Instant::now();
+    let victim = loop {
+        if let Some(pid) = workers_of(&out).into_iter().next() {
+            break pid;
+        }
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "no worker appeared within 120 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    };
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &victim])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let o = bench_run.wait_with_output().expect("bench");
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let r = report(&out);
+    let failed = r["failed_runs"].as_array().expect("failed_runs");
+    assert_eq!(failed.len(), 1, "{failed:?}");
+    let runs: Vec<_> = std::fs::read_dir(out.join("runs/t-intersection"))
+        .expect("runs")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .collect();
+    assert_eq!(runs.len(), 1, "the other scene's result is intact");
+    let kept = std::fs::read(&runs[0]).expect("kept");
+    let o = bench(&out, &["--jobs", "1", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("1 to run"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&runs[0]).expect("kept"), kept);
+    let r = report(&out);
+    assert_eq!(r["failed_runs"].as_array().map(Vec::len), Some(0));
+    // The same report as an uninterrupted run.
+    let clean = dir.path().join("clean");
+    assert!(bench(&clean, &["--jobs", "2"]).status.success());
+    assert_eq!(stable(&r), stable(&report(&clean)));
+}
+
+/// A suite that trains its zero-shot model and an in-domain one (two epochs, small).
+fn training_suite(dir: &Path) -> std::path::PathBuf {
+    let specs = support::repo_root().join("scenarios");
+    let text = format!(
+        r#"name = "train-test"
+seed = 3
+
+[training]
+zero_shot = "train"
+epochs = 2
+max_samples = 3000
+
+[[set]]
+role = "train"
+name = "roundabout"
+spec = "{r}"
+regulations = ["yield"]
+count = 2
+duration_s = 120.0
+validate_s = 120.0
+min_interactions = 5
+geometry = {{ legs = [4, 4] }}
+
+[[set]]
+role = "test"
+name = "t-intersection"
+spec = "{t}"
+regulations = ["yield"]
+count = 1
+duration_s = 120.0
+validate_s = 120.0
+min_interactions = 5
+
+[[set]]
+role = "in-domain"
+name = "t-intersection-train"
+pairs_with = "t-intersection"
+spec = "{t}"
+regulations = ["yield"]
+count = 2
+duration_s = 120.0
+validate_s = 120.0
+min_interactions = 5
+"#,
+        r = specs.join("roundabout.toml").display(),
+        t = specs.join("t-intersection.toml").display()
+    );
+    let path = dir.join("suite.toml");
+    std::fs::write(&path, text).expect("write suite");
+    path
+}
+
+#[test]
+fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let suite = training_suite(dir.path());
+    let out = dir.path().join("out");
+    let o = diabench(&[
+        "bench",
+        "--suite",
+        suite.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--jobs",
+        "2",
+        "--predictors",
+        "sgn,mlp3,cv,nearest",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for model in ["zero-shot", "t-intersection-train"] {
+        for file in ["config.json", "model.bpk", "loss.png"] {
+            assert!(out.join("models").join(model).join(file).is_file(), "{model}/{file}");
+        }
+    }
+    let r = report(&out);
+    assert!(
+        r["config"]["models"]["zero_shot"]
+            .as_str()
+            .is_some_and(|p| p.ends_with("models/zero-shot")),
+        "{}",
+        r["config"]["models"]
+    );
+    let predictors: std::collections::BTreeSet<&str> = r["results"]
+        .as_array()
+        .expect("rows")
+        .iter()
+        .filter_map(|row| row["predictor"].as_str())
+        .collect();
+    for p in ["sgn", "sgn-in-domain", "mlp3", "cv", "nearest"] {
+        assert!(predictors.contains(p), "{p}: {predictors:?}");
+    }
+    let transfer = r["transfer"].as_array().expect("transfer");
+    assert!(
+        transfer
+            .iter()
+            .any(|t| t["family"] == "t-intersection" && t["metric"] == "accuracy"),
+        "{transfer:?}"
+    );
+    let gap = &transfer[0]["gap"];
+    assert!(gap["value"].is_number() && gap["ci"].as_array().is_some_and(|c| c.len() == 2));
+    let md = std::fs::read_to_string(out.join("report.md")).expect("md");
+    assert!(md.contains("## Transfer"), "{md}");
+    let plots: Vec<String> = std::fs::read_dir(out.join("plots"))
+        .expect("plots")
+        .filter_map(Result::ok)
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    for prefix in ["probability_", "attention_", "reliability_", "accuracy_vs_horizon_"] {
+        assert!(plots.iter().any(|p| p.starts_with(prefix)), "{prefix}: {plots:?}");
+    }
+    // --resume reuses the trained models and the finished scenes.
+    let o = diabench(&[
+        "bench",
+        "--suite",
+        suite.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--predictors",
+        "sgn,mlp3,cv,nearest",
+        "--resume",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("0 to run"), "{}", stderr(&o));
+    assert_eq!(stable(&report(&out)), stable(&r));
+}

@@ -318,6 +318,32 @@ pub struct RunResult {
     pub teleports: u64,
     /// Seconds spent per stage, and per-step wall times (ms) summarised.
     pub timing: BTreeMap<String, f64>,
+    /// A few insertion events with the first predictor's per-frame probabilities (for
+    /// the plots; not aggregated).
+    #[serde(default)]
+    pub examples: Vec<ExampleEvent>,
+}
+
+/// One insertion event as the first predictor saw it, frame by frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExampleEvent {
+    pub predictor: String,
+    pub vehicle: String,
+    pub event_time: f64,
+    /// Label of the DIA the vehicle inserted into.
+    pub inserted: String,
+    /// Per frame (time order): time and (DIA label, probability) for each candidate.
+    pub frames: Vec<(f64, Vec<(String, f64)>)>,
+    /// The attention coefficients α_jk at one frame, when the predictor has them.
+    pub attention: Option<AttentionMap>,
+}
+
+/// α_jk of one frame: rows j attend over columns k, in `labels` order.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AttentionMap {
+    pub time: f64,
+    pub labels: Vec<String>,
+    pub alpha: Vec<Vec<f64>>,
 }
 
 #[cfg(test)]

@@ -1,8 +1,9 @@
-//! SVG plots of a report: accuracy against horizon per family, and reliability diagrams.
+//! SVG plots of a report: accuracy against horizon per family, reliability diagrams,
+//! and per-event examples (insertion probability over time, attention heatmaps).
 
 use std::fmt::Write;
 
-use crate::metrics::HORIZON_BINS;
+use crate::metrics::{AttentionMap, ExampleEvent, HORIZON_BINS, RunResult};
 use crate::report::Report;
 
 const COLOURS: [&str; 6] = [
@@ -162,4 +163,176 @@ pub fn plots(report: &Report) -> Vec<(String, String)> {
         out.push((format!("reliability_{family}.svg"), s));
     }
     out
+}
+
+/// Example plots per family (up to [`EXAMPLES_PER_FAMILY`]): the first predictor's
+/// insertion probability per DIA over the frames before an event (like the paper's
+/// Fig. test_result_122), and its attention heatmap at one frame.
+pub fn example_plots(runs: &[RunResult]) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let mut per_family: std::collections::BTreeMap<&str, usize> = Default::default();
+    for run in runs {
+        for example in &run.examples {
+            let seen = per_family.entry(run.family.as_str()).or_default();
+            if *seen >= EXAMPLES_PER_FAMILY {
+                continue;
+            }
+            *seen += 1;
+            let stem = format!("{}_{}", run.family, run.scene);
+            out.push((
+                format!("probability_{stem}.svg"),
+                probability_plot(run, example),
+            ));
+            if let Some(map) = &example.attention {
+                out.push((
+                    format!("attention_{stem}.svg"),
+                    attention_heatmap(run, example, map),
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Example events drawn per family.
+pub const EXAMPLES_PER_FAMILY: usize = 2;
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
+    let start = e.frames.first().map_or(e.event_time, |f| f.0);
+    let span = (e.event_time - start).max(0.1);
+    let mut s = frame(
+        &escape(&format!(
+            "{}: P(insert) per DIA until its insertion at t = {:.1} s",
+            e.vehicle, e.event_time
+        )),
+        "time to the event (s)",
+        &format!("{} insertion probability", escape(&e.predictor)),
+    );
+    let _ = write!(
+        s,
+        r#"<text x="{PAD}" y="36" font-size="10" fill="#555">{}</text>"#,
+        escape(&run.scene)
+    );
+    for q in [0.0, 0.5, 1.0] {
+        let (x, _) = xy(q, 0.0);
+        let _ = write!(
+            s,
+            r#"<text x="{x:.1}" y="{}" font-size="10" text-anchor="middle">{:.1}</text>"#,
+            H - PAD + 14.0,
+            (start - e.event_time) * (1.0 - q)
+        );
+    }
+    let mut labels: Vec<&str> = Vec::new();
+    for (_, probs) in &e.frames {
+        for (label, _) in probs {
+            if !labels.contains(&label.as_str()) {
+                labels.push(label);
+            }
+        }
+    }
+    for (i, label) in labels.iter().enumerate() {
+        // A DIA that disappears and comes back is drawn as separate segments.
+        let mut segments: Vec<Vec<String>> = vec![Vec::new()];
+        for (t, probs) in &e.frames {
+            match probs.iter().find(|(l, _)| l == label) {
+                Some((_, p)) => {
+                    let (x, y) = xy((t - start) / span, *p);
+                    if let Some(seg) = segments.last_mut() {
+                        seg.push(format!("{x:.1},{y:.1}"));
+                    }
+                }
+                None if segments.last().is_some_and(|seg| !seg.is_empty()) => {
+                    segments.push(Vec::new())
+                }
+                None => {}
+            }
+        }
+        let inserted = *label == e.inserted;
+        let c = COLOURS[i % COLOURS.len()];
+        let width = if inserted { 3.0 } else { 1.5 };
+        for seg in segments.iter().filter(|seg| !seg.is_empty()) {
+            let _ = write!(
+                s,
+                r#"<polyline points="{}" fill="none" stroke="{c}" stroke-width="{width}"/>"#,
+                seg.join(" ")
+            );
+        }
+        // The legend sits in the middle band, where probabilities rarely are.
+        let _ = write!(
+            s,
+            r#"<text x="{}" y="{}" font-size="10" fill="{c}" text-anchor="end">{}{}</text>"#,
+            W - PAD - 4.0,
+            H / 2.0 - 30.0 + 12.0 * i as f64,
+            escape(label),
+            if inserted { " (inserted)" } else { "" }
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+fn attention_heatmap(run: &RunResult, e: &ExampleEvent, map: &AttentionMap) -> String {
+    let n = map.labels.len().max(1);
+    let left = 190.0;
+    let top = 60.0;
+    let cell = (300.0 / n as f64).min(48.0);
+    let w = (left + cell * n as f64 + 40.0).max(640.0);
+    let h = top + cell * n as f64 + 30.0 + 14.0 * n as f64;
+    let mut s = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="10" y="20" font-size="13">{}</text><text x="10" y="38" font-size="11">row j attends over columns k (α_jk, eq. 6); DIA {} is where {} inserted</text>"#,
+        escape(&format!(
+            "{}: {} attention at t = {:.1} s ({} s before the event)",
+            run.scene,
+            e.predictor,
+            map.time,
+            format_args!("{:.1}", e.event_time - map.time)
+        )),
+        map.labels
+            .iter()
+            .position(|l| *l == e.inserted)
+            .map_or("–".into(), |k| k.to_string()),
+        escape(&e.vehicle)
+    );
+    for (j, row) in map.alpha.iter().enumerate() {
+        let y = top + cell * j as f64;
+        let _ = write!(
+            s,
+            r#"<text x="{}" y="{:.1}" font-size="10" text-anchor="end">{j}</text>"#,
+            left - 6.0,
+            y + cell / 2.0 + 3.0
+        );
+        for (k, a) in row.iter().enumerate() {
+            let x = left + cell * k as f64;
+            // White (0) to dark blue (1).
+            let shade = |full: f64| (255.0 - (255.0 - full) * a.clamp(0.0, 1.0)).round();
+            let _ = write!(
+                s,
+                r##"<rect x="{x:.1}" y="{y:.1}" width="{cell:.1}" height="{cell:.1}" fill="rgb({},{},{})" stroke="#ccc"/><text x="{:.1}" y="{:.1}" font-size="9" text-anchor="middle" fill="{}">{a:.2}</text>"##,
+                shade(33.0),
+                shade(72.0),
+                shade(140.0),
+                x + cell / 2.0,
+                y + cell / 2.0 + 3.0,
+                if *a > 0.5 { "white" } else { "black" }
+            );
+        }
+    }
+    for (k, label) in map.labels.iter().enumerate() {
+        let x = left + cell * k as f64 + cell / 2.0;
+        let _ = write!(
+            s,
+            r#"<text x="{x:.1}" y="{:.1}" font-size="10" text-anchor="middle">{k}</text><text x="10" y="{:.1}" font-size="10">{k}: {}</text>"#,
+            top - 6.0,
+            top + cell * n as f64 + 20.0 + 14.0 * k as f64,
+            escape(label)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
 }

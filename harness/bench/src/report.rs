@@ -54,6 +54,28 @@ pub struct Comparison {
     pub difference: MetricValue,
 }
 
+/// The paper's transfer table: a zero-shot model against the conventional (in-domain)
+/// model of the same family, on the same runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct TransferRow {
+    pub family: String,
+    pub metric: String,
+    pub zero_shot: MetricValue,
+    pub in_domain: MetricValue,
+    /// zero-shot − in-domain, with a paired run-bootstrap interval.
+    pub gap: MetricValue,
+}
+
+/// Which predictor is the zero-shot model and which the in-domain one.
+#[derive(Debug, Clone, Copy)]
+pub struct TransferPair<'a> {
+    pub zero_shot: &'a str,
+    pub in_domain: &'a str,
+}
+
+/// Metrics of the transfer table.
+pub const TRANSFER_METRICS: [&str; 3] = ["accuracy", "nll_class", "nll_gmm"];
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
     pub suite: String,
@@ -62,6 +84,7 @@ pub struct Report {
     pub config: serde_json::Value,
     pub results: Vec<Row>,
     pub comparisons: Vec<Comparison>,
+    pub transfer: Vec<TransferRow>,
     pub failed_runs: Vec<String>,
     pub timing: BTreeMap<String, f64>,
 }
@@ -172,6 +195,7 @@ pub fn build_report(
     versions: BTreeMap<String, String>,
     config: serde_json::Value,
     failed: Vec<String>,
+    transfer_pair: Option<TransferPair<'_>>,
 ) -> Report {
     let families: BTreeSet<&str> = runs.iter().map(|r| r.family.as_str()).collect();
     let mut results = Vec::new();
@@ -269,6 +293,9 @@ pub fn build_report(
             }
         }
     }
+    let transfer = transfer_pair.map_or_else(Vec::new, |pair| {
+        transfer_rows(runs, &families, &results, pair, seed)
+    });
     // Macro average over families (each family weighs the same), all regulations/horizons.
     for predictor in predictors {
         let rows: Vec<&Row> = results
@@ -372,9 +399,67 @@ pub fn build_report(
         config,
         results,
         comparisons,
+        transfer,
         failed_runs: failed,
         timing,
     }
+}
+
+/// Transfer rows for every family where both models were scored (on the same runs).
+fn transfer_rows(
+    runs: &[RunResult],
+    families: &BTreeSet<&str>,
+    results: &[Row],
+    pair: TransferPair<'_>,
+    seed: u64,
+) -> Vec<TransferRow> {
+    let pooled = |predictor: &str, family: &str, metric: &str| {
+        results
+            .iter()
+            .find(|r| {
+                r.predictor == predictor
+                    && r.family == family
+                    && r.regulation == "all"
+                    && r.horizon == "all"
+            })
+            .and_then(|r| r.metrics.get(metric))
+            .cloned()
+    };
+    let mut rows = Vec::new();
+    for family in families.iter().copied() {
+        let fam_runs: Vec<&RunResult> = runs.iter().filter(|r| r.family == family).collect();
+        let sums = |p: &str| -> Vec<Sums> {
+            fam_runs
+                .iter()
+                .map(|r| cell_sums(r, p, "all", "all", Some(true)))
+                .collect()
+        };
+        let (a, b) = (sums(pair.zero_shot), sums(pair.in_domain));
+        if b.iter().all(|s| s.frames == 0) {
+            continue;
+        }
+        for metric in TRANSFER_METRICS {
+            let (Some(zero_shot), Some(in_domain)) = (
+                pooled(pair.zero_shot, family, metric),
+                pooled(pair.in_domain, family, metric),
+            ) else {
+                continue;
+            };
+            rows.push(TransferRow {
+                family: family.to_owned(),
+                metric: metric.to_owned(),
+                zero_shot,
+                in_domain,
+                gap: paired(
+                    &a,
+                    &b,
+                    metric,
+                    seed_for(seed, &format!("transfer|{family}|{metric}")),
+                ),
+            });
+        }
+    }
+    rows
 }
 
 fn fmt(m: Option<&MetricValue>) -> String {
@@ -386,7 +471,46 @@ fn fmt(m: Option<&MetricValue>) -> String {
     }
 }
 
+/// Words for a paired difference a − b of a higher-is-better metric.
+fn verdict(d: &MetricValue, a: &str, b: &str) -> String {
+    if d.ci[0] > 0.0 {
+        format!("{a} is better (the interval excludes zero)")
+    } else if d.ci[1] < 0.0 {
+        format!("{b} is better (the interval excludes zero)")
+    } else {
+        "not distinguishable at this sample size (the interval contains zero)".into()
+    }
+}
+
 impl Report {
+    /// The transfer table (paper Table tab:transfer): zero-shot vs in-domain per family.
+    fn transfer_markdown(&self, out: &mut String) {
+        if self.transfer.is_empty() {
+            return;
+        }
+        let _ = writeln!(
+            out,
+            "\n## Transfer: zero-shot vs in-domain (conventional) training\n"
+        );
+        let _ = writeln!(
+            out,
+            "The in-domain model is the same SGN trained on this family's own training set; the gap is zero-shot − in-domain on the same runs (paired run bootstrap).\n"
+        );
+        let _ = writeln!(out, "| family | metric | zero-shot | in-domain | gap |");
+        let _ = writeln!(out, "|---|---|---|---|---|");
+        for t in &self.transfer {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} | {} |",
+                t.family,
+                t.metric,
+                fmt(Some(&t.zero_shot)),
+                fmt(Some(&t.in_domain)),
+                fmt(Some(&t.gap))
+            );
+        }
+    }
+
     fn row(&self, predictor: &str, family: &str, regulation: &str, horizon: &str) -> Option<&Row> {
         self.results.iter().find(|r| {
             r.predictor == predictor
@@ -459,6 +583,7 @@ impl Report {
                 }
             }
         }
+        self.transfer_markdown(&mut out);
         let _ = writeln!(out, "\n## Regulation stress table (accuracy)\n");
         let _ = writeln!(out, "| family | regulation | {} |", predictors.join(" | "));
         let _ = writeln!(out, "|---|---|{}", "---|".repeat(predictors.len()));
@@ -533,17 +658,28 @@ impl Report {
             .filter(|c| c.metric == "accuracy" && c.family != "all")
         {
             let d = &c.difference;
-            let verdict = if d.ci[0] > 0.0 {
-                "better, and the interval excludes zero"
-            } else if d.ci[1] < 0.0 {
-                "worse, and the interval excludes zero"
-            } else {
-                "not distinguishable at this sample size (the interval contains zero)"
-            };
             let _ = writeln!(
                 out,
-                "- {}: {} is {verdict} than {} on top-1 accuracy ({:+.3} [{:+.3}, {:+.3}]).",
-                c.family, c.a, c.b, d.value, d.ci[0], d.ci[1]
+                "- {}: {} − {} on top-1 accuracy is {:+.3} [{:+.3}, {:+.3}]: {}.",
+                c.family,
+                c.a,
+                c.b,
+                d.value,
+                d.ci[0],
+                d.ci[1],
+                verdict(d, &c.a, &c.b)
+            );
+        }
+        for t in self.transfer.iter().filter(|t| t.metric == "accuracy") {
+            let g = &t.gap;
+            let _ = writeln!(
+                out,
+                "- {}: the transfer gap (zero-shot − in-domain top-1) is {:+.3} [{:+.3}, {:+.3}]: {}.",
+                t.family,
+                g.value,
+                g.ci[0],
+                g.ci[1],
+                verdict(g, "zero-shot", "in-domain")
             );
         }
         let _ = writeln!(out, "\n## Timing\n");

@@ -10,6 +10,15 @@
 //! spec = "../roundabout.toml"   # relative to the suite file
 //! count = 4                     # overrides of the spec (any spec field)
 //! geometry = { legs = [3, 5] }
+//!
+//! [training]                    # optional; these are the defaults (the shipped recipe)
+//! zero_shot = "shipped"         # shipped: models/sgn-roundabout; train: on the train sets
+//! epochs = 12
+//! stride = 4
+//! patience = 3
+//! seed = 1
+//! interactive_only = true
+//! max_samples = 18000           # a larger set is thinned evenly (0: no limit)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -49,7 +58,50 @@ struct SuiteFile {
     name: String,
     seed: u64,
     #[serde(default)]
+    training: TrainingPlan,
+    #[serde(default)]
     set: Vec<SetFile>,
+}
+
+/// Where the zero-shot SGN comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ZeroShot {
+    /// The model shipped in the repository (models/sgn-roundabout).
+    Shipped,
+    /// Trained by `diabench bench` on the suite's train sets.
+    Train,
+}
+
+/// How `diabench bench` trains models: the in-domain (conventional) ones always, the
+/// zero-shot one when `zero_shot = "train"`. Defaults: the shipped model's recipe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingPlan {
+    pub zero_shot: ZeroShot,
+    pub epochs: usize,
+    /// Keep every k-th training frame.
+    pub stride: usize,
+    pub patience: usize,
+    pub seed: u64,
+    pub interactive_only: bool,
+    /// At most this many training samples per model (0: no limit), so that in-domain
+    /// models see about as much data as the zero-shot one.
+    pub max_samples: usize,
+}
+
+impl Default for TrainingPlan {
+    fn default() -> Self {
+        Self {
+            zero_shot: ZeroShot::Shipped,
+            epochs: 12,
+            stride: 4,
+            patience: 3,
+            seed: 1,
+            interactive_only: true,
+            max_samples: 18_000,
+        }
+    }
 }
 
 /// One checked set of a suite.
@@ -65,6 +117,7 @@ pub struct SuiteSet {
 pub struct Suite {
     pub name: String,
     pub seed: u64,
+    pub training: TrainingPlan,
     pub sets: Vec<SuiteSet>,
 }
 
@@ -116,9 +169,20 @@ impl Suite {
         if !sets.iter().any(|s| s.role == Role::Test) {
             return Err(err("the suite has no test set".into()));
         }
+        if file.training.zero_shot == ZeroShot::Train
+            && !sets.iter().any(|s| s.role == Role::Train)
+        {
+            return Err(err(
+                "training.zero_shot = \"train\" but the suite has no train set".into(),
+            ));
+        }
+        if file.training.epochs == 0 || file.training.stride == 0 {
+            return Err(err("training.epochs and training.stride must be at least 1".into()));
+        }
         Ok(Self {
             name: file.name,
             seed: file.seed,
+            training: file.training,
             sets,
         })
     }

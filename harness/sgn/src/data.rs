@@ -75,8 +75,24 @@ pub struct Batch {
 
 /// Pads graphs to the largest node count in the batch.
 pub fn batch(graphs: &[&Graph], norm: &Normalizer, device: &Device) -> Batch {
+    batch_at_least(graphs, norm, device, 1)
+}
+
+/// Pads graphs to the largest node count in the batch, and to at least `min_nodes`.
+pub fn batch_at_least(
+    graphs: &[&Graph],
+    norm: &Normalizer,
+    device: &Device,
+    min_nodes: usize,
+) -> Batch {
     let b = graphs.len().max(1);
-    let n = graphs.iter().map(|g| g.nodes).max().unwrap_or(1).max(1);
+    let n = graphs
+        .iter()
+        .map(|g| g.nodes)
+        .max()
+        .unwrap_or(1)
+        .max(min_nodes)
+        .max(1);
     let h = graphs.first().map_or(1, |g| g.history);
     let f = norm.feature_mean.len();
     let mut x = vec![0f32; b * n * h * f];

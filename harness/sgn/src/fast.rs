@@ -23,7 +23,7 @@ use crate::predictor::Graph;
 
 /// A dense layer y = x·W + b, W stored row-major as [in, out] (burn's layout).
 #[derive(Debug, Clone)]
-struct Dense {
+pub(crate) struct Dense {
     input: usize,
     output: usize,
     weight: Vec<f32>,
@@ -38,7 +38,7 @@ fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
 }
 
 impl Dense {
-    fn from_linear(l: &burn::nn::Linear) -> Self {
+    pub(crate) fn from_linear(l: &burn::nn::Linear) -> Self {
         let [input, output] = l.weight.val().dims();
         let bias = l
             .bias
@@ -88,7 +88,7 @@ impl Dense {
     /// # Shapes
     /// - `x`: [rows, input] row-major; returns [rows, output] row-major.
     #[inline(always)]
-    fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
+    pub(crate) fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
         let mut y: Vec<f32> = Vec::with_capacity(rows * self.output);
         for _ in 0..rows {
             y.extend_from_slice(&self.bias);

@@ -52,14 +52,7 @@ impl SgnPredictor {
                 let n = g.nodes;
                 let probs = insertion_probabilities(&o.insertion_score);
                 let mixtures = (0..n)
-                    .map(|j| {
-                        let rows = &o.mixture[j * m * 10..(j + 1) * m * 10];
-                        let weights = softmax(rows.chunks_exact(10).map(|r| f64::from(r[0])));
-                        rows.chunks_exact(10)
-                            .zip(weights)
-                            .map(|(r, w)| gaussian(w, &r[1..4], &r[4..10], k, norm))
-                            .collect()
-                    })
+                    .map(|j| mixture(&o.mixture[j * m * 10..(j + 1) * m * 10], k, norm))
                     .collect();
                 let attention = if with_attention {
                     o.attention
@@ -76,8 +69,18 @@ impl SgnPredictor {
     }
 }
 
+/// Eqs. 11–14 in original units: one node's M components from its raw outputs
+/// (per component: logit, mean ×3, Cholesky ×6; standardised).
+pub(crate) fn mixture(rows: &[f32], k: f64, norm: &crate::data::Normalizer) -> Vec<Gaussian3> {
+    let weights = softmax(rows.chunks_exact(10).map(|r| f64::from(r[0])));
+    rows.chunks_exact(10)
+        .zip(weights)
+        .map(|(r, w)| gaussian(w, &r[1..4], &r[4..10], k, norm))
+        .collect()
+}
+
 /// Eq. 15: w_j = 1/(1 + exp(s_j)), normalised over the graph's DIAs.
-fn insertion_probabilities(scores: &[f32]) -> Vec<f64> {
+pub(crate) fn insertion_probabilities(scores: &[f32]) -> Vec<f64> {
     let w: Vec<f64> = scores
         .iter()
         .map(|&s| 1.0 / (1.0 + f64::from(s).exp()))
@@ -127,5 +130,9 @@ impl Predictor for SgnPredictor {
             .into_iter()
             .map(|(p, _)| p)
             .collect()
+    }
+
+    fn attention(&self, graphs: &[Graph]) -> Option<Vec<Vec<Vec<f64>>>> {
+        Some(self.run(graphs, true).into_iter().map(|(_, a)| a).collect())
     }
 }

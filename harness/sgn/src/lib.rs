@@ -13,6 +13,7 @@ pub mod data;
 pub mod fast;
 pub mod inference;
 pub mod loss;
+pub mod mlp3;
 pub mod model;
 pub mod predictor;
 #[cfg(test)]

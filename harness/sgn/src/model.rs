@@ -109,6 +109,54 @@ impl SgnConfig {
     }
 }
 
+/// The last hidden state of burn's GRU (reset gate after the hidden product, gates z, r,
+/// n) from h = 0, computed with the three gates' weights side by side: two products per
+/// step instead of six, all steps' input products in one, and none for the hidden state
+/// at the first step (it is zero). The same function as `Gru::forward(..)` at the last
+/// step, several times fewer tensor ops — which is what training time is made of here.
+///
+/// # Shapes
+/// - `x`: [B, H, I]; returns [B, G]
+pub(crate) fn gru_last_state(gru: &Gru, x: Tensor<3>) -> Tensor<2> {
+    let [b, steps, i] = x.dims();
+    let gates = [&gru.update_gate, &gru.reset_gate, &gru.new_gate];
+    let side_by_side = |t: [Tensor<2>; 3]| Tensor::cat(t.to_vec(), 1);
+    let bias = |l: &Linear, g: usize, dev: &Device| {
+        l.bias
+            .as_ref()
+            .map_or_else(|| Tensor::zeros([g], dev), |p| p.val())
+    };
+    let g = gates[0].hidden_transform.weight.dims()[0];
+    let dev = x.device();
+    let w_x = side_by_side(gates.map(|c| c.input_transform.weight.val())); // [I, 3G]
+    let w_h = side_by_side(gates.map(|c| c.hidden_transform.weight.val())); // [G, 3G]
+    let b_x = Tensor::cat(gates.map(|c| bias(&c.input_transform, g, &dev)).to_vec(), 0); // [3G]
+    let b_h = Tensor::cat(gates.map(|c| bias(&c.hidden_transform, g, &dev)).to_vec(), 0)
+        .reshape([1, 3 * g]); // [1, 3G]
+    let gx = (x.reshape([b * steps, i]).matmul(w_x) + b_x.reshape([1, 3 * g]))
+        .reshape([b, steps, 3 * g]); // [B, H, 3G]
+    let mut h: Option<Tensor<2>> = None;
+    for t in 0..steps {
+        let gx_t = gx.clone().narrow(1, t, 1).reshape([b, 3 * g]); // [B, 3G]
+        let gh = match &h {
+            Some(h) => h.clone().matmul(w_h.clone()) + b_h.clone(), // [B, 3G]
+            None => b_h.clone().expand([b, 3 * g]),
+        };
+        let zr = burn::tensor::activation::sigmoid(
+            gx_t.clone().narrow(1, 0, 2 * g) + gh.clone().narrow(1, 0, 2 * g),
+        ); // [B, 2G]
+        let z = zr.clone().narrow(1, 0, g);
+        let r = zr.narrow(1, g, g);
+        let n = tanh(gx_t.narrow(1, 2 * g, g) + r * gh.narrow(1, 2 * g, g)); // [B, G]
+        let one_minus_z = z.clone().neg().add_scalar(1.0);
+        h = Some(match h {
+            Some(prev) => n * one_minus_z + z * prev,
+            None => n * one_minus_z,
+        });
+    }
+    h.unwrap_or_else(|| Tensor::zeros([b, g], &dev))
+}
+
 /// Borrowed parameters, for the f32 inference path (`crate::fast`).
 pub(crate) struct SgnParts<'a> {
     pub relative: &'a Linear,
@@ -162,16 +210,12 @@ impl Sgn {
         let r = rel.dims()[3];
         // Eq. 2: GRU over the history of each relative node.
         let rel_seq = rel.reshape([b * n, h, r]); // [B·N, H, R]
-        let h_rel_all = self.gru_relative.forward(rel_seq, None); // [B·N, H, G]
-        let g = h_rel_all.dims()[2];
-        let h_rel = h_rel_all.narrow(1, h - 1, 1).reshape([b, n, g]); // [B, N, G]
+        let h_rel = gru_last_state(&self.gru_relative, rel_seq); // [B·N, G]
+        let g = h_rel.dims()[1];
+        let h_rel = h_rel.reshape([b, n, g]); // [B, N, G]
         // Eq. 3: GRU over the reference node's own history.
         let ref_seq = x_ref.reshape([b, h, f]); // [B, H, F]
-        let h_ref = self
-            .gru_reference
-            .forward(ref_seq, None)
-            .narrow(1, h - 1, 1)
-            .reshape([b, 1, g]); // [B, 1, G]
+        let h_ref = gru_last_state(&self.gru_reference, ref_seq).reshape([b, 1, g]); // [B, 1, G]
         // Eq. 4: h_{j→i} = f_enc1(ĥ_{j→i}).
         let enc = self.dropout.forward(tanh(self.enc1.forward(h_rel.clone()))); // [B, N, E]
         // Eqs. 5–6: a_jk = f_att([h_j; h_k]; W_att), softmax over real neighbours k.

@@ -86,6 +86,12 @@ pub struct Prediction {
 pub trait Predictor: Send + Sync {
     fn name(&self) -> &str;
     fn predict(&self, graphs: &[Graph]) -> Vec<Prediction>;
+
+    /// Per graph, the attention coefficients α_jk (rows j over columns k) — for models
+    /// that have them (the SGN's heatmaps); `None` otherwise.
+    fn attention(&self, _graphs: &[Graph]) -> Option<Vec<Vec<Vec<f64>>>> {
+        None
+    }
 }
 
 /// Indices of Table I features (see extract::FEATURE_NAMES).

@@ -22,6 +22,17 @@ fn rng_lock() -> std::sync::MutexGuard<'static, ()> {
     LOCK.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// Runs `f` on a one-thread rayon pool: burn's CPU backend sums floats in parallel with
+/// rayon's adaptive splitting, whose order (and so the last bits) depends on how busy
+/// the other threads are — training is bit-reproducible on one thread.
+fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap_or_else(|e| panic!("{e}"))
+        .install(f)
+}
+
 fn graph(nodes: usize, seed: u32) -> Graph {
     let h = 2;
     let features = (0..nodes * h * 10)
@@ -268,8 +279,9 @@ fn seeded_training_is_bit_reproducible_and_save_load_is_exact() {
         ..TrainOptions::default()
     };
     let data = examples();
-    let a = train(&data, &config, &options, &device(), |_| {}).unwrap_or_else(|e| panic!("{e}"));
-    let b = train(&data, &config, &options, &device(), |_| {}).unwrap_or_else(|e| panic!("{e}"));
+    let run = || single_threaded(|| train(&data, &config, &options, &device(), |_| {}));
+    let a = run().unwrap_or_else(|e| panic!("{e}"));
+    let b = run().unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(
         serde_json::to_string(&a.card.epochs).ok(),
         serde_json::to_string(&b.card.epochs).ok()
@@ -397,5 +409,151 @@ fn fast_path_matches_burn_forward() {
             }
         }
         assert!(worst < 2e-5, "{variant:?}: max |fast − burn| = {worst}");
+    }
+}
+
+/// A graph whose nodes' centres sit at the given distances from the active point
+/// (d_lon_f = d + 1, d_lon_r = d − 1) at both of its two history steps.
+fn graph_with_centres(centres: &[f32]) -> Graph {
+    use crate::predictor::feature as f;
+    let mut features = vec![0f32; centres.len() * 20];
+    for (j, c) in centres.iter().enumerate() {
+        for t in 0..2 {
+            let at = (j * 2 + t) * 10;
+            features[at + f::D_LON_F] = c + 1.0;
+            features[at + f::D_LON_R] = c - 1.0;
+            features[at + f::L] = 2.0 + j as f32;
+        }
+    }
+    Graph {
+        nodes: centres.len(),
+        history: 2,
+        features_per_step: 10,
+        features,
+    }
+}
+
+#[test]
+fn mlp3_slots_are_the_three_nearest_centres_in_order() {
+    use crate::mlp3::{slot_graph, slots};
+    let g = graph_with_centres(&[12.0, -3.0, 40.0, 2.5, -3.0]);
+    // |centre|: 12, 3, 40, 2.5, 3 → nodes 3, 1, 4 (tie 1 vs 4 by index).
+    assert_eq!(slots(&g), vec![3, 1, 4]);
+    let s = slot_graph(&g, &slots(&g));
+    assert_eq!(s.nodes, 3);
+    assert_eq!(s.current(0), g.current(3));
+    assert_eq!(s.current(2), g.current(4));
+    assert_eq!(slots(&graph_with_centres(&[5.0])), vec![0]);
+}
+
+#[test]
+fn mlp3_trains_reproducibly_saves_and_predicts_a_distribution_over_every_dia() {
+    use crate::mlp3::{Mlp3Predictor, OUTSIDE_SLOTS_MASS};
+    use crate::predictor::Predictor;
+    use crate::training::{load_mlp3, save_mlp3, train_mlp3};
+    let _rng = rng_lock();
+    let config = SgnConfig::new(Variant::Full);
+    let options = TrainOptions {
+        seed: 5,
+        epochs: 2,
+        batch_size: 16,
+        ..TrainOptions::default()
+    };
+    let data = examples();
+    let run = || single_threaded(|| train_mlp3(&data, &config, &options, &device(), |_| {}));
+    let (a, left_out_a) = run().unwrap_or_else(|e| panic!("{e}"));
+    let (b, left_out_b) = run().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(left_out_a, left_out_b);
+    assert!(a.card.mlp3.is_some());
+    let probe = [graph_with_centres(&[1.0, 30.0, -2.0, 9.0, 50.0])];
+    let pa = Mlp3Predictor::new("mlp3", &a).predict(&probe);
+    let pb = Mlp3Predictor::new("mlp3", &b).predict(&probe);
+    assert_eq!(pa, pb, "two seeded runs give identical predictions");
+    let p = &pa[0];
+    assert_eq!(p.probs.len(), 5);
+    assert!((p.probs.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+    // Nodes 1 and 4 (centres 30 and 50) are outside the three slots: the floor each.
+    for j in [1, 4] {
+        assert!((p.probs[j] - OUTSIDE_SLOTS_MASS / 2.0).abs() < 1e-12);
+    }
+    assert!(p.mixtures.iter().all(|m| m.len() == config.mixtures));
+    let dir = std::env::temp_dir().join(format!("mlp3-save-{}", std::process::id()));
+    save_mlp3(&a, &dir).unwrap_or_else(|e| panic!("{e}"));
+    let loaded = load_mlp3(&dir, &device()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(Mlp3Predictor::new("mlp3", &loaded).predict(&probe), pa);
+    assert!(
+        load(&dir, &device()).is_err(),
+        "an mlp3 directory is not an SGN"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The f32 MLP path computes the burn forward's function.
+#[test]
+fn mlp3_fast_path_matches_its_burn_forward() {
+    use crate::mlp3::{Mlp3Config, Mlp3Predictor, slot_graph, slots};
+    use crate::predictor::Predictor;
+    let d = device();
+    let config = SgnConfig::new(Variant::Full);
+    let model = {
+        let _g = rng_lock();
+        Mlp3Config {
+            hidden: 32,
+            history: 2,
+        }
+        .init(&config, &d)
+    };
+    let norm = identity_norm();
+    let card = crate::training::ModelCard {
+        model: config.clone(),
+        normalizer: norm.clone(),
+        options: TrainOptions::default(),
+        history: 2,
+        epochs: Vec::new(),
+        best_epoch: 0,
+        train_runs: Vec::new(),
+        validation_runs: Vec::new(),
+        provenance: serde_json::Value::Null,
+        mlp3: None,
+    };
+    let trained = crate::training::TrainedMlp3 { model, card };
+    let g = graph(4, 3);
+    let s = slots(&g);
+    let sg = slot_graph(&g, &s);
+    let b = batch(&[&sg], &norm, &d);
+    let o = trained.model.forward(b.x, b.node_mask.clone());
+    let want = vec_of(insertion_probabilities(o.insertion_score, b.node_mask));
+    let got = &Mlp3Predictor::new("mlp3", &trained).predict(&[g])[0];
+    let keep = 1.0 - crate::mlp3::OUTSIDE_SLOTS_MASS;
+    for (slot, &j) in s.iter().enumerate() {
+        assert!(
+            (got.probs[j] - f64::from(want[slot]) * keep).abs() < 1e-5,
+            "slot {slot}: {} vs {}",
+            got.probs[j],
+            want[slot]
+        );
+    }
+}
+
+#[test]
+fn the_fused_gru_equals_burns_gru_at_the_last_step() {
+    let d = device();
+    let gru = {
+        let _g = rng_lock();
+        burn::nn::GruConfig::new(7, 16, true).init(&d)
+    };
+    for steps in [1, 2, 5] {
+        let x: Vec<f32> = (0..3 * steps * 7)
+            .map(|k| ((k * 13) % 17) as f32 / 4.0 - 2.0)
+            .collect();
+        let x = Tensor::<3>::from_data(TensorData::new(x, [3, steps, 7]), &d);
+        let want = vec_of(gru.forward(x.clone(), None).narrow(1, steps - 1, 1).reshape([3, 16]));
+        let got = vec_of(crate::model::gru_last_state(&gru, x));
+        let worst = want
+            .iter()
+            .zip(&got)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0f32, f32::max);
+        assert!(worst < 1e-6, "{steps} steps: {worst}");
     }
 }

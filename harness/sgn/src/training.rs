@@ -11,8 +11,9 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::data::{Normalizer, batch, targets};
+use crate::data::{Normalizer, batch_at_least, targets};
 use crate::loss::{insertion_probabilities, loss};
+use crate::mlp3::{Mlp3, Mlp3Config};
 use crate::model::{Sgn, SgnConfig};
 use crate::predictor::Graph;
 
@@ -91,11 +92,49 @@ pub struct ModelCard {
     pub validation_runs: Vec<u32>,
     /// Free-form provenance (data files and their hashes, command line).
     pub provenance: serde_json::Value,
+    /// Present for an `mlp3` baseline (its weights are an [`Mlp3`], not an SGN; `model`
+    /// then holds the shared sizes: features, mixtures, dropout, covariance floor).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mlp3: Option<Mlp3Config>,
 }
 
 pub struct Trained {
     pub model: Sgn,
     pub card: ModelCard,
+}
+
+/// A trained `mlp3` baseline.
+pub struct TrainedMlp3 {
+    pub model: Mlp3,
+    pub card: ModelCard,
+}
+
+impl std::fmt::Debug for TrainedMlp3 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TrainedMlp3").field("card", &self.card).finish()
+    }
+}
+
+/// What the training loop fits: the SGN (any variant) or the MLP3 baseline, both with
+/// SGN-shaped outputs so that one loss (eq. 16) serves.
+trait Fit: Module + Clone {
+    /// Nodes every batch is padded to at least (MLP3: its fixed slots).
+    const MIN_NODES: usize;
+    fn run(&self, x: Tensor<4>, node_mask: Tensor<2>) -> crate::model::SgnOutput;
+}
+
+impl Fit for Sgn {
+    const MIN_NODES: usize = 1;
+    fn run(&self, x: Tensor<4>, node_mask: Tensor<2>) -> crate::model::SgnOutput {
+        self.forward(x, node_mask)
+    }
+}
+
+impl Fit for Mlp3 {
+    const MIN_NODES: usize = crate::mlp3::SLOTS;
+    fn run(&self, x: Tensor<4>, node_mask: Tensor<2>) -> crate::model::SgnOutput {
+        self.forward(x, node_mask)
+    }
 }
 
 impl std::fmt::Debug for Trained {
@@ -139,45 +178,173 @@ pub fn train(
     config: &SgnConfig,
     options: &TrainOptions,
     device: &Device,
-    mut on_epoch: impl FnMut(&EpochStats),
+    on_epoch: impl FnMut(&EpochStats),
 ) -> Result<Trained, TrainError> {
-    if examples.is_empty() {
+    let split = Split::new(examples, options, config.features)?;
+    let train_device = seeded(device, options.seed);
+    let fitted = fit(
+        config.init(&train_device),
+        examples,
+        &split,
+        options,
+        config.covariance_floor,
+        (device, &train_device),
+        on_epoch,
+    )?;
+    Ok(Trained {
+        model: fitted.model,
+        card: split.card(config, options, examples, fitted.epochs, fitted.best_epoch, None),
+    })
+}
+
+/// Trains the `mlp3` baseline: each example reduced to its three nearest DIAs (see
+/// [`crate::mlp3`]); examples whose true DIA is outside them cannot be learned from and
+/// are left out (their count is returned).
+pub fn train_mlp3(
+    examples: &[Example],
+    shared: &SgnConfig,
+    options: &TrainOptions,
+    device: &Device,
+    on_epoch: impl FnMut(&EpochStats),
+) -> Result<(TrainedMlp3, usize), TrainError> {
+    let slotted: Vec<Example> = examples
+        .iter()
+        .filter_map(|e| {
+            let slots = crate::mlp3::slots(&e.graph);
+            let class = slots.iter().position(|&j| j == e.class)?;
+            Some(Example {
+                graph: crate::mlp3::slot_graph(&e.graph, &slots),
+                class,
+                y: e.y,
+                run: e.run,
+            })
+        })
+        .collect();
+    let left_out = examples.len() - slotted.len();
+    if slotted.is_empty() {
         return Err(TrainError::Empty);
     }
-    let (train_runs, val_runs) = split_runs(examples, options.validation_fraction, options.seed)?;
-    let train_ix: Vec<usize> = (0..examples.len())
-        .filter(|&i| train_runs.contains(&examples[i].run))
-        .collect();
-    let val_ix: Vec<usize> = (0..examples.len())
-        .filter(|&i| val_runs.contains(&examples[i].run))
-        .collect();
-    let graphs: Vec<&Graph> = train_ix.iter().map(|&i| &examples[i].graph).collect();
-    let ys: Vec<[f32; 3]> = train_ix.iter().map(|&i| examples[i].y).collect();
-    let normalizer = Normalizer::fit(&graphs, &ys, config.features);
+    let split = Split::new(&slotted, options, shared.features)?;
+    let mlp = Mlp3Config {
+        hidden: 128,
+        history: slotted[0].graph.history,
+    };
+    let train_device = seeded(device, options.seed);
+    let fitted = fit(
+        mlp.init(shared, &train_device),
+        &slotted,
+        &split,
+        options,
+        shared.covariance_floor,
+        (device, &train_device),
+        on_epoch,
+    )?;
+    let card = split.card(shared, options, &slotted, fitted.epochs, fitted.best_epoch, Some(mlp));
+    Ok((
+        TrainedMlp3 {
+            model: fitted.model,
+            card,
+        },
+        left_out,
+    ))
+}
 
+/// The run-wise split, its example indices, and the normaliser fitted on the training runs.
+struct Split {
+    train_runs: Vec<u32>,
+    val_runs: Vec<u32>,
+    train_ix: Vec<usize>,
+    val_ix: Vec<usize>,
+    normalizer: Normalizer,
+}
+
+impl Split {
+    fn new(examples: &[Example], options: &TrainOptions, features: usize) -> Result<Self, TrainError> {
+        if examples.is_empty() {
+            return Err(TrainError::Empty);
+        }
+        let (train_runs, val_runs) =
+            split_runs(examples, options.validation_fraction, options.seed)?;
+        let train_ix: Vec<usize> = (0..examples.len())
+            .filter(|&i| train_runs.contains(&examples[i].run))
+            .collect();
+        let val_ix: Vec<usize> = (0..examples.len())
+            .filter(|&i| val_runs.contains(&examples[i].run))
+            .collect();
+        let graphs: Vec<&Graph> = train_ix.iter().map(|&i| &examples[i].graph).collect();
+        let ys: Vec<[f32; 3]> = train_ix.iter().map(|&i| examples[i].y).collect();
+        let normalizer = Normalizer::fit(&graphs, &ys, features);
+        Ok(Self {
+            train_runs,
+            val_runs,
+            train_ix,
+            val_ix,
+            normalizer,
+        })
+    }
+
+    fn card(
+        self,
+        config: &SgnConfig,
+        options: &TrainOptions,
+        examples: &[Example],
+        epochs: Vec<EpochStats>,
+        best_epoch: usize,
+        mlp3: Option<Mlp3Config>,
+    ) -> ModelCard {
+        ModelCard {
+            model: config.clone(),
+            normalizer: self.normalizer,
+            options: options.clone(),
+            history: examples[0].graph.history,
+            epochs,
+            best_epoch,
+            train_runs: self.train_runs,
+            validation_runs: self.val_runs,
+            provenance: serde_json::Value::Null,
+            mlp3,
+        }
+    }
+}
+
+/// The autodiff device, with burn's random state seeded (initialisation, dropout).
+fn seeded(device: &Device, seed: u64) -> Device {
     let train_device = device.clone().autodiff();
-    device.seed(options.seed);
-    train_device.seed(options.seed);
-    let mut model = config.init(&train_device);
+    device.seed(seed);
+    train_device.seed(seed);
+    train_device
+}
+
+struct Fitted<M> {
+    model: M,
+    epochs: Vec<EpochStats>,
+    best_epoch: usize,
+}
+
+/// Adam over seeded shuffles of the training runs' examples, early stopping on the
+/// validation NLL; returns the best epoch's model (inference copy).
+fn fit<M: Fit>(
+    mut model: M,
+    examples: &[Example],
+    split: &Split,
+    options: &TrainOptions,
+    covariance_floor: f64,
+    (device, train_device): (&Device, &Device),
+    mut on_epoch: impl FnMut(&EpochStats),
+) -> Result<Fitted<M>, TrainError> {
     let mut optim = AdamConfig::new().init();
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let mut best: Option<(f64, usize, Sgn)> = None;
+    let mut best: Option<(f64, usize, M)> = None;
     let mut epochs = Vec::new();
     for epoch in 1..=options.epochs {
-        let mut order = train_ix.clone();
+        let mut order = split.train_ix.clone();
         order.shuffle(&mut rng);
         let (mut loss_sum, mut batches) = (0.0, 0usize);
         for chunk in order.chunks(options.batch_size.max(1)) {
-            let (b, onehot, y) = tensors(examples, chunk, &normalizer, &train_device);
-            let out = model.forward(b.x, b.node_mask.clone());
-            let terms = loss(
-                &out,
-                &onehot,
-                &b.node_mask,
-                y,
-                options.beta,
-                config.covariance_floor,
-            );
+            let (b, onehot, y) =
+                tensors(examples, chunk, &split.normalizer, train_device, M::MIN_NODES);
+            let out = model.run(b.x, b.node_mask.clone());
+            let terms = loss(&out, &onehot, &b.node_mask, y, options.beta, covariance_floor);
             let grads = terms.total.backward();
             loss_sum += to_f64(terms.total);
             batches += 1;
@@ -187,10 +354,10 @@ pub fn train(
         let stats = evaluate(
             &model.valid(),
             examples,
-            &val_ix,
-            &normalizer,
+            &split.val_ix,
+            &split.normalizer,
             options,
-            config,
+            covariance_floor,
             device,
             epoch,
             loss_sum / batches.max(1) as f64,
@@ -209,19 +376,10 @@ pub fn train(
         }
     }
     let (_, best_epoch, best_model) = best.ok_or(TrainError::Empty)?;
-    Ok(Trained {
+    Ok(Fitted {
         model: best_model.valid(),
-        card: ModelCard {
-            model: config.clone(),
-            normalizer,
-            options: options.clone(),
-            history: examples[0].graph.history,
-            epochs,
-            best_epoch,
-            train_runs,
-            validation_runs: val_runs,
-            provenance: serde_json::Value::Null,
-        },
+        epochs,
+        best_epoch,
     })
 }
 
@@ -230,9 +388,10 @@ fn tensors(
     ix: &[usize],
     norm: &Normalizer,
     device: &Device,
+    min_nodes: usize,
 ) -> (crate::data::Batch, Tensor<2>, Tensor<2>) {
     let graphs: Vec<&Graph> = ix.iter().map(|&i| &examples[i].graph).collect();
-    let b = batch(&graphs, norm, device);
+    let b = batch_at_least(&graphs, norm, device, min_nodes);
     let n = b.node_mask.dims()[1];
     let classes: Vec<usize> = ix.iter().map(|&i| examples[i].class).collect();
     let ys: Vec<[f32; 3]> = ix.iter().map(|&i| examples[i].y).collect();
@@ -241,21 +400,21 @@ fn tensors(
 }
 
 #[allow(clippy::too_many_arguments)]
-fn evaluate(
-    model: &Sgn,
+fn evaluate<M: Fit>(
+    model: &M,
     examples: &[Example],
     ix: &[usize],
     norm: &Normalizer,
     options: &TrainOptions,
-    config: &SgnConfig,
+    covariance_floor: f64,
     device: &Device,
     epoch: usize,
     train_loss: f64,
 ) -> EpochStats {
     let (mut nll, mut ce, mut correct, mut count) = (0.0, 0.0, 0usize, 0usize);
     for chunk in ix.chunks(options.batch_size.max(1)) {
-        let (b, onehot, y) = tensors(examples, chunk, norm, device);
-        let out = model.forward(b.x, b.node_mask.clone());
+        let (b, onehot, y) = tensors(examples, chunk, norm, device, M::MIN_NODES);
+        let out = model.run(b.x, b.node_mask.clone());
         let probs = insertion_probabilities(out.insertion_score.clone(), b.node_mask.clone());
         let terms = loss(
             &out,
@@ -263,7 +422,7 @@ fn evaluate(
             &b.node_mask,
             y,
             options.beta,
-            config.covariance_floor,
+            covariance_floor,
         );
         let k = chunk.len() as f64;
         nll += to_f64(terms.nll) * k;
@@ -293,22 +452,27 @@ fn evaluate(
 
 /// Writes `config.json` (the model card) and `model.bpk` (weights) side by side.
 pub fn save(trained: &Trained, dir: &Path) -> Result<(), TrainError> {
+    save_parts(&trained.card, trained.model.clone(), dir)
+}
+
+/// [`save`] for an `mlp3` baseline.
+pub fn save_mlp3(trained: &TrainedMlp3, dir: &Path) -> Result<(), TrainError> {
+    save_parts(&trained.card, trained.model.clone(), dir)
+}
+
+fn save_parts(card: &ModelCard, model: impl Module, dir: &Path) -> Result<(), TrainError> {
     let io = |e: &dyn std::fmt::Display| TrainError::Io {
         path: dir.display().to_string(),
         message: e.to_string(),
     };
     std::fs::create_dir_all(dir).map_err(|e| io(&e))?;
-    let json = serde_json::to_string_pretty(&trained.card).map_err(|e| io(&e))?;
+    let json = serde_json::to_string_pretty(card).map_err(|e| io(&e))?;
     std::fs::write(dir.join("config.json"), json + "\n").map_err(|e| io(&e))?;
-    trained
-        .model
-        .clone()
-        .save_file(dir.join("model.bpk"))
-        .map_err(|e| io(&e))
+    model.save_file(dir.join("model.bpk")).map_err(|e| io(&e))
 }
 
-/// Loads a model directory written by [`save`].
-pub fn load(dir: &Path, device: &Device) -> Result<Trained, TrainError> {
+/// The card of a model directory and the path of its weights (checked to exist).
+pub fn read_card(dir: &Path) -> Result<(ModelCard, std::path::PathBuf), TrainError> {
     let io = |e: &dyn std::fmt::Display| TrainError::Io {
         path: dir.display().to_string(),
         message: e.to_string(),
@@ -320,10 +484,40 @@ pub fn load(dir: &Path, device: &Device) -> Result<Trained, TrainError> {
     if !weights.is_file() {
         return Err(io(&"model.bpk is missing"));
     }
+    Ok((card, weights))
+}
+
+/// Loads an SGN model directory written by [`save`].
+pub fn load(dir: &Path, device: &Device) -> Result<Trained, TrainError> {
+    let (card, weights) = read_card(dir)?;
+    let io = |e: &dyn std::fmt::Display| TrainError::Io {
+        path: dir.display().to_string(),
+        message: e.to_string(),
+    };
+    if card.mlp3.is_some() {
+        return Err(io(&"config.json: this is an mlp3 model (use the `mlp3:DIR` predictor)"));
+    }
     let model = card
         .model
         .init(device)
         .try_load_file(&weights)
         .map_err(|e| io(&format!("model.bpk: {e}")))?;
     Ok(Trained { model, card })
+}
+
+/// Loads an `mlp3` model directory written by [`save_mlp3`].
+pub fn load_mlp3(dir: &Path, device: &Device) -> Result<TrainedMlp3, TrainError> {
+    let (card, weights) = read_card(dir)?;
+    let io = |e: &dyn std::fmt::Display| TrainError::Io {
+        path: dir.display().to_string(),
+        message: e.to_string(),
+    };
+    let Some(mlp) = card.mlp3 else {
+        return Err(io(&"config.json: this is an SGN model, not an mlp3 one"));
+    };
+    let model = mlp
+        .init(&card.model, device)
+        .try_load_file(&weights)
+        .map_err(|e| io(&format!("model.bpk: {e}")))?;
+    Ok(TrainedMlp3 { model, card })
 }

@@ -1,17 +1,28 @@
-//! `diabench bench --suite FILE --out OUT [--jobs N] [--resume]`: the main job. Generates
-//! the suite's test scenes, runs every scene in its own worker process (libsumo holds one
-//! simulation per process) with every predictor in the loop, and writes report.json,
-//! report.md and results.csv. A worker that fails loses only its scene, which the report
-//! lists; `--resume` keeps finished scenes and runs what is missing.
+//! `diabench bench --suite FILE --out OUT [--jobs N] [--resume]`: the main job.
+//!
+//! 1. Trains what the suite asks for: one conventional (in-domain) SGN per in-domain set,
+//!    and the zero-shot SGN when `training.zero_shot = "train"` (otherwise the shipped
+//!    model). Scenes are generated, extracted in `diabench extract` workers (libsumo holds
+//!    one simulation per process) and trained in `diabench train` workers.
+//! 2. Generates the test scenes and runs each in its own `diabench bench-scene` worker
+//!    with every predictor in the loop (the in-domain model of the scene's family as
+//!    `sgn-in-domain`).
+//! 3. Writes report.json, report.md, results.csv and plots/.
+//!
+//! A worker that fails loses only its own output: a test scene is listed as failed (exit
+//! 3); a training scene or model stops the run before any test (exit 1). `--resume`
+//! keeps every finished output — scene results, sample files, models — and redoes the
+//! rest.
 
 use std::collections::BTreeMap;
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 
 use anyhow::Context;
 use bench::{RunResult, build_report};
 use indicatif::{ProgressBar, ProgressStyle};
-use scenario_gen::{Role, Suite};
+use scenario_gen::{Role, Suite, SuiteSet, ZeroShot};
 
 use crate::atomic::write_atomic;
 
@@ -35,20 +46,57 @@ pub struct Args {
     end: f64,
 }
 
+/// The label of the conventional model in reports.
+pub const IN_DOMAIN: &str = "sgn-in-domain";
+
 struct Job {
     family: String,
     scene: PathBuf,
     result: PathBuf,
+    /// The predictor list this scene's worker gets.
+    predictors: String,
+}
+
+/// The models `bench` trained (or found finished with `--resume`).
+#[derive(Debug, Default)]
+struct Models {
+    zero_shot: Option<PathBuf>,
+    /// Test set name → its in-domain model.
+    in_domain: BTreeMap<String, PathBuf>,
+}
+
+impl Models {
+    /// The worker's predictor list: `sgn` points at the trained zero-shot model when
+    /// there is one, and the family's in-domain model joins as `sgn-in-domain`.
+    fn predictors_for(&self, base: &str, family: &str) -> String {
+        let mut list: Vec<String> = base
+            .split(',')
+            .map(str::trim)
+            .filter(|p| !p.is_empty())
+            .map(|p| match (&self.zero_shot, p) {
+                (Some(dir), "sgn") => format!("sgn:{}", dir.display()),
+                _ => p.to_owned(),
+            })
+            .collect();
+        if let Some(dir) = self.in_domain.get(family) {
+            list.push(format!("{IN_DOMAIN}=sgn:{}", dir.display()));
+        }
+        list.join(",")
+    }
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let suite = Suite::load(&args.suite)?;
     // Fail early on unknown predictors or a missing model, before any scene runs.
-    let predictor_names: Vec<String> = super::score::predictors(&args.predictors)?
+    let mut predictor_names: Vec<String> = super::score::predictors(&args.predictors)?
         .iter()
         .map(|p| p.name().to_owned())
         .collect();
-    let jobs = plan(&suite, &args.out, args.resume)?;
+    let models = train_models(&suite, args)?;
+    if !models.in_domain.is_empty() {
+        predictor_names.push(IN_DOMAIN.to_owned());
+    }
+    let jobs = plan(&suite, &args.out, args.resume, &models, &args.predictors)?;
     let todo: Vec<&Job> = jobs
         .iter()
         .filter(|j| !(args.resume && j.result.is_file()))
@@ -59,8 +107,29 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         todo.len(),
         args.jobs.max(1)
     );
-    let failed = run_workers(&todo, args)?;
-    let mut runs = Vec::new();
+    let exe = std::env::current_exe().context("cannot find the diabench binary")?;
+    let children: Vec<ChildJob> = todo
+        .iter()
+        .map(|job| ChildJob {
+            label: scene_name(&job.scene),
+            args: [
+                "bench-scene".into(),
+                "--scenario".into(),
+                job.scene.clone().into_os_string(),
+                "--family".into(),
+                job.family.clone().into(),
+                "--out".into(),
+                job.result.clone().into_os_string(),
+                "--predictors".into(),
+                job.predictors.clone().into(),
+                "--end".into(),
+                args.end.to_string().into(),
+            ]
+            .to_vec(),
+            output: job.result.clone(),
+        })
+        .collect();
+    let failed = run_children(&exe, &children, args.jobs, "scenes")?;    let mut runs = Vec::new();
     let mut failed_runs: Vec<String> = failed;
     for job in &jobs {
         match std::fs::read_to_string(&job.result)
@@ -86,7 +155,17 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         "generator".to_owned(),
         scenario_gen::GENERATOR_VERSION.to_owned(),
     );
-    let config = serde_json::json!({ "extraction": extract::ExtractConfig::default(), "predictors": predictor_names, "suite_file": args.suite, "end_s": args.end });
+    let config = serde_json::json!({
+        "extraction": extract::ExtractConfig::default(),
+        "predictors": predictor_names,
+        "suite_file": args.suite,
+        "end_s": args.end,
+        "training": suite.training,
+        "models": {
+            "zero_shot": models.zero_shot.as_ref().map_or_else(|| super::score::SHIPPED_MODEL.into(), |d| d.display().to_string()),
+            "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), v.display().to_string())).collect::<BTreeMap<_, _>>(),
+        },
+    });
     let report = build_report(
         &suite.name,
         suite.seed,
@@ -95,6 +174,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         versions,
         config,
         failed_runs,
+        (!models.in_domain.is_empty()).then_some(bench::TransferPair {
+            zero_shot: "sgn",
+            in_domain: IN_DOMAIN,
+        }),
     );
     write_atomic(
         &args.out.join("report.json"),
@@ -102,7 +185,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     )?;
     write_atomic(&args.out.join("report.md"), report.markdown().as_bytes())?;
     write_atomic(&args.out.join("results.csv"), csv(&report).as_bytes())?;
-    for (name, svg) in bench::plots::plots(&report) {
+    for (name, svg) in bench::plots::plots(&report)
+        .into_iter()
+        .chain(bench::plots::example_plots(&runs))
+    {
         write_atomic(&args.out.join("plots").join(name), svg.as_bytes())?;
     }
     eprintln!(
@@ -125,62 +211,195 @@ fn scene_name(p: &Path) -> String {
         .to_owned()
 }
 
-/// Generates (deterministically) every test set's scenes and lists the jobs.
-fn plan(suite: &Suite, out: &Path, resume: bool) -> anyhow::Result<Vec<Job>> {
+/// Generates (deterministically) a set's scenes under OUT/scenes/SET; their folders.
+fn generate_set(set: &SuiteSet, out: &Path, resume: bool) -> anyhow::Result<Vec<PathBuf>> {
+    let scenes_dir = out.join("scenes").join(&set.name);
+    let mut dirs = Vec::new();
+    let failures =
+        super::generate::generate_all(&set.spec, &scenes_dir, |s| dirs.push(s.dir.clone()))?;
+    anyhow::ensure!(
+        failures.is_empty() || resume,
+        "set {}: scene generation failed: {}",
+        set.name,
+        failures.join("; ")
+    );
+    Ok(dirs)
+}
+
+/// Every test set's scenes, one job each.
+fn plan(
+    suite: &Suite,
+    out: &Path,
+    resume: bool,
+    models: &Models,
+    predictors: &str,
+) -> anyhow::Result<Vec<Job>> {
     let mut jobs = Vec::new();
     for set in suite.sets.iter().filter(|s| s.role == Role::Test) {
-        let scenes_dir = out.join("scenes").join(&set.name);
         let results_dir = out.join("runs").join(&set.name);
-        let mut dirs = Vec::new();
-        let failures =
-            super::generate::generate_all(&set.spec, &scenes_dir, |s| dirs.push(s.dir.clone()))?;
-        anyhow::ensure!(
-            failures.is_empty() || resume,
-            "set {}: scene generation failed: {}",
-            set.name,
-            failures.join("; ")
-        );
-        for dir in dirs {
+        for dir in generate_set(set, out, resume)? {
             let result = results_dir.join(format!("{}.json", scene_name(&dir)));
             jobs.push(Job {
                 family: set.name.clone(),
                 scene: dir,
                 result,
+                predictors: models.predictors_for(predictors, &set.name),
             });
         }
     }
     Ok(jobs)
 }
 
-/// Runs `diabench bench-scene` workers, at most `jobs` at a time; returns failed scenes.
-fn run_workers(todo: &[&Job], args: &Args) -> anyhow::Result<Vec<String>> {
+/// Trains the in-domain models (and the zero-shot one if the suite says so): extraction
+/// workers per scene into OUT/train/SET/, then one training worker per model into
+/// OUT/models/SET/. Any failure stops the run: a model trained on part of its data
+/// would be silently weaker.
+fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
+    let plan = &suite.training;
+    let mut targets: Vec<(&SuiteSet, Vec<&SuiteSet>)> = Vec::new();
+    if plan.zero_shot == ZeroShot::Train {
+        let train_sets: Vec<&SuiteSet> =
+            suite.sets.iter().filter(|s| s.role == Role::Train).collect();
+        if let Some(first) = train_sets.first() {
+            targets.push((first, train_sets.clone()));
+        }
+    }
+    for set in suite.sets.iter().filter(|s| s.role == Role::InDomain) {
+        targets.push((set, vec![set]));
+    }
+    if targets.is_empty() {
+        return Ok(Models::default());
+    }
     let exe = std::env::current_exe().context("cannot find the diabench binary")?;
+    // 1. Samples, one file per scene.
+    let mut extraction = Vec::new();
+    let mut data: Vec<Vec<PathBuf>> = Vec::new();
+    for (_, sets) in &targets {
+        let mut files = Vec::new();
+        for set in sets {
+            for scene in generate_set(set, &args.out, false)? {
+                let file = args
+                    .out
+                    .join("train")
+                    .join(&set.name)
+                    .join(format!("{}.diab", scene_name(&scene)));
+                files.push(file.clone());
+                if args.resume && file.is_file() {
+                    continue;
+                }
+                extraction.push(ChildJob {
+                    label: scene_name(&scene),
+                    args: vec![
+                        "extract".into(),
+                        "--scenario".into(),
+                        scene.into_os_string(),
+                        "--out".into(),
+                        file.clone().into_os_string(),
+                        "--end".into(),
+                        args.end.to_string().into(),
+                    ],
+                    output: file,
+                });
+            }
+        }
+        data.push(files);
+    }
+    let failed = run_children(&exe, &extraction, args.jobs, "training scenes extracted")?;
+    anyhow::ensure!(
+        failed.is_empty(),
+        "extracting training samples failed for {} (see the messages above); nothing was trained",
+        failed.join(", ")
+    );
+    // 2. One model per target.
+    let mut models = Models::default();
+    let mut training = Vec::new();
+    for ((target, _), files) in targets.iter().zip(data) {
+        let name = if target.role == Role::InDomain {
+            target.name.clone()
+        } else {
+            "zero-shot".to_owned()
+        };
+        let dir = args.out.join("models").join(&name);
+        if target.role == Role::InDomain {
+            let pair = target.pairs_with.clone().unwrap_or_default();
+            models.in_domain.insert(pair, dir.clone());
+        } else {
+            models.zero_shot = Some(dir.clone());
+        }
+        let finished = sgn::training::load(&dir, &burn::prelude::Device::flex()).is_ok();
+        if args.resume && finished {
+            continue;
+        }
+        let mut a: Vec<OsString> = vec!["train".into(), "--data".into()];
+        a.extend(files.into_iter().map(PathBuf::into_os_string));
+        a.extend(
+            [
+                "--out".into(),
+                dir.clone().into_os_string(),
+                "--epochs".into(),
+                plan.epochs.to_string().into(),
+                "--stride".into(),
+                plan.stride.to_string().into(),
+                "--patience".into(),
+                plan.patience.to_string().into(),
+                "--seed".into(),
+                plan.seed.to_string().into(),
+                "--max-samples".into(),
+                plan.max_samples.to_string().into(),
+            ]
+            .into_iter()
+            .chain(plan.interactive_only.then(|| "--interactive-only".into())),
+        );
+        training.push(ChildJob {
+            label: name,
+            args: a,
+            output: dir.join("config.json"),
+        });
+    }
+    let failed = run_children(&exe, &training, args.jobs, "models trained")?;
+    anyhow::ensure!(
+        failed.is_empty(),
+        "training failed for {} (see the messages above)",
+        failed.join(", ")
+    );
+    Ok(models)
+}
+
+/// One `diabench` child process and the file it leaves when it succeeds.
+struct ChildJob {
+    label: String,
+    args: Vec<OsString>,
+    output: PathBuf,
+}
+
+/// Runs children, at most `jobs` at a time, with a progress bar; returns the labels of
+/// those that failed (exit status, signal, or no output file), each with a message.
+fn run_children(
+    exe: &Path,
+    todo: &[ChildJob],
+    jobs: usize,
+    what: &str,
+) -> anyhow::Result<Vec<String>> {
+    if todo.is_empty() {
+        return Ok(Vec::new());
+    }
     let bar = ProgressBar::new(todo.len() as u64);
     bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} scenes {msg}")
+        ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {what} {{msg}}"))
             .context("progress style")?,
     );
-    let mut running: Vec<(Child, &Job)> = Vec::new();
+    let mut running: Vec<(Child, &ChildJob)> = Vec::new();
     let mut failed = Vec::new();
     let mut queue = todo.iter();
     loop {
-        while running.len() < args.jobs.max(1) {
+        while running.len() < jobs.max(1) {
             let Some(job) = queue.next() else { break };
-            if let Some(parent) = job.result.parent() {
+            if let Some(parent) = job.output.parent() {
                 std::fs::create_dir_all(parent)
                     .with_context(|| format!("{}: cannot create", parent.display()))?;
             }
-            let child = Command::new(&exe)
-                .args(["bench-scene", "--scenario"])
-                .arg(&job.scene)
-                .args(["--family", &job.family, "--out"])
-                .arg(&job.result)
-                .args([
-                    "--predictors",
-                    &args.predictors,
-                    "--end",
-                    &args.end.to_string(),
-                ])
+            let child = Command::new(exe)
+                .args(&job.args)
                 .stdout(Stdio::null())
                 .stderr(Stdio::piped())
                 .spawn()
@@ -192,17 +411,17 @@ fn run_workers(todo: &[&Job], args: &Args) -> anyhow::Result<Vec<String>> {
         }
         let (child, job) = running.remove(0);
         let output = child.wait_with_output().context("lost a worker")?;
-        if !output.status.success() {
+        if !output.status.success() || !job.output.exists() {
             let why = String::from_utf8_lossy(&output.stderr);
             bar.println(format!(
-                "scene {} failed ({}): {}",
-                scene_name(&job.scene),
+                "{} failed ({}): {}",
+                job.label,
                 output.status,
                 why.lines().last().unwrap_or("")
             ));
-            failed.push(scene_name(&job.scene));
+            failed.push(job.label.clone());
         }
-        bar.set_message(scene_name(&job.scene));
+        bar.set_message(job.label.clone());
         bar.inc(1);
     }
     bar.finish_and_clear();

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+use bench::metrics::{AttentionMap, ExampleEvent};
 use bench::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
 use extract::{ExtractConfig, Frame};
 use sgn::{Graph, Prediction};
@@ -96,7 +97,8 @@ pub fn score_scene(
     let mut events = 0u64;
     let mut frames_scored = 0u64;
     let mut predict_s = 0.0;
-    let (timing, counts, extractor) = scene_loop::run(scene, end, None, config, |_, out| {
+    let mut examples: Vec<ExampleEvent> = Vec::new();
+    let (timing, counts, extractor) = scene_loop::run(scene, end, None, config, |ex, out| {
         observe(out);
         let t0 = Instant::now();
         if !out.frames.is_empty() {
@@ -145,6 +147,25 @@ pub fn score_scene(
                 match by_event.iter_mut().find(|(k, _)| *k == key) {
                     Some((_, list)) => list.push((i, p, lf.frame.time)),
                     None => by_event.push((key, vec![(i, p, lf.frame.time)])),
+                }
+            }
+        }
+        if examples.len() < EXAMPLES_PER_SCENE {
+            for ((_, event_bits), list) in &by_event {
+                let frames: Vec<&extract::LabelledFrame> = list
+                    .iter()
+                    .filter(|(_, q, _)| *q == 0)
+                    .map(|&(i, _, _)| &out.labelled[i])
+                    .collect();
+                if let Some(example) = example_event(
+                    ex,
+                    &frames,
+                    &stored,
+                    predictors.first().map(AsRef::as_ref),
+                    f64::from_bits(*event_bits),
+                ) {
+                    examples.push(example);
+                    break;
                 }
             }
         }
@@ -222,5 +243,76 @@ pub fn score_scene(
         collisions: counts.collisions,
         teleports: counts.teleports,
         timing: timing_map,
+        examples,
+    })
+}
+
+/// Example events kept per scene for the plots.
+const EXAMPLES_PER_SCENE: usize = 1;
+
+/// A DIA's label for plots: its path and its bounding vehicles (or free road, range,
+/// stop line, red light).
+fn dia_label(ex: &extract::Extractor, key: &extract::DiaKey) -> String {
+    let bound = |b: &extract::BoundaryKind| match b {
+        extract::BoundaryKind::Vehicle(v) => ex.vehicle_name(*v).to_owned(),
+        extract::BoundaryKind::Free => "free".into(),
+        extract::BoundaryKind::Range => "range".into(),
+        extract::BoundaryKind::StopLine(_) => "stop line".into(),
+        extract::BoundaryKind::RedLight(_) => "red light".into(),
+    };
+    format!("path {}: {} | {}", key.path.0, bound(&key.front), bound(&key.rear))
+}
+
+/// An event worth plotting: at least 2 s of frames, at least three candidate DIAs at
+/// some frame. Holds the first predictor's probabilities per frame and its attention at
+/// the frame with the most candidates (the latest of them).
+fn example_event(
+    ex: &extract::Extractor,
+    frames: &[&extract::LabelledFrame],
+    stored: &HashMap<(u32, i64), Vec<Prediction>>,
+    predictor: Option<&dyn sgn::Predictor>,
+    event_time: f64,
+) -> Option<ExampleEvent> {
+    let predictor = predictor?;
+    let mut frames = frames.to_vec();
+    frames.sort_by(|a, b| a.frame.time.total_cmp(&b.frame.time));
+    let widest = frames.iter().map(|lf| lf.frame.dias.len()).max()?;
+    if frames.len() < 20 || widest < 3 {
+        return None;
+    }
+    let last = frames.last()?;
+    let series = frames
+        .iter()
+        .filter_map(|lf| {
+            let pred = stored.get(&frame_key(&lf.frame))?.first()?;
+            let probs = lf
+                .frame
+                .dias
+                .iter()
+                .zip(&pred.probs)
+                .map(|(d, p)| (dia_label(ex, &d.key), *p))
+                .collect();
+            Some((lf.frame.time, probs))
+        })
+        .collect();
+    let at = frames
+        .iter()
+        .rev()
+        .find(|lf| lf.frame.dias.len() == widest)?;
+    let attention = predictor
+        .attention(std::slice::from_ref(&graph_of(&at.frame)))
+        .and_then(|mut a| a.pop())
+        .map(|alpha| AttentionMap {
+            time: at.frame.time,
+            labels: at.frame.dias.iter().map(|d| dia_label(ex, &d.key)).collect(),
+            alpha,
+        });
+    Some(ExampleEvent {
+        predictor: predictor.name().to_owned(),
+        vehicle: ex.vehicle_name(last.frame.vehicle).to_owned(),
+        event_time,
+        inserted: dia_label(ex, &last.frame.dias.get(last.label.class)?.key),
+        frames: series,
+        attention,
     })
 }

@@ -49,6 +49,7 @@ fn run_with_predictors(
         Default::default(),
         serde_json::Value::Null,
         Vec::new(),
+        None,
     );
     write_atomic(
         &args.out.join("metrics.json"),

@@ -15,13 +15,16 @@ pub struct Args {
     /// Sample files (binary form).
     #[arg(long, required = true, num_args = 1..)]
     data: Vec<PathBuf>,
-    /// Comma-separated: `sgn` (the shipped model), `sgn:MODEL_DIR`, `sgn-nc:DIR`, `sgn-ua:DIR`, `cv`, `nearest`; `LABEL=sgn:DIR` names a model in reports.
+    /// Comma-separated: `sgn` and `mlp3` (the shipped models), `sgn:MODEL_DIR`, `sgn-nc:DIR`, `sgn-ua:DIR`, `mlp3:DIR`, `cv`, `nearest`; `LABEL=sgn:DIR` names a model in reports.
     #[arg(long, default_value = "cv,nearest")]
     predictors: String,
 }
 
 /// The zero-shot model shipped in the repository (models/sgn-roundabout).
 pub const SHIPPED_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/sgn-roundabout");
+
+/// The `mlp3` baseline shipped beside it, trained on the same samples (models/mlp3-roundabout).
+pub const SHIPPED_MLP3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/mlp3-roundabout");
 
 pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
     let mut out: Vec<Box<dyn Predictor>> = Vec::new();
@@ -40,10 +43,10 @@ pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
                 "predictor label `{label}` must be letters, digits, `-` or `_`"
             );
         }
-        let name = if name == "sgn" {
-            format!("sgn:{SHIPPED_MODEL}")
-        } else {
-            name.to_owned()
+        let name = match name {
+            "sgn" => format!("sgn:{SHIPPED_MODEL}"),
+            "mlp3" => format!("mlp3:{SHIPPED_MLP3}"),
+            _ => name.to_owned(),
         };
         let name = name.as_str();
         match name.split_once(':') {
@@ -55,8 +58,17 @@ pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
                     .with_context(|| format!("predictor {kind}: cannot load the model"))?;
                 out.push(Box::new(SgnPredictor::new(label.unwrap_or(kind), trained)));
             }
+            Some(("mlp3", dir)) => {
+                let trained =
+                    sgn::training::load_mlp3(std::path::Path::new(dir), &device("flex")?)
+                        .context("predictor mlp3: cannot load the model")?;
+                out.push(Box::new(sgn::mlp3::Mlp3Predictor::new(
+                    label.unwrap_or("mlp3"),
+                    &trained,
+                )));
+            }
             _ => anyhow::bail!(
-                "unknown predictor `{entry}` (cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR; LABEL=sgn:MODEL_DIR renames a model)"
+                "unknown predictor `{entry}` (sgn, mlp3, cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR; LABEL=sgn:MODEL_DIR renames a model)"
             ),
         }
     }

@@ -20,7 +20,8 @@ pub struct Args {
     /// Model directory to write.
     #[arg(long)]
     out: PathBuf,
-    /// full (SGN), nc (no concatenation) or ua (uniform attention).
+    /// full (SGN), nc (no concatenation), ua (uniform attention), or mlp3 (the
+    /// fixed-input baseline over the three nearest DIAs).
     #[arg(long, default_value = "full")]
     variant: String,
     #[arg(long, default_value_t = 0)]
@@ -40,6 +41,15 @@ pub struct Args {
     /// Epochs without validation improvement before stopping.
     #[arg(long, default_value_t = 5)]
     patience: usize,
+    /// At most this many samples (after --interactive-only and --stride): a larger set is
+    /// thinned evenly, keeping every k-th sample.
+    #[arg(long)]
+    max_samples: Option<usize>,
+    /// Worker threads for burn's CPU backend. 1 (the default) makes training
+    /// bit-reproducible: with more, rayon's adaptive splitting changes the order of float
+    /// sums from run to run.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
     /// Compute device: `flex` (CPU, the default and the only one this build has).
     #[arg(long, default_value = "flex")]
     device: String,
@@ -103,8 +113,44 @@ pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)>
     Ok((examples, history))
 }
 
+/// Keeps every k-th example, k the smallest that leaves at most `max` (all if no max).
+fn thin(examples: Vec<Example>, max: Option<usize>) -> Vec<Example> {
+    let Some(max) = max.filter(|&m| m > 0 && examples.len() > m) else {
+        return examples;
+    };
+    let k = examples.len().div_ceil(max);
+    examples.into_iter().step_by(k).collect()
+}
+
+/// What `train` produced.
+enum Model {
+    Sgn(sgn::training::Trained),
+    Mlp3(sgn::training::TrainedMlp3),
+}
+
+impl Model {
+    fn card(&mut self) -> &mut sgn::training::ModelCard {
+        match self {
+            Model::Sgn(t) => &mut t.card,
+            Model::Mlp3(t) => &mut t.card,
+        }
+    }
+
+    fn save(&self, dir: &Path) -> Result<(), sgn::training::TrainError> {
+        match self {
+            Model::Sgn(t) => save(t, dir),
+            Model::Mlp3(t) => sgn::training::save_mlp3(t, dir),
+        }
+    }
+}
+
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let variant = parse_variant(&args.variant)?;
+    let mlp3 = args.variant == "mlp3";
+    let variant = if mlp3 {
+        Variant::Full
+    } else {
+        parse_variant(&args.variant)?
+    };
     let device = device(&args.device)?;
     let (all, _) = load_examples(&args.data)?;
     let total = all.len();
@@ -116,15 +162,17 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .filter(|(i, _)| i % stride == 0)
         .map(|(_, e)| e)
         .collect();
+    let examples = thin(examples, args.max_samples);
     anyhow::ensure!(
         !examples.is_empty(),
         "no samples to train on in {:?}",
         args.data
     );
     eprintln!(
-        "{} of {total} samples kept (interactive only: {}, stride {stride})",
+        "{} of {total} samples kept (interactive only: {}, stride {stride}, at most {:?})",
         examples.len(),
-        args.interactive_only
+        args.interactive_only,
+        args.max_samples
     );
     let config = SgnConfig::new(variant);
     let options = TrainOptions {
@@ -141,85 +189,200 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         examples.len(),
         args.data.len()
     );
-    let mut curve = String::from("epoch,train_loss,val_nll,val_ce,val_accuracy\n");
-    let mut trained = train(&examples, &config, &options, &device, |s| {
+    let on_epoch = |s: &sgn::training::EpochStats| {
         eprintln!(
             "epoch {:>3}  train loss {:.4}  val NLL {:.4}  val CE {:.4}  val acc {:.3}",
             s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
         );
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.max(1))
+        .build()?;
+    let mut trained = pool.install(|| -> anyhow::Result<Model> {
+        Ok(if mlp3 {
+        let (t, left_out) =
+            sgn::training::train_mlp3(&examples, &config, &options, &device, on_epoch)?;
+        eprintln!(
+            "mlp3: {left_out} of {} samples left out (the true DIA is not among the three nearest)",
+            examples.len()
+        );
+            Model::Mlp3(t)
+        } else {
+            Model::Sgn(train(&examples, &config, &options, &device, on_epoch)?)
+        })
+    })?;
+    let mut curve = String::from("epoch,train_loss,val_nll,val_ce,val_accuracy\n");
+    for s in &trained.card().epochs {
         curve.push_str(&format!(
             "{},{},{},{},{}\n",
             s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
         ));
-    })?;
+    }
     let hashes: Vec<serde_json::Value> = args
         .data
         .iter()
         .map(|p| Ok(json!({ "file": p, "fnv1a": file_hash(p)? })))
         .collect::<anyhow::Result<_>>()?;
-    trained.card.provenance = json!({
+    trained.card().provenance = json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "data": hashes,
         "diabench": env!("CARGO_PKG_VERSION"),
     });
-    save(&trained, &args.out)?;
-    write_atomic(&args.out.join("loss.csv"), curve.as_bytes())?;
+    // Written to a staging folder and renamed: a killed run leaves no half model behind.
+    let staging = staging_dir(&args.out)?;
+    trained.save(&staging)?;
+    write_atomic(&staging.join("loss.csv"), curve.as_bytes())?;
     write_atomic(
-        &args.out.join("loss.svg"),
-        loss_svg(&trained.card.epochs).as_bytes(),
+        &staging.join("loss.svg"),
+        loss_svg(&trained.card().epochs).as_bytes(),
     )?;
+    write_atomic(&staging.join("loss.png"), &loss_png(&trained.card().epochs)?)?;
+    if args.out.exists() {
+        std::fs::remove_dir_all(&args.out)
+            .with_context(|| format!("{}: cannot replace", args.out.display()))?;
+    }
+    std::fs::rename(&staging, &args.out)
+        .with_context(|| format!("{}: cannot write", args.out.display()))?;
     eprintln!(
         "best epoch {} → {}",
-        trained.card.best_epoch,
+        trained.card().best_epoch,
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)
 }
 
-/// The loss curves (train loss, validation NLL) as a small SVG.
+/// A fresh sibling of `out` to write the model into before renaming it.
+fn staging_dir(out: &Path) -> anyhow::Result<PathBuf> {
+    let name = out
+        .file_name()
+        .and_then(|n| n.to_str())
+        .with_context(|| format!("{}: not a folder name", out.display()))?;
+    let staging = out.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging)
+            .with_context(|| format!("{}: cannot clear", staging.display()))?;
+    }
+    Ok(staging)
+}
+
+/// The loss curves (train loss, validation NLL) on one shared scale.
+struct LossCurve {
+    series: [(&'static str, [u8; 3], Vec<f64>); 2],
+    lo: f64,
+    span: f64,
+    epochs: usize,
+}
+
+impl LossCurve {
+    fn new(epochs: &[sgn::training::EpochStats]) -> Self {
+        let series = [
+            (
+                "train loss",
+                [0x4e, 0x79, 0xa7],
+                epochs.iter().map(|e| e.train_loss).collect::<Vec<_>>(),
+            ),
+            (
+                "val NLL",
+                [0xe1, 0x57, 0x59],
+                epochs.iter().map(|e| e.val_nll).collect(),
+            ),
+        ];
+        let (lo, hi) = series
+            .iter()
+            .flat_map(|s| s.2.iter().copied())
+            .filter(|v| v.is_finite())
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
+        let (lo, span) = if hi > lo { (lo, hi - lo) } else { (lo.min(0.0), 1.0) };
+        Self {
+            series,
+            lo,
+            span,
+            epochs: epochs.len(),
+        }
+    }
+
+    /// Plot coordinates of epoch index `k` and value `v` in a w × h box with margin `pad`.
+    fn at(&self, k: usize, v: f64, (w, h, pad): (f64, f64, f64)) -> (f64, f64) {
+        let n = self.epochs.max(2) as f64 - 1.0;
+        (
+            pad + (w - 2.0 * pad) * k as f64 / n,
+            h - pad - (h - 2.0 * pad) * (v - self.lo) / self.span,
+        )
+    }
+}
+
+fn hex([r, g, b]: [u8; 3]) -> String {
+    format!("#{r:02x}{g:02x}{b:02x}")
+}
+
+/// The loss curves as a small SVG.
 fn loss_svg(epochs: &[sgn::training::EpochStats]) -> String {
     let (w, h, pad) = (640.0, 360.0, 40.0);
-    let series: [(&str, &str, Vec<f64>); 2] = [
-        (
-            "train loss",
-            "#4e79a7",
-            epochs.iter().map(|e| e.train_loss).collect(),
-        ),
-        (
-            "val NLL",
-            "#e15759",
-            epochs.iter().map(|e| e.val_nll).collect(),
-        ),
-    ];
-    let all: Vec<f64> = series
-        .iter()
-        .flat_map(|s| s.2.iter().copied())
-        .filter(|v| v.is_finite())
-        .collect();
-    let (lo, hi) = all
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
-            (a.min(v), b.max(v))
-        });
-    let span = if hi > lo { hi - lo } else { 1.0 };
-    let n = epochs.len().max(2) as f64 - 1.0;
+    let curve = LossCurve::new(epochs);
     let mut svg = format!(
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}"><rect width="100%" height="100%" fill="white"/>"#
     );
-    for (i, (name, colour, values)) in series.iter().enumerate() {
+    for (i, (name, colour, values)) in curve.series.iter().enumerate() {
         let pts: Vec<String> = values
             .iter()
             .enumerate()
+            .filter(|(_, v)| v.is_finite())
             .map(|(k, v)| {
-                format!(
-                    "{:.1},{:.1}",
-                    pad + (w - 2.0 * pad) * k as f64 / n,
-                    h - pad - (h - 2.0 * pad) * (v - lo) / span
-                )
+                let (x, y) = curve.at(k, *v, (w, h, pad));
+                format!("{x:.1},{y:.1}")
             })
             .collect();
-        svg.push_str(&format!(r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2"/><text x="{}" y="20" fill="{colour}" font-family="sans-serif" font-size="13">{name}</text>"#, pts.join(" "), pad + 120.0 * i as f64));
+        svg.push_str(&format!(r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2"/><text x="{}" y="20" fill="{}" font-family="sans-serif" font-size="13">{name}</text>"#, pts.join(" "), hex(*colour), pad + 120.0 * i as f64, hex(*colour)));
     }
-    svg.push_str(&format!(r#"<text x="{pad}" y="{}" font-family="sans-serif" font-size="11">epochs 1–{} · range {lo:.3} … {hi:.3}</text></svg>"#, h - 10.0, epochs.len()));
+    svg.push_str(&format!(r#"<text x="{pad}" y="{}" font-family="sans-serif" font-size="11">epochs 1–{} · range {:.3} … {:.3}</text></svg>"#, h - 10.0, epochs.len(), curve.lo, curve.lo + curve.span));
     svg
+}
+
+/// The same curves as a PNG (axes, ticks and legend in the built-in pixel font).
+fn loss_png(epochs: &[sgn::training::EpochStats]) -> anyhow::Result<Vec<u8>> {
+    use crate::raster::Canvas;
+    let (w, h, pad) = (640.0, 360.0, 56.0);
+    let curve = LossCurve::new(epochs);
+    let mut c = Canvas::new(w as usize, h as usize);
+    let grey = [0x88, 0x88, 0x88];
+    let ink = [0x22, 0x22, 0x22];
+    c.line((pad, h - pad), (w - pad, h - pad), grey, 1);
+    c.line((pad, pad), (pad, h - pad), grey, 1);
+    for q in [0.0, 0.5, 1.0] {
+        let v = curve.lo + q * curve.span;
+        let (_, y) = curve.at(0, v, (w, h, pad));
+        let label = format!("{v:.2}");
+        c.line((pad - 4.0, y), (pad, y), grey, 1);
+        c.text(
+            (pad as i64) - 6 - Canvas::text_width(&label, 1),
+            y as i64 - 3,
+            &label,
+            ink,
+            1,
+        );
+    }
+    for k in [0, curve.epochs.saturating_sub(1)] {
+        let (x, _) = curve.at(k, curve.lo, (w, h, pad));
+        c.line((x, h - pad), (x, h - pad + 4.0), grey, 1);
+        c.text(x as i64 - 3, (h - pad) as i64 + 8, &(k + 1).to_string(), ink, 1);
+    }
+    c.text((w / 2.0) as i64 - 30, (h - pad) as i64 + 24, "epoch", ink, 2);
+    for (i, (name, colour, values)) in curve.series.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = values
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.is_finite())
+            .map(|(k, v)| curve.at(k, *v, (w, h, pad)))
+            .collect();
+        for pair in pts.windows(2) {
+            c.line(pair[0], pair[1], *colour, 2);
+        }
+        for p in &pts {
+            c.line(*p, *p, *colour, 5);
+        }
+        c.text(pad as i64 + 160 * i as i64, 16, name, *colour, 2);
+    }
+    c.png()
 }
