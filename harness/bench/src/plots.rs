@@ -216,7 +216,7 @@ fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
     );
     let _ = write!(
         s,
-        r#"<text x="{PAD}" y="36" font-size="10" fill="#555">{}</text>"#,
+        r##"<text x="{PAD}" y="36" font-size="10" fill="#555">{}</text>"##,
         escape(&run.scene)
     );
     for q in [0.0, 0.5, 1.0] {
