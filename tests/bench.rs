@@ -213,7 +213,7 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     let out = dir.path().join("killed");
     let out_s = out.to_string_lossy().into_owned();
     let s = suite();
-    let mut bench_run = std::process::Command::new(support::diabench_bin())
+    let bench_run = std::process::Command::new(support::diabench_bin())
         .args(["bench", "--suite", &s, "--out", &out_s, "--jobs", "1"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())

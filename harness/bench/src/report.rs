@@ -494,8 +494,18 @@ impl Report {
         );
         let _ = writeln!(
             out,
-            "The in-domain model is the same SGN trained on this family's own training set; the gap is zero-shot − in-domain on the same runs (paired run bootstrap).\n"
+            "The in-domain model is the same SGN, trained with the same recipe on this family's own training set; the gap is zero-shot − in-domain on the same runs (paired run bootstrap)."
         );
+        let samples = &self.config["models"]["training_samples"];
+        if !samples.is_null() {
+            let _ = writeln!(
+                out,
+                "Training samples — zero-shot: {}; in-domain: {}.",
+                samples["zero_shot"],
+                samples["in_domain"]
+            );
+        }
+        let _ = writeln!(out);
         let _ = writeln!(out, "| family | metric | zero-shot | in-domain | gap |");
         let _ = writeln!(out, "|---|---|---|---|---|");
         for t in &self.transfer {

@@ -509,6 +509,7 @@ fn mlp3_fast_path_matches_its_burn_forward() {
         normalizer: norm.clone(),
         options: TrainOptions::default(),
         history: 2,
+        samples: 0,
         epochs: Vec::new(),
         best_epoch: 0,
         train_runs: Vec::new(),

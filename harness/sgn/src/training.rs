@@ -86,6 +86,9 @@ pub struct ModelCard {
     pub normalizer: Normalizer,
     pub options: TrainOptions,
     pub history: usize,
+    /// Samples the model was fitted and validated on (after any filtering).
+    #[serde(default)]
+    pub samples: usize,
     pub epochs: Vec<EpochStats>,
     pub best_epoch: usize,
     pub train_runs: Vec<u32>,
@@ -297,6 +300,7 @@ impl Split {
             normalizer: self.normalizer,
             options: options.clone(),
             history: examples[0].graph.history,
+            samples: examples.len(),
             epochs,
             best_epoch,
             train_runs: self.train_runs,

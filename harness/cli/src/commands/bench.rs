@@ -61,20 +61,23 @@ struct Job {
 #[derive(Debug, Default)]
 struct Models {
     zero_shot: Option<PathBuf>,
+    zero_shot_mlp3: Option<PathBuf>,
     /// Test set name → its in-domain model.
     in_domain: BTreeMap<String, PathBuf>,
 }
 
 impl Models {
-    /// The worker's predictor list: `sgn` points at the trained zero-shot model when
-    /// there is one, and the family's in-domain model joins as `sgn-in-domain`.
+    /// The worker's predictor list: `sgn` and `mlp3` point at the models trained on the
+    /// suite's train sets when there are some, and the family's in-domain model joins
+    /// as `sgn-in-domain`.
     fn predictors_for(&self, base: &str, family: &str) -> String {
         let mut list: Vec<String> = base
             .split(',')
             .map(str::trim)
             .filter(|p| !p.is_empty())
-            .map(|p| match (&self.zero_shot, p) {
-                (Some(dir), "sgn") => format!("sgn:{}", dir.display()),
+            .map(|p| match (p, &self.zero_shot, &self.zero_shot_mlp3) {
+                ("sgn", Some(dir), _) => format!("sgn:{}", dir.display()),
+                ("mlp3", _, Some(dir)) => format!("mlp3:{}", dir.display()),
                 _ => p.to_owned(),
             })
             .collect();
@@ -87,7 +90,8 @@ impl Models {
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let suite = Suite::load(&args.suite)?;
-    // Fail early on unknown predictors or a missing model, before any scene runs.
+    // Fail early on unknown predictors or a missing model, before any scene runs (a
+    // suite that trains its zero-shot models still needs the names to be valid).
     let mut predictor_names: Vec<String> = super::score::predictors(&args.predictors)?
         .iter()
         .map(|p| p.name().to_owned())
@@ -155,6 +159,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         "generator".to_owned(),
         scenario_gen::GENERATOR_VERSION.to_owned(),
     );
+    let zero_shot_dir = models
+        .zero_shot
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(super::score::SHIPPED_MODEL));
     let config = serde_json::json!({
         "extraction": extract::ExtractConfig::default(),
         "predictors": predictor_names,
@@ -162,8 +170,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         "end_s": args.end,
         "training": suite.training,
         "models": {
-            "zero_shot": models.zero_shot.as_ref().map_or_else(|| super::score::SHIPPED_MODEL.into(), |d| d.display().to_string()),
+            "zero_shot": zero_shot_dir.display().to_string(),
             "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), v.display().to_string())).collect::<BTreeMap<_, _>>(),
+            "training_samples": {
+                "zero_shot": samples_of(&zero_shot_dir),
+                "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), samples_of(v))).collect::<BTreeMap<_, _>>(),
+            },
         },
     });
     let report = build_report(
@@ -202,6 +214,15 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(3)
     })
+}
+
+/// The number of samples a model directory's card says it was trained on (None if
+/// unreadable or not recorded).
+fn samples_of(dir: &Path) -> Option<usize> {
+    sgn::training::read_card(dir)
+        .ok()
+        .map(|(card, _)| card.samples)
+        .filter(|&n| n > 0)
 }
 
 fn scene_name(p: &Path) -> String {
@@ -250,59 +271,93 @@ fn plan(
     Ok(jobs)
 }
 
-/// Trains the in-domain models (and the zero-shot one if the suite says so): extraction
-/// workers per scene into OUT/train/SET/, then one training worker per model into
-/// OUT/models/SET/. Any failure stops the run: a model trained on part of its data
-/// would be silently weaker.
-fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
-    let plan = &suite.training;
-    let mut targets: Vec<(&SuiteSet, Vec<&SuiteSet>)> = Vec::new();
-    if plan.zero_shot == ZeroShot::Train {
+/// A model `bench` trains.
+struct Target<'a> {
+    /// Its folder under OUT/models/.
+    name: String,
+    /// `full` (SGN) or `mlp3`.
+    variant: &'static str,
+    /// For an in-domain model: the test set it is the conventional counterpart of.
+    pairs_with: Option<String>,
+    sets: Vec<&'a SuiteSet>,
+}
+
+/// What the suite asks to train: with `zero_shot = "train"`, the SGN (and, when `mlp3`
+/// is among the predictors, the MLP3 baseline) on all train sets; one SGN per in-domain set.
+fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
+    let mut targets = Vec::new();
+    if suite.training.zero_shot == ZeroShot::Train {
         let train_sets: Vec<&SuiteSet> =
             suite.sets.iter().filter(|s| s.role == Role::Train).collect();
-        if let Some(first) = train_sets.first() {
-            targets.push((first, train_sets.clone()));
+        targets.push(Target {
+            name: "zero-shot".into(),
+            variant: "full",
+            pairs_with: None,
+            sets: train_sets.clone(),
+        });
+        if predictors.split(',').any(|p| p.trim() == "mlp3") {
+            targets.push(Target {
+                name: "zero-shot-mlp3".into(),
+                variant: "mlp3",
+                pairs_with: None,
+                sets: train_sets,
+            });
         }
     }
     for set in suite.sets.iter().filter(|s| s.role == Role::InDomain) {
-        targets.push((set, vec![set]));
+        targets.push(Target {
+            name: set.name.clone(),
+            variant: "full",
+            pairs_with: set.pairs_with.clone(),
+            sets: vec![set],
+        });
     }
+    targets
+}
+
+/// Trains what [`targets`] lists: extraction workers per scene into OUT/train/SET/, then
+/// one training worker per model into OUT/models/NAME/. Any failure stops the run: a
+/// model trained on part of its data would be silently weaker.
+fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
+    let plan = &suite.training;
+    let targets = targets(suite, &args.predictors);
     if targets.is_empty() {
         return Ok(Models::default());
     }
     let exe = std::env::current_exe().context("cannot find the diabench binary")?;
-    // 1. Samples, one file per scene.
-    let mut extraction = Vec::new();
-    let mut data: Vec<Vec<PathBuf>> = Vec::new();
-    for (_, sets) in &targets {
-        let mut files = Vec::new();
-        for set in sets {
-            for scene in generate_set(set, &args.out, false)? {
-                let file = args
-                    .out
-                    .join("train")
-                    .join(&set.name)
-                    .join(format!("{}.diab", scene_name(&scene)));
-                files.push(file.clone());
-                if args.resume && file.is_file() {
-                    continue;
-                }
-                extraction.push(ChildJob {
-                    label: scene_name(&scene),
-                    args: vec![
-                        "extract".into(),
-                        "--scenario".into(),
-                        scene.into_os_string(),
-                        "--out".into(),
-                        file.clone().into_os_string(),
-                        "--end".into(),
-                        args.end.to_string().into(),
-                    ],
-                    output: file,
-                });
-            }
+    // 1. Samples, one file per scene (sets shared by several models are extracted once).
+    let mut extraction: Vec<ChildJob> = Vec::new();
+    let mut data: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
+    for set in targets.iter().flat_map(|t| t.sets.iter()) {
+        if data.contains_key(&set.name) {
+            continue;
         }
-        data.push(files);
+        let mut files = Vec::new();
+        for scene in generate_set(set, &args.out, false)? {
+            let file = args
+                .out
+                .join("train")
+                .join(&set.name)
+                .join(format!("{}.diab", scene_name(&scene)));
+            files.push(file.clone());
+            if args.resume && file.is_file() {
+                continue;
+            }
+            extraction.push(ChildJob {
+                label: scene_name(&scene),
+                args: vec![
+                    "extract".into(),
+                    "--scenario".into(),
+                    scene.into_os_string(),
+                    "--out".into(),
+                    file.clone().into_os_string(),
+                    "--end".into(),
+                    args.end.to_string().into(),
+                ],
+                output: file,
+            });
+        }
+        data.insert(set.name.clone(), files);
     }
     let failed = run_children(&exe, &extraction, args.jobs, "training scenes extracted")?;
     anyhow::ensure!(
@@ -313,29 +368,33 @@ fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
     // 2. One model per target.
     let mut models = Models::default();
     let mut training = Vec::new();
-    for ((target, _), files) in targets.iter().zip(data) {
-        let name = if target.role == Role::InDomain {
-            target.name.clone()
-        } else {
-            "zero-shot".to_owned()
-        };
-        let dir = args.out.join("models").join(&name);
-        if target.role == Role::InDomain {
-            let pair = target.pairs_with.clone().unwrap_or_default();
-            models.in_domain.insert(pair, dir.clone());
-        } else {
-            models.zero_shot = Some(dir.clone());
+    for target in &targets {
+        let dir = args.out.join("models").join(&target.name);
+        match (&target.pairs_with, target.variant) {
+            (Some(pair), _) => {
+                models.in_domain.insert(pair.clone(), dir.clone());
+            }
+            (None, "mlp3") => models.zero_shot_mlp3 = Some(dir.clone()),
+            (None, _) => models.zero_shot = Some(dir.clone()),
         }
-        let finished = sgn::training::load(&dir, &burn::prelude::Device::flex()).is_ok();
-        if args.resume && finished {
+        if args.resume && sgn::training::read_card(&dir).is_ok() {
             continue;
         }
         let mut a: Vec<OsString> = vec!["train".into(), "--data".into()];
-        a.extend(files.into_iter().map(PathBuf::into_os_string));
+        for set in &target.sets {
+            a.extend(
+                data.get(&set.name)
+                    .into_iter()
+                    .flatten()
+                    .map(|f| f.clone().into_os_string()),
+            );
+        }
         a.extend(
             [
                 "--out".into(),
                 dir.clone().into_os_string(),
+                "--variant".into(),
+                target.variant.into(),
                 "--epochs".into(),
                 plan.epochs.to_string().into(),
                 "--stride".into(),
@@ -351,7 +410,7 @@ fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
             .chain(plan.interactive_only.then(|| "--interactive-only".into())),
         );
         training.push(ChildJob {
-            label: name,
+            label: target.name.clone(),
             args: a,
             output: dir.join("config.json"),
         });
