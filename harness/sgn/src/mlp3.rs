@@ -145,6 +145,7 @@ impl Mlp3Predictor {
 
     /// The MLP's raw outputs for one graph: [3, 1 + 10M]. The input holds the model's
     /// last `history` steps (zeros where the graph has fewer).
+    #[inline(always)]
     fn forward(&self, graph: &Graph, slots: &[usize]) -> Vec<f32> {
         let norm = &self.normalizer;
         let features = norm.feature_mean.len();
@@ -163,9 +164,13 @@ impl Mlp3Predictor {
         }
         let [l1, l2, l3] = &self.layers;
         let mut h = l1.forward(&input, 1);
-        h.iter_mut().for_each(|v| *v = v.max(0.0));
+        for v in &mut h {
+            *v = v.max(0.0);
+        }
         let mut h = l2.forward(&h, 1);
-        h.iter_mut().for_each(|v| *v = v.max(0.0));
+        for v in &mut h {
+            *v = v.max(0.0);
+        }
         l3.forward(&h, 1)
     }
 }
@@ -176,38 +181,78 @@ impl Predictor for Mlp3Predictor {
     }
 
     fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
-        let width = 1 + self.mixtures * 10;
+        // As in `FastSgn::forward`: compiled for the CPU's SIMD level (and its FMA, which
+        // `mul_add` needs to be fast), chosen at run time.
+        pulp::Arch::new().dispatch(Predict {
+            predictor: self,
+            graphs,
+        })
+    }
+}
+
+/// [`Mlp3Predictor::predict`] as a pulp operation (see `crate::fast`).
+struct Predict<'a> {
+    predictor: &'a Mlp3Predictor,
+    graphs: &'a [Graph],
+}
+
+impl pulp::WithSimd for Predict<'_> {
+    type Output = Vec<Prediction>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        self.predictor.predict_inlined(self.graphs)
+    }
+}
+
+impl Mlp3Predictor {
+    #[inline(always)]
+    fn predict_inlined(&self, graphs: &[Graph]) -> Vec<Prediction> {
+        // The products in a plain loop: closures are not inlined into the SIMD-compiled
+        // caller, and outside it `mul_add` falls back to a slow software FMA.
+        let mut outputs = Vec::with_capacity(graphs.len());
+        for g in graphs {
+            let slots = slots(g);
+            let out = self.forward(g, &slots);
+            outputs.push((slots, out));
+        }
         graphs
             .iter()
-            .map(|g| {
-                let slots = slots(g);
-                let out = self.forward(g, &slots);
-                let scores: Vec<f32> = (0..slots.len()).map(|s| out[s * width]).collect();
-                let in_slots = crate::inference::insertion_probabilities(&scores);
-                let outside = g.nodes - slots.len();
-                let keep = if outside > 0 {
-                    1.0 - OUTSIDE_SLOTS_MASS
-                } else {
-                    1.0
-                };
-                let floor = OUTSIDE_SLOTS_MASS / outside.max(1) as f64;
-                let mut probs = vec![floor; g.nodes];
-                let mut mixtures = vec![Vec::new(); g.nodes];
-                for (s, &j) in slots.iter().enumerate() {
-                    probs[j] = in_slots[s] * keep;
-                    mixtures[j] = crate::inference::mixture(
-                        &out[s * width + 1..(s + 1) * width],
-                        self.covariance_floor,
-                        &self.normalizer,
-                    );
-                }
-                // Outside the slots the MLP has no opinion: borrow the nearest slot's mixture.
-                let nearest = slots.first().map(|&j| mixtures[j].clone()).unwrap_or_default();
-                for m in mixtures.iter_mut().filter(|m| m.is_empty()) {
-                    m.clone_from(&nearest);
-                }
-                Prediction { probs, mixtures }
-            })
+            .zip(outputs)
+            .map(|(g, (slots, out))| self.prediction(g, &slots, &out))
             .collect()
+    }
+
+    /// Per-DIA probabilities and mixtures from the MLP's outputs over the slots.
+    fn prediction(&self, g: &Graph, slots: &[usize], out: &[f32]) -> Prediction {
+        let width = 1 + self.mixtures * 10;
+        let scores: Vec<f32> = (0..slots.len()).map(|s| out[s * width]).collect();
+        let in_slots = crate::inference::insertion_probabilities(&scores);
+        let outside = g.nodes - slots.len();
+        let keep = if outside > 0 {
+            1.0 - OUTSIDE_SLOTS_MASS
+        } else {
+            1.0
+        };
+        let floor = OUTSIDE_SLOTS_MASS / outside.max(1) as f64;
+        let mut probs = vec![floor; g.nodes];
+        let mut mixtures = vec![Vec::new(); g.nodes];
+        for (s, &j) in slots.iter().enumerate() {
+            probs[j] = in_slots[s] * keep;
+            mixtures[j] = crate::inference::mixture(
+                &out[s * width + 1..(s + 1) * width],
+                self.covariance_floor,
+                &self.normalizer,
+            );
+        }
+        // Outside the slots the MLP has no opinion: borrow the nearest slot's mixture.
+        let nearest = slots
+            .first()
+            .map(|&j| mixtures[j].clone())
+            .unwrap_or_default();
+        for m in mixtures.iter_mut().filter(|m| m.is_empty()) {
+            m.clone_from(&nearest);
+        }
+        Prediction { probs, mixtures }
     }
 }

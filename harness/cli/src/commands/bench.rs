@@ -39,7 +39,7 @@ pub struct Args {
     #[arg(long)]
     resume: bool,
     /// Predictors (see `diabench score --help`); the first is compared with the others.
-    #[arg(long, default_value = "sgn,cv,nearest")]
+    #[arg(long, default_value = "sgn,mlp3,cv,nearest")]
     predictors: String,
     /// Simulated seconds per scene (default: until the network empties).
     #[arg(long, default_value_t = 3600.0)]

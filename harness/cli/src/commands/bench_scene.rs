@@ -24,7 +24,7 @@ pub struct Args {
     family: String,
     #[arg(long)]
     out: PathBuf,
-    #[arg(long, default_value = "sgn,cv,nearest")]
+    #[arg(long, default_value = "sgn,mlp3,cv,nearest")]
     predictors: String,
     #[arg(long, default_value_t = 3600.0)]
     end: f64,

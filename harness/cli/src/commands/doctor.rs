@@ -80,16 +80,25 @@ fn model_backend() -> Result<String, String> {
         features_per_step: 10,
         features: vec![0.0; 2 * predictor.trained().card.history * 10],
     };
-    let p = sgn::Predictor::predict(&predictor, &[graph]);
+    let p = sgn::Predictor::predict(&predictor, std::slice::from_ref(&graph));
     let sum: f64 = p.first().map_or(0.0, |p| p.probs.iter().sum());
-    if (sum - 1.0).abs() < 1e-4 {
+    let mlp3_dir = std::path::Path::new(super::score::SHIPPED_MLP3);
+    let mlp3 = sgn::training::load_mlp3(mlp3_dir, &device).map_err(|e| {
+        format!(
+            "{e} — fix: restore models/mlp3-roundabout (git checkout) or retrain it (see its README)"
+        )
+    })?;
+    let p3 = sgn::Predictor::predict(&sgn::mlp3::Mlp3Predictor::new("mlp3", &mlp3), &[graph]);
+    let sum3: f64 = p3.first().map_or(0.0, |p| p.probs.iter().sum());
+    if (sum - 1.0).abs() < 1e-4 && (sum3 - 1.0).abs() < 1e-4 {
         Ok(format!(
-            "burn 0.22 flex (CPU); shipped model {} loads and predicts",
-            dir.display()
+            "burn 0.22 flex (CPU); shipped models {} and {} load and predict",
+            dir.display(),
+            mlp3_dir.display()
         ))
     } else {
         Err(format!(
-            "the shipped model predicts probabilities summing to {sum} — fix: retrain it (see models/sgn-roundabout/README.md)"
+            "the shipped models predict probabilities summing to {sum} (sgn) and {sum3} (mlp3) — fix: retrain them (see their READMEs under models/)"
         ))
     }
 }
