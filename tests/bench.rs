@@ -331,7 +331,10 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
     assert!(o.status.success(), "{}", stderr(&o));
     for model in ["zero-shot", "t-intersection-train"] {
         for file in ["config.json", "model.bpk", "loss.png"] {
-            assert!(out.join("models").join(model).join(file).is_file(), "{model}/{file}");
+            assert!(
+                out.join("models").join(model).join(file).is_file(),
+                "{model}/{file}"
+            );
         }
     }
     let r = report(&out);
@@ -367,8 +370,16 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
         .filter_map(Result::ok)
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
-    for prefix in ["probability_", "attention_", "reliability_", "accuracy_vs_horizon_"] {
-        assert!(plots.iter().any(|p| p.starts_with(prefix)), "{prefix}: {plots:?}");
+    for prefix in [
+        "probability_",
+        "attention_",
+        "reliability_",
+        "accuracy_vs_horizon_",
+    ] {
+        assert!(
+            plots.iter().any(|p| p.starts_with(prefix)),
+            "{prefix}: {plots:?}"
+        );
     }
     // --resume reuses the trained models and the finished scenes.
     let o = diabench(&[

@@ -11,4 +11,4 @@ pub mod plots;
 pub mod report;
 
 pub use metrics::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
-pub use report::{Report, TransferPair, TransferRow, build_report};
+pub use report::{Report, ReportContext, TransferPair, TransferRow, build_report};

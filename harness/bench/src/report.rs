@@ -185,18 +185,30 @@ fn counts(runs: &[&RunResult], regulation: &str, frames: u64) -> Counts {
     }
 }
 
+/// What a report says about its run besides the scores.
+#[derive(Debug, Clone)]
+pub struct ReportContext<'a> {
+    pub suite: &'a str,
+    /// Seeds the bootstrap (and names the suite's seed).
+    pub seed: u64,
+    pub versions: BTreeMap<String, String>,
+    pub config: serde_json::Value,
+    pub failed: Vec<String>,
+    /// When set, the transfer table compares these two predictors.
+    pub transfer: Option<TransferPair<'a>>,
+}
+
 /// Builds every row: predictor × family × regulation (+ all) × horizon (+ all), plus
 /// `all` (micro) and `macro` family rows, and SGN-vs-baseline comparisons.
-pub fn build_report(
-    suite: &str,
-    seed: u64,
-    runs: &[RunResult],
-    predictors: &[String],
-    versions: BTreeMap<String, String>,
-    config: serde_json::Value,
-    failed: Vec<String>,
-    transfer_pair: Option<TransferPair<'_>>,
-) -> Report {
+pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[String]) -> Report {
+    let ReportContext {
+        suite,
+        seed,
+        versions,
+        config,
+        failed,
+        transfer: transfer_pair,
+    } = ctx;
     let families: BTreeSet<&str> = runs.iter().map(|r| r.family.as_str()).collect();
     let mut results = Vec::new();
     let mut comparisons = Vec::new();
@@ -501,8 +513,7 @@ impl Report {
             let _ = writeln!(
                 out,
                 "Training samples — zero-shot: {}; in-domain: {}.",
-                samples["zero_shot"],
-                samples["in_domain"]
+                samples["zero_shot"], samples["in_domain"]
             );
         }
         let _ = writeln!(out);

@@ -169,15 +169,16 @@ impl Suite {
         if !sets.iter().any(|s| s.role == Role::Test) {
             return Err(err("the suite has no test set".into()));
         }
-        if file.training.zero_shot == ZeroShot::Train
-            && !sets.iter().any(|s| s.role == Role::Train)
+        if file.training.zero_shot == ZeroShot::Train && !sets.iter().any(|s| s.role == Role::Train)
         {
             return Err(err(
                 "training.zero_shot = \"train\" but the suite has no train set".into(),
             ));
         }
         if file.training.epochs == 0 || file.training.stride == 0 {
-            return Err(err("training.epochs and training.stride must be at least 1".into()));
+            return Err(err(
+                "training.epochs and training.stride must be at least 1".into(),
+            ));
         }
         Ok(Self {
             name: file.name,

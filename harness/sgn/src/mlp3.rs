@@ -114,7 +114,11 @@ pub fn slot_graph(graph: &Graph, slots: &[usize]) -> Graph {
         features_per_step: graph.features_per_step,
         features: slots
             .iter()
-            .flat_map(|&j| graph.features[j * per_node..(j + 1) * per_node].iter().copied())
+            .flat_map(|&j| {
+                graph.features[j * per_node..(j + 1) * per_node]
+                    .iter()
+                    .copied()
+            })
             .collect(),
     }
 }

@@ -131,10 +131,16 @@ pub(crate) fn gru_last_state(gru: &Gru, x: Tensor<3>) -> Tensor<2> {
     let w_x = side_by_side(gates.map(|c| c.input_transform.weight.val())); // [I, 3G]
     let w_h = side_by_side(gates.map(|c| c.hidden_transform.weight.val())); // [G, 3G]
     let b_x = Tensor::cat(gates.map(|c| bias(&c.input_transform, g, &dev)).to_vec(), 0); // [3G]
-    let b_h = Tensor::cat(gates.map(|c| bias(&c.hidden_transform, g, &dev)).to_vec(), 0)
-        .reshape([1, 3 * g]); // [1, 3G]
-    let gx = (x.reshape([b * steps, i]).matmul(w_x) + b_x.reshape([1, 3 * g]))
-        .reshape([b, steps, 3 * g]); // [B, H, 3G]
+    let b_h = Tensor::cat(
+        gates.map(|c| bias(&c.hidden_transform, g, &dev)).to_vec(),
+        0,
+    )
+    .reshape([1, 3 * g]); // [1, 3G]
+    let gx = (x.reshape([b * steps, i]).matmul(w_x) + b_x.reshape([1, 3 * g])).reshape([
+        b,
+        steps,
+        3 * g,
+    ]); // [B, H, 3G]
     let mut h: Option<Tensor<2>> = None;
     for t in 0..steps {
         let gx_t = gx.clone().narrow(1, t, 1).reshape([b, 3 * g]); // [B, 3G]

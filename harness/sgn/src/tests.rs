@@ -548,7 +548,11 @@ fn the_fused_gru_equals_burns_gru_at_the_last_step() {
             .map(|k| ((k * 13) % 17) as f32 / 4.0 - 2.0)
             .collect();
         let x = Tensor::<3>::from_data(TensorData::new(x, [3, steps, 7]), &d);
-        let want = vec_of(gru.forward(x.clone(), None).narrow(1, steps - 1, 1).reshape([3, 16]));
+        let want = vec_of(
+            gru.forward(x.clone(), None)
+                .narrow(1, steps - 1, 1)
+                .reshape([3, 16]),
+        );
         let got = vec_of(crate::model::gru_last_state(&gru, x));
         let worst = want
             .iter()

@@ -114,7 +114,9 @@ pub struct TrainedMlp3 {
 
 impl std::fmt::Debug for TrainedMlp3 {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TrainedMlp3").field("card", &self.card).finish()
+        f.debug_struct("TrainedMlp3")
+            .field("card", &self.card)
+            .finish()
     }
 }
 
@@ -196,7 +198,14 @@ pub fn train(
     )?;
     Ok(Trained {
         model: fitted.model,
-        card: split.card(config, options, examples, fitted.epochs, fitted.best_epoch, None),
+        card: split.card(
+            config,
+            options,
+            examples,
+            fitted.epochs,
+            fitted.best_epoch,
+            None,
+        ),
     })
 }
 
@@ -242,7 +251,14 @@ pub fn train_mlp3(
         (device, &train_device),
         on_epoch,
     )?;
-    let card = split.card(shared, options, &slotted, fitted.epochs, fitted.best_epoch, Some(mlp));
+    let card = split.card(
+        shared,
+        options,
+        &slotted,
+        fitted.epochs,
+        fitted.best_epoch,
+        Some(mlp),
+    );
     Ok((
         TrainedMlp3 {
             model: fitted.model,
@@ -262,7 +278,11 @@ struct Split {
 }
 
 impl Split {
-    fn new(examples: &[Example], options: &TrainOptions, features: usize) -> Result<Self, TrainError> {
+    fn new(
+        examples: &[Example],
+        options: &TrainOptions,
+        features: usize,
+    ) -> Result<Self, TrainError> {
         if examples.is_empty() {
             return Err(TrainError::Empty);
         }
@@ -345,10 +365,22 @@ fn fit<M: Fit>(
         order.shuffle(&mut rng);
         let (mut loss_sum, mut batches) = (0.0, 0usize);
         for chunk in order.chunks(options.batch_size.max(1)) {
-            let (b, onehot, y) =
-                tensors(examples, chunk, &split.normalizer, train_device, M::MIN_NODES);
+            let (b, onehot, y) = tensors(
+                examples,
+                chunk,
+                &split.normalizer,
+                train_device,
+                M::MIN_NODES,
+            );
             let out = model.run(b.x, b.node_mask.clone());
-            let terms = loss(&out, &onehot, &b.node_mask, y, options.beta, covariance_floor);
+            let terms = loss(
+                &out,
+                &onehot,
+                &b.node_mask,
+                y,
+                options.beta,
+                covariance_floor,
+            );
             let grads = terms.total.backward();
             loss_sum += to_f64(terms.total);
             batches += 1;
@@ -499,7 +531,9 @@ pub fn load(dir: &Path, device: &Device) -> Result<Trained, TrainError> {
         message: e.to_string(),
     };
     if card.mlp3.is_some() {
-        return Err(io(&"config.json: this is an mlp3 model (use the `mlp3:DIR` predictor)"));
+        return Err(io(
+            &"config.json: this is an mlp3 model (use the `mlp3:DIR` predictor)",
+        ));
     }
     let model = card
         .model

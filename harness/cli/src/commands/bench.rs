@@ -133,7 +133,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             output: job.result.clone(),
         })
         .collect();
-    let failed = run_children(&exe, &children, args.jobs, "scenes")?;    let mut runs = Vec::new();
+    let failed = run_children(&exe, &children, args.jobs, "scenes")?;
+    let mut runs = Vec::new();
     let mut failed_runs: Vec<String> = failed;
     for job in &jobs {
         match std::fs::read_to_string(&job.result)
@@ -179,17 +180,19 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         },
     });
     let report = build_report(
-        &suite.name,
-        suite.seed,
+        bench::ReportContext {
+            suite: &suite.name,
+            seed: suite.seed,
+            versions,
+            config,
+            failed: failed_runs,
+            transfer: (!models.in_domain.is_empty()).then_some(bench::TransferPair {
+                zero_shot: "sgn",
+                in_domain: IN_DOMAIN,
+            }),
+        },
         &runs,
         &predictor_names,
-        versions,
-        config,
-        failed_runs,
-        (!models.in_domain.is_empty()).then_some(bench::TransferPair {
-            zero_shot: "sgn",
-            in_domain: IN_DOMAIN,
-        }),
     );
     write_atomic(
         &args.out.join("report.json"),
@@ -287,8 +290,11 @@ struct Target<'a> {
 fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
     let mut targets = Vec::new();
     if suite.training.zero_shot == ZeroShot::Train {
-        let train_sets: Vec<&SuiteSet> =
-            suite.sets.iter().filter(|s| s.role == Role::Train).collect();
+        let train_sets: Vec<&SuiteSet> = suite
+            .sets
+            .iter()
+            .filter(|s| s.role == Role::Train)
+            .collect();
         targets.push(Target {
             name: "zero-shot".into(),
             variant: "full",

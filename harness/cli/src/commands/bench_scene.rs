@@ -260,7 +260,12 @@ fn dia_label(ex: &extract::Extractor, key: &extract::DiaKey) -> String {
         extract::BoundaryKind::StopLine(_) => "stop line".into(),
         extract::BoundaryKind::RedLight(_) => "red light".into(),
     };
-    format!("path {}: {} | {}", key.path.0, bound(&key.front), bound(&key.rear))
+    format!(
+        "path {}: {} | {}",
+        key.path.0,
+        bound(&key.front),
+        bound(&key.rear)
+    )
 }
 
 /// An event worth plotting: at least 2 s of frames, at least three candidate DIAs at
@@ -304,7 +309,12 @@ fn example_event(
         .and_then(|mut a| a.pop())
         .map(|alpha| AttentionMap {
             time: at.frame.time,
-            labels: at.frame.dias.iter().map(|d| dia_label(ex, &d.key)).collect(),
+            labels: at
+                .frame
+                .dias
+                .iter()
+                .map(|d| dia_label(ex, &d.key))
+                .collect(),
             alpha,
         });
     Some(ExampleEvent {

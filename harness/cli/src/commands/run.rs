@@ -42,14 +42,16 @@ fn run_with_predictors(
     })?;
     write_events(&args.out, &mut events)?;
     let summary = bench::build_report(
-        &scene.id,
-        0,
+        bench::ReportContext {
+            suite: &scene.id,
+            seed: 0,
+            versions: Default::default(),
+            config: serde_json::Value::Null,
+            failed: Vec::new(),
+            transfer: None,
+        },
         std::slice::from_ref(&result),
         &result_predictors(&result),
-        Default::default(),
-        serde_json::Value::Null,
-        Vec::new(),
-        None,
     );
     write_atomic(
         &args.out.join("metrics.json"),

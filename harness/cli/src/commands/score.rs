@@ -59,9 +59,8 @@ pub fn predictors(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
                 out.push(Box::new(SgnPredictor::new(label.unwrap_or(kind), trained)));
             }
             Some(("mlp3", dir)) => {
-                let trained =
-                    sgn::training::load_mlp3(std::path::Path::new(dir), &device("flex")?)
-                        .context("predictor mlp3: cannot load the model")?;
+                let trained = sgn::training::load_mlp3(std::path::Path::new(dir), &device("flex")?)
+                    .context("predictor mlp3: cannot load the model")?;
                 out.push(Box::new(sgn::mlp3::Mlp3Predictor::new(
                     label.unwrap_or("mlp3"),
                     &trained,

@@ -124,8 +124,8 @@ fn thin(examples: Vec<Example>, max: Option<usize>) -> Vec<Example> {
 
 /// What `train` produced.
 enum Model {
-    Sgn(sgn::training::Trained),
-    Mlp3(sgn::training::TrainedMlp3),
+    Sgn(Box<sgn::training::Trained>),
+    Mlp3(Box<sgn::training::TrainedMlp3>),
 }
 
 impl Model {
@@ -206,9 +206,11 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             "mlp3: {left_out} of {} samples left out (the true DIA is not among the three nearest)",
             examples.len()
         );
-            Model::Mlp3(t)
+            Model::Mlp3(Box::new(t))
         } else {
-            Model::Sgn(train(&examples, &config, &options, &device, on_epoch)?)
+            Model::Sgn(Box::new(train(
+                &examples, &config, &options, &device, on_epoch,
+            )?))
         })
     })?;
     let mut curve = String::from("epoch,train_loss,val_nll,val_ce,val_accuracy\n");
@@ -236,7 +238,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         &staging.join("loss.svg"),
         loss_svg(&trained.card().epochs).as_bytes(),
     )?;
-    write_atomic(&staging.join("loss.png"), &loss_png(&trained.card().epochs)?)?;
+    write_atomic(
+        &staging.join("loss.png"),
+        &loss_png(&trained.card().epochs)?,
+    )?;
     if args.out.exists() {
         std::fs::remove_dir_all(&args.out)
             .with_context(|| format!("{}: cannot replace", args.out.display()))?;
@@ -294,7 +299,11 @@ impl LossCurve {
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
                 (a.min(v), b.max(v))
             });
-        let (lo, span) = if hi > lo { (lo, hi - lo) } else { (lo.min(0.0), 1.0) };
+        let (lo, span) = if hi > lo {
+            (lo, hi - lo)
+        } else {
+            (lo.min(0.0), 1.0)
+        };
         Self {
             series,
             lo,
@@ -366,9 +375,21 @@ fn loss_png(epochs: &[sgn::training::EpochStats]) -> anyhow::Result<Vec<u8>> {
     for k in [0, curve.epochs.saturating_sub(1)] {
         let (x, _) = curve.at(k, curve.lo, (w, h, pad));
         c.line((x, h - pad), (x, h - pad + 4.0), grey, 1);
-        c.text(x as i64 - 3, (h - pad) as i64 + 8, &(k + 1).to_string(), ink, 1);
+        c.text(
+            x as i64 - 3,
+            (h - pad) as i64 + 8,
+            &(k + 1).to_string(),
+            ink,
+            1,
+        );
     }
-    c.text((w / 2.0) as i64 - 30, (h - pad) as i64 + 24, "epoch", ink, 2);
+    c.text(
+        (w / 2.0) as i64 - 30,
+        (h - pad) as i64 + 24,
+        "epoch",
+        ink,
+        2,
+    );
     for (i, (name, colour, values)) in curve.series.iter().enumerate() {
         let pts: Vec<(f64, f64)> = values
             .iter()
