@@ -77,6 +77,54 @@ fn train_then_score_with_the_model_and_the_baselines() {
     }
 }
 
+/// Two `diabench train` processes with one seed give the same model — the SGN and the
+/// mlp3 baseline — and the two models score identically.
+#[test]
+fn seeded_training_through_the_binary_is_reproducible_for_sgn_and_mlp3() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let data = roundabout_samples(dir.path());
+    for variant in ["full", "mlp3"] {
+        let train = |out: &std::path::Path| {
+            let o = diabench(&[
+                "train",
+                "--data",
+                path(&data),
+                "--out",
+                path(out),
+                "--variant",
+                variant,
+                "--epochs",
+                "2",
+                "--stride",
+                "8",
+                "--interactive-only",
+                "--seed",
+                "9",
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            assert!(out.join("loss.png").is_file());
+            std::fs::read_to_string(out.join("loss.csv")).expect("loss.csv")
+        };
+        let (a, b) = (
+            dir.path().join(format!("{variant}-a")),
+            dir.path().join(format!("{variant}-b")),
+        );
+        assert_eq!(train(&a), train(&b), "{variant}: the loss curves differ");
+        let kind = if variant == "mlp3" { "mlp3" } else { "sgn" };
+        let spec = format!("a={kind}:{},b={kind}:{}", path(&a), path(&b));
+        let o = diabench(&["score", "--data", path(&data), "--predictors", &spec]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let rows: Vec<String> = stdout(&o)
+            .lines()
+            .filter(|l| l.starts_with("| a ") || l.starts_with("| b "))
+            .map(|l| l[3..].to_owned())
+            .collect();
+        assert_eq!(rows.len(), 4, "{}", stdout(&o));
+        assert_eq!(rows[0], rows[2], "{variant}: interactive rows differ");
+        assert_eq!(rows[1], rows[3], "{variant}: all-frame rows differ");
+    }
+}
+
 #[test]
 fn bad_model_inputs_exit_1_with_a_clear_message() {
     let o = diabench(&["score", "--data", "/nonexistent.diab", "--predictors", "cv"]);
