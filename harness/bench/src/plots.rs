@@ -280,19 +280,19 @@ fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
 fn attention_heatmap(run: &RunResult, e: &ExampleEvent, map: &AttentionMap) -> String {
     let n = map.labels.len().max(1);
     let left = 190.0;
-    let top = 60.0;
+    let top = 72.0;
     let cell = (300.0 / n as f64).min(48.0);
     let w = (left + cell * n as f64 + 40.0).max(640.0);
     let h = top + cell * n as f64 + 30.0 + 14.0 * n as f64;
     let mut s = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="10" y="20" font-size="13">{}</text><text x="10" y="38" font-size="11">row j attends over columns k (α_jk, eq. 6); DIA {} is where {} inserted</text>"#,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h:.0}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="10" y="18" font-size="13">{}</text><text x="10" y="34" font-size="10" fill="gray">{}</text><text x="10" y="48" font-size="11">row j attends over columns k (α_jk, eq. 6); DIA {} is where {} inserted</text>"#,
         escape(&format!(
-            "{}: {} attention at t = {:.1} s ({} s before the event)",
-            run.scene,
+            "{} attention at t = {:.1} s, {:.1} s before the insertion",
             e.predictor,
             map.time,
-            format_args!("{:.1}", e.event_time - map.time)
+            e.event_time - map.time
         )),
+        escape(&run.scene),
         map.labels
             .iter()
             .position(|l| *l == e.inserted)

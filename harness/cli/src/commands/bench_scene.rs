@@ -270,7 +270,7 @@ fn dia_label(ex: &extract::Extractor, key: &extract::DiaKey) -> String {
 
 /// An event worth plotting: at least 2 s of frames, at least three candidate DIAs at
 /// some frame. Holds the first predictor's probabilities per frame and its attention at
-/// the frame with the most candidates (the latest of them).
+/// one frame at least 1 s before the event.
 fn example_event(
     ex: &extract::Extractor,
     frames: &[&extract::LabelledFrame],
@@ -300,10 +300,19 @@ fn example_event(
             Some((lf.frame.time, probs))
         })
         .collect();
-    let at = frames
+    // Attention a little ahead of the event (≥ 1 s when the event has such frames), at
+    // the frame with the most candidates (the latest of them).
+    let ahead: Vec<&&extract::LabelledFrame> = frames
         .iter()
-        .rev()
-        .find(|lf| lf.frame.dias.len() == widest)?;
+        .filter(|lf| event_time - lf.frame.time >= 1.0)
+        .collect();
+    let pool = if ahead.is_empty() {
+        frames.iter().collect()
+    } else {
+        ahead
+    };
+    let most = pool.iter().map(|lf| lf.frame.dias.len()).max()?;
+    let at = pool.iter().rev().find(|lf| lf.frame.dias.len() == most)?;
     let attention = predictor
         .attention(std::slice::from_ref(&graph_of(&at.frame)))
         .and_then(|mut a| a.pop())
