@@ -286,7 +286,8 @@ struct Target<'a> {
 }
 
 /// What the suite asks to train: with `zero_shot = "train"`, the SGN (and, when `mlp3`
-/// is among the predictors, the MLP3 baseline) on all train sets; one SGN per in-domain set.
+/// is among the predictors, the MLP3 baseline) on all train sets; one SGN per in-domain
+/// set when `sgn` is among the predictors.
 fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
     let mut targets = Vec::new();
     if suite.training.zero_shot == ZeroShot::Train {
@@ -310,7 +311,13 @@ fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
             });
         }
     }
-    for set in suite.sets.iter().filter(|s| s.role == Role::InDomain) {
+    // The conventional models exist for the transfer table, which needs the zero-shot `sgn`.
+    let with_sgn = predictors.split(',').any(|p| p.trim() == "sgn");
+    for set in suite
+        .sets
+        .iter()
+        .filter(|s| with_sgn && s.role == Role::InDomain)
+    {
         targets.push(Target {
             name: set.name.clone(),
             variant: "full",
