@@ -285,10 +285,11 @@ struct Target<'a> {
     sets: Vec<&'a SuiteSet>,
 }
 
-/// What the suite asks to train: with `zero_shot = "train"`, the SGN (and, when `mlp3`
-/// is among the predictors, the MLP3 baseline) on all train sets; one SGN per in-domain
-/// set when `sgn` is among the predictors.
+/// What the suite asks to train, for the predictors being scored: with `zero_shot =
+/// "train"`, the SGN (`sgn`) and the MLP3 baseline (`mlp3`) on all train sets; one SGN
+/// per in-domain set (with `sgn`).
 fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
+    let scored = |name: &str| predictors.split(',').any(|p| p.trim() == name);
     let mut targets = Vec::new();
     if suite.training.zero_shot == ZeroShot::Train {
         let train_sets: Vec<&SuiteSet> = suite
@@ -296,27 +297,25 @@ fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
             .iter()
             .filter(|s| s.role == Role::Train)
             .collect();
-        targets.push(Target {
-            name: "zero-shot".into(),
-            variant: "full",
-            pairs_with: None,
-            sets: train_sets.clone(),
-        });
-        if predictors.split(',').any(|p| p.trim() == "mlp3") {
-            targets.push(Target {
-                name: "zero-shot-mlp3".into(),
-                variant: "mlp3",
-                pairs_with: None,
-                sets: train_sets,
-            });
+        for (name, variant, predictor) in [
+            ("zero-shot", "full", "sgn"),
+            ("zero-shot-mlp3", "mlp3", "mlp3"),
+        ] {
+            if scored(predictor) {
+                targets.push(Target {
+                    name: name.into(),
+                    variant,
+                    pairs_with: None,
+                    sets: train_sets.clone(),
+                });
+            }
         }
     }
     // The conventional models exist for the transfer table, which needs the zero-shot `sgn`.
-    let with_sgn = predictors.split(',').any(|p| p.trim() == "sgn");
     for set in suite
         .sets
         .iter()
-        .filter(|s| with_sgn && s.role == Role::InDomain)
+        .filter(|s| scored("sgn") && s.role == Role::InDomain)
     {
         targets.push(Target {
             name: set.name.clone(),
