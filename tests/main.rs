@@ -1,8 +1,11 @@
 //! The integration tests: one binary, against the real SUMO from the pinned wheels.
 //!
 //! Table of contents:
-//! - `bench`      — the benchmark on the CI suite: 1 vs 2 workers, resume, the gate, errors.
-//! - `model`      — `diabench train` and `score` on real extracted samples; bad inputs.
+//! - `bench`      — the benchmark on the CI suite: 1 vs 2 workers, resume, a worker killed
+//!   mid-run, the gate, errors; a tiny suite that trains its zero-shot, mlp3 and in-domain
+//!   models and reports the transfer gap and example plots.
+//! - `model`      — `diabench train` and `score` on real extracted samples; seeded training
+//!   reproducible across processes (SGN and mlp3); bad inputs.
 //! - `net_parser` — every network shipped with SUMO parses; counts agree with an
 //!   independent reader and with hand counts; broken files give positioned errors.
 //! - `bridge`     — libsumo in-process: start/step/read/close, determinism, restart, and
