@@ -174,9 +174,17 @@ fn bad_suites_predictors_and_models_fail_clearly_without_a_report() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("broken.toml"), "{}", stderr(&o));
-    for predictors in ["oracle", "sgn:/nonexistent/model"] {
+    let sgn_dir = support::repo_root().join("models/sgn-roundabout");
+    let wrong_kind = format!("mlp3:{}", sgn_dir.display());
+    for (predictors, says) in [
+        ("oracle", "unknown predictor"),
+        ("sgn:/nonexistent/model", "cannot load the model"),
+        ("bad label=sgn", "must be letters"),
+        (wrong_kind.as_str(), "not an mlp3 one"),
+    ] {
         let o = bench(&out, &["--predictors", predictors]);
         assert_eq!(o.status.code(), Some(1), "{predictors}");
+        assert!(stderr(&o).contains(says), "{predictors}: {}", stderr(&o));
         assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
     }
     assert!(!out.join("report.json").exists(), "no half-written report");
