@@ -13,9 +13,12 @@ fn suite() -> String {
 }
 
 fn bench(out: &Path, extra: &[&str]) -> std::process::Output {
-    let out_s = out.to_string_lossy().into_owned();
-    let s = suite();
-    let mut args = vec!["bench", "--suite", s.as_str(), "--out", out_s.as_str()];
+    bench_suite(Path::new(&suite()), out, extra)
+}
+
+fn bench_suite(suite: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let (suite_s, out_s) = (suite.to_string_lossy(), out.to_string_lossy());
+    let mut args = vec!["bench", "--suite", &suite_s, "--out", &out_s];
     args.extend_from_slice(extra);
     diabench(&args)
 }
@@ -325,17 +328,8 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
     let dir = tempfile::tempdir().expect("tempdir");
     let suite = training_suite(dir.path());
     let out = dir.path().join("out");
-    let o = diabench(&[
-        "bench",
-        "--suite",
-        suite.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--jobs",
-        "2",
-        "--predictors",
-        "sgn,mlp3,cv,nearest",
-    ]);
+    let scored = ["--predictors", "sgn,mlp3,cv,nearest"];
+    let o = bench_suite(&suite, &out, &[&scored[..], &["--jobs", "2"]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
     for model in ["zero-shot", "t-intersection-train"] {
         for file in ["config.json", "model.bpk", "loss.png"] {
@@ -390,16 +384,7 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
         );
     }
     // --resume reuses the trained models and the finished scenes.
-    let o = diabench(&[
-        "bench",
-        "--suite",
-        suite.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--predictors",
-        "sgn,mlp3,cv,nearest",
-        "--resume",
-    ]);
+    let o = bench_suite(&suite, &out, &[&scored[..], &["--resume"]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("0 to run"), "{}", stderr(&o));
     assert_eq!(stable(&report(&out)), stable(&r));

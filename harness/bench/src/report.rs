@@ -466,7 +466,9 @@ fn transfer_rows(
                     &a,
                     &b,
                     metric,
-                    seed_for(seed, &format!("transfer|{family}|{metric}")),
+                    // The comparisons' seed: the same difference gets the same interval
+                    // in both tables.
+                    seed_for(seed, &format!("cmp|{family}|{}|{metric}", pair.in_domain)),
                 ),
             });
         }

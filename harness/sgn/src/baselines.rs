@@ -97,6 +97,12 @@ impl Predictor for ConstantVelocity {
     }
 }
 
+/// How far node `j`'s centre is from the active point now, m.
+pub(crate) fn centre_distance(graph: &Graph, j: usize) -> f64 {
+    let n = graph.current(j);
+    (0.5 * (f64::from(n[f::D_LON_F]) + f64::from(n[f::D_LON_R]))).abs()
+}
+
 /// The gap whose centre is nearest the active point now.
 #[derive(Debug, Default)]
 pub struct NearestGap;
@@ -108,13 +114,7 @@ impl Predictor for NearestGap {
 
     fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
         predict_by(graphs, |g| {
-            argmin((1..g.nodes).map(|j| {
-                let n = g.current(j);
-                (
-                    j,
-                    (0.5 * (f64::from(n[f::D_LON_F]) + f64::from(n[f::D_LON_R]))).abs(),
-                )
-            }))
+            argmin((1..g.nodes).map(|j| (j, centre_distance(g, j))))
         })
     }
 }

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::data::Normalizer;
 use crate::fast::Dense;
 use crate::model::{SgnConfig, SgnOutput};
-use crate::predictor::{Graph, Prediction, Predictor, feature as f};
+use crate::predictor::{Graph, Prediction, Predictor};
 
 /// Input slots (the paper's baselines saw a fixed number of candidates).
 pub const SLOTS: usize = 3;
@@ -95,10 +95,7 @@ impl Mlp3 {
 
 /// Node indices of the (up to) three slots: nearest centre to the active point first.
 pub fn slots(graph: &Graph) -> Vec<usize> {
-    let centre = |j: usize| {
-        let n = graph.current(j);
-        (0.5 * (f64::from(n[f::D_LON_F]) + f64::from(n[f::D_LON_R]))).abs()
-    };
+    let centre = |j: usize| crate::baselines::centre_distance(graph, j);
     let mut order: Vec<usize> = (0..graph.nodes).collect();
     order.sort_by(|&a, &b| centre(a).total_cmp(&centre(b)).then(a.cmp(&b)));
     order.truncate(SLOTS);

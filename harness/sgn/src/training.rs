@@ -365,21 +365,13 @@ fn fit<M: Fit>(
         order.shuffle(&mut rng);
         let (mut loss_sum, mut batches) = (0.0, 0usize);
         for chunk in order.chunks(options.batch_size.max(1)) {
-            let (b, onehot, y) = tensors(
+            let (_, _, terms) = forward_loss(
+                &model,
                 examples,
                 chunk,
                 &split.normalizer,
                 train_device,
-                M::MIN_NODES,
-            );
-            let out = model.run(b.x, b.node_mask.clone());
-            let terms = loss(
-                &out,
-                &onehot,
-                &b.node_mask,
-                y,
-                options.beta,
-                covariance_floor,
+                (options.beta, covariance_floor),
             );
             let grads = terms.total.backward();
             loss_sum += to_f64(terms.total);
@@ -419,20 +411,29 @@ fn fit<M: Fit>(
     })
 }
 
-fn tensors(
+/// One batch of examples through the model and the loss (eq. 16); `(beta, floor)` are
+/// β and the covariance floor k.
+fn forward_loss<M: Fit>(
+    model: &M,
     examples: &[Example],
     ix: &[usize],
     norm: &Normalizer,
     device: &Device,
-    min_nodes: usize,
-) -> (crate::data::Batch, Tensor<2>, Tensor<2>) {
+    (beta, floor): (f64, f64),
+) -> (
+    crate::data::Batch,
+    crate::model::SgnOutput,
+    crate::loss::LossTerms,
+) {
     let graphs: Vec<&Graph> = ix.iter().map(|&i| &examples[i].graph).collect();
-    let b = batch_at_least(&graphs, norm, device, min_nodes);
+    let b = batch_at_least(&graphs, norm, device, M::MIN_NODES);
     let n = b.node_mask.dims()[1];
     let classes: Vec<usize> = ix.iter().map(|&i| examples[i].class).collect();
     let ys: Vec<[f32; 3]> = ix.iter().map(|&i| examples[i].y).collect();
     let (onehot, y) = targets(&classes, &ys, n, norm, device);
-    (b, onehot, y)
+    let out = model.run(b.x.clone(), b.node_mask.clone());
+    let terms = loss(&out, &onehot, &b.node_mask, y, beta, floor);
+    (b, out, terms)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -449,17 +450,15 @@ fn evaluate<M: Fit>(
 ) -> EpochStats {
     let (mut nll, mut ce, mut correct, mut count) = (0.0, 0.0, 0usize, 0usize);
     for chunk in ix.chunks(options.batch_size.max(1)) {
-        let (b, onehot, y) = tensors(examples, chunk, norm, device, M::MIN_NODES);
-        let out = model.run(b.x, b.node_mask.clone());
-        let probs = insertion_probabilities(out.insertion_score.clone(), b.node_mask.clone());
-        let terms = loss(
-            &out,
-            &onehot,
-            &b.node_mask,
-            y,
-            options.beta,
-            covariance_floor,
+        let (b, out, terms) = forward_loss(
+            model,
+            examples,
+            chunk,
+            norm,
+            device,
+            (options.beta, covariance_floor),
         );
+        let probs = insertion_probabilities(out.insertion_score, b.node_mask.clone());
         let k = chunk.len() as f64;
         nll += to_f64(terms.nll) * k;
         ce += to_f64(terms.ce) * k;
@@ -486,6 +485,14 @@ fn evaluate<M: Fit>(
     }
 }
 
+/// A file problem in a model directory.
+fn io_error(dir: &Path, e: &dyn std::fmt::Display) -> TrainError {
+    TrainError::Io {
+        path: dir.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
 /// Writes `config.json` (the model card) and `model.bpk` (weights) side by side.
 pub fn save(trained: &Trained, dir: &Path) -> Result<(), TrainError> {
     save_parts(&trained.card, trained.model.clone(), dir)
@@ -497,10 +504,7 @@ pub fn save_mlp3(trained: &TrainedMlp3, dir: &Path) -> Result<(), TrainError> {
 }
 
 fn save_parts(card: &ModelCard, model: impl Module, dir: &Path) -> Result<(), TrainError> {
-    let io = |e: &dyn std::fmt::Display| TrainError::Io {
-        path: dir.display().to_string(),
-        message: e.to_string(),
-    };
+    let io = |e: &dyn std::fmt::Display| io_error(dir, e);
     std::fs::create_dir_all(dir).map_err(|e| io(&e))?;
     let json = serde_json::to_string_pretty(card).map_err(|e| io(&e))?;
     std::fs::write(dir.join("config.json"), json + "\n").map_err(|e| io(&e))?;
@@ -509,10 +513,7 @@ fn save_parts(card: &ModelCard, model: impl Module, dir: &Path) -> Result<(), Tr
 
 /// The card of a model directory and the path of its weights (checked to exist).
 pub fn read_card(dir: &Path) -> Result<(ModelCard, std::path::PathBuf), TrainError> {
-    let io = |e: &dyn std::fmt::Display| TrainError::Io {
-        path: dir.display().to_string(),
-        message: e.to_string(),
-    };
+    let io = |e: &dyn std::fmt::Display| io_error(dir, e);
     let text = std::fs::read_to_string(dir.join("config.json")).map_err(|e| io(&e))?;
     let card: ModelCard =
         serde_json::from_str(&text).map_err(|e| io(&format!("config.json: {e}")))?;
@@ -526,10 +527,7 @@ pub fn read_card(dir: &Path) -> Result<(ModelCard, std::path::PathBuf), TrainErr
 /// Loads an SGN model directory written by [`save`].
 pub fn load(dir: &Path, device: &Device) -> Result<Trained, TrainError> {
     let (card, weights) = read_card(dir)?;
-    let io = |e: &dyn std::fmt::Display| TrainError::Io {
-        path: dir.display().to_string(),
-        message: e.to_string(),
-    };
+    let io = |e: &dyn std::fmt::Display| io_error(dir, e);
     if card.mlp3.is_some() {
         return Err(io(
             &"config.json: this is an mlp3 model (use the `mlp3:DIR` predictor)",
@@ -546,10 +544,7 @@ pub fn load(dir: &Path, device: &Device) -> Result<Trained, TrainError> {
 /// Loads an `mlp3` model directory written by [`save_mlp3`].
 pub fn load_mlp3(dir: &Path, device: &Device) -> Result<TrainedMlp3, TrainError> {
     let (card, weights) = read_card(dir)?;
-    let io = |e: &dyn std::fmt::Display| TrainError::Io {
-        path: dir.display().to_string(),
-        message: e.to_string(),
-    };
+    let io = |e: &dyn std::fmt::Display| io_error(dir, e);
     let Some(mlp) = card.mlp3 else {
         return Err(io(&"config.json: this is an SGN model, not an mlp3 one"));
     };

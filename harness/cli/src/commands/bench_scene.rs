@@ -250,22 +250,9 @@ pub fn score_scene(
 /// Example events kept per scene for the plots.
 const EXAMPLES_PER_SCENE: usize = 1;
 
-/// A DIA's label for plots: its path and its bounding vehicles (or free road, range,
-/// stop line, red light).
-fn dia_label(ex: &extract::Extractor, key: &extract::DiaKey) -> String {
-    let bound = |b: &extract::BoundaryKind| match b {
-        extract::BoundaryKind::Vehicle(v) => ex.vehicle_name(*v).to_owned(),
-        extract::BoundaryKind::Free => "free".into(),
-        extract::BoundaryKind::Range => "range".into(),
-        extract::BoundaryKind::StopLine(_) => "stop line".into(),
-        extract::BoundaryKind::RedLight(_) => "red light".into(),
-    };
-    format!(
-        "path {}: {} | {}",
-        key.path.0,
-        bound(&key.front),
-        bound(&key.rear)
-    )
+/// A DIA's label in plots: its stable id, as in events.jsonl (`p<path>|<front>|<rear>`).
+fn dia_label(ex: &extract::Extractor, dia: &extract::Dia) -> String {
+    extract::labels::dia_id(dia, |v| ex.vehicle_name(v).to_owned())
 }
 
 /// An event worth plotting: at least 2 s of frames, at least three candidate DIAs at
@@ -295,7 +282,7 @@ fn example_event(
                 .dias
                 .iter()
                 .zip(&pred.probs)
-                .map(|(d, p)| (dia_label(ex, &d.key), *p))
+                .map(|(d, p)| (dia_label(ex, d), *p))
                 .collect();
             Some((lf.frame.time, probs))
         })
@@ -318,19 +305,14 @@ fn example_event(
         .and_then(|mut a| a.pop())
         .map(|alpha| AttentionMap {
             time: at.frame.time,
-            labels: at
-                .frame
-                .dias
-                .iter()
-                .map(|d| dia_label(ex, &d.key))
-                .collect(),
+            labels: at.frame.dias.iter().map(|d| dia_label(ex, d)).collect(),
             alpha,
         });
     Some(ExampleEvent {
         predictor: predictor.name().to_owned(),
         vehicle: ex.vehicle_name(last.frame.vehicle).to_owned(),
         event_time,
-        inserted: dia_label(ex, &last.frame.dias.get(last.label.class)?.key),
+        inserted: dia_label(ex, last.frame.dias.get(last.label.class)?),
         frames: series,
         attention,
     })
