@@ -13,9 +13,9 @@
 //!
 //! [training]                    # optional; these are the defaults (the shipped recipe)
 //! zero_shot = "shipped"         # shipped: models/sgn-roundabout; train: on the train sets
-//! epochs = 12
+//! epochs = 80
 //! stride = 4
-//! patience = 3
+//! patience = 6
 //! seed = 1
 //! interactive_only = true
 //! max_samples = 18000           # a larger set is thinned evenly (0: no limit)
@@ -94,9 +94,9 @@ impl Default for TrainingPlan {
     fn default() -> Self {
         Self {
             zero_shot: ZeroShot::Shipped,
-            epochs: 12,
+            epochs: 80,
             stride: 4,
-            patience: 3,
+            patience: 6,
             seed: 1,
             interactive_only: true,
             max_samples: 18_000,

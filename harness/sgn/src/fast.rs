@@ -14,6 +14,7 @@
 //!
 //! `tests::fast_path_matches_burn_forward` checks it against the burn forward.
 
+use burn::module::Param;
 use burn::prelude::*;
 use nalgebra::{DMatrixView, DMatrixViewMut};
 
@@ -24,36 +25,72 @@ use crate::predictor::Graph;
 /// A dense layer y = x·W + b, W stored row-major as [in, out] (burn's layout).
 #[derive(Debug, Clone)]
 pub(crate) struct Dense {
-    input: usize,
-    output: usize,
-    weight: Vec<f32>,
-    bias: Vec<f32>,
+    pub(crate) input: usize,
+    pub(crate) output: usize,
+    pub(crate) weight: Vec<f32>,
+    pub(crate) bias: Vec<f32>,
 }
 
-fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+pub(crate) fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data()
         .convert::<f32>()
         .try_to_vec::<f32>()
         .unwrap_or_default()
 }
 
+/// What to read out of a burn parameter: its values, or its gradient (training's checks).
+pub(crate) trait ReadParam {
+    fn read<const D: usize>(&self, p: &Param<Tensor<D>>) -> Vec<f32>;
+}
+
+/// Reads parameter values.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Values;
+
+impl ReadParam for Values {
+    fn read<const D: usize>(&self, p: &Param<Tensor<D>>) -> Vec<f32> {
+        tensor_values(p.val())
+    }
+}
+
 impl Dense {
     pub(crate) fn from_linear(l: &burn::nn::Linear) -> Self {
+        Self::read(l, &Values)
+    }
+
+    /// A layer's weight and bias as `reader` sees them (a missing bias reads as zeros).
+    pub(crate) fn read(l: &burn::nn::Linear, reader: &impl ReadParam) -> Self {
         let [input, output] = l.weight.val().dims();
         let bias = l
             .bias
             .as_ref()
-            .map_or_else(|| vec![0.0; output], |b| tensor_values(b.val()));
+            .map_or_else(|| vec![0.0; output], |b| reader.read(b));
         Self {
             input,
             output,
-            weight: tensor_values(l.weight.val()),
+            weight: reader.read(&l.weight),
             bias,
         }
     }
 
+    /// The columns `[from, to)` of W and b as a layer of its own (undoing
+    /// [`Dense::side_by_side`]).
+    pub(crate) fn columns(&self, from: usize, to: usize) -> Self {
+        let weight = self
+            .weight
+            .chunks_exact(self.output)
+            .flat_map(|row| row[from..to].iter().copied())
+            .collect();
+        Self {
+            input: self.input,
+            output: to - from,
+            weight,
+            bias: self.bias[from..to].to_vec(),
+        }
+    }
+
     /// The rows `[from, to)` of W as a layer of its own (splitting a concatenated input).
-    fn rows(&self, from: usize, to: usize, with_bias: bool) -> Self {
+    pub(crate) fn rows(&self, from: usize, to: usize, with_bias: bool) -> Self {
         Self {
             input: to - from,
             output: self.output,
@@ -67,7 +104,7 @@ impl Dense {
     }
 
     /// Layers side by side: one product computes all their outputs.
-    fn side_by_side(parts: &[Dense]) -> Self {
+    pub(crate) fn side_by_side(parts: &[Dense]) -> Self {
         let input = parts[0].input;
         let output = parts.iter().map(|p| p.output).sum();
         let mut weight = Vec::with_capacity(input * output);
@@ -101,7 +138,7 @@ impl Dense {
     /// AVX-512 kernels are twice as fast as anything AVX2 here); small ones — a simulation
     /// step's few graphs — to a register-tiled kernel without packing overhead.
     #[inline(always)]
-    fn accumulate(&self, x: &[f32], rows: usize, y: &mut [f32]) {
+    pub(crate) fn accumulate(&self, x: &[f32], rows: usize, y: &mut [f32]) {
         const GEMM_ROWS: usize = 64;
         if rows >= GEMM_ROWS {
             // Row-major [rows, k] read column-major is its transpose: yᵀ += Wᵀ·xᵀ in place.
@@ -262,12 +299,12 @@ pub(crate) fn tanh(x: f32) -> f32 {
 }
 
 #[inline(always)]
-fn sigmoid(x: f32) -> f32 {
+pub(crate) fn sigmoid(x: f32) -> f32 {
     0.5 + 0.5 * tanh(0.5 * x)
 }
 
 #[inline(always)]
-fn tanh_all(v: &mut [f32]) {
+pub(crate) fn tanh_all(v: &mut [f32]) {
     for x in v {
         *x = tanh(*x);
     }
@@ -312,13 +349,13 @@ pub struct FastSgn {
 
 impl FastSgn {
     pub fn from_model(model: &Sgn) -> Self {
-        let p = model.parts();
-        let relative = Dense::from_linear(p.relative);
+        let p = model;
+        let relative = Dense::from_linear(&p.relative);
         let features = relative.input / 2;
-        let gru_relative = FastGru::from_gru(p.gru_relative);
-        let gru_reference = FastGru::from_gru(p.gru_reference);
+        let gru_relative = FastGru::from_gru(&p.gru_relative);
+        let gru_reference = FastGru::from_gru(&p.gru_reference);
         let hidden = gru_relative.hidden;
-        let enc2 = Dense::from_linear(p.enc2);
+        let enc2 = Dense::from_linear(&p.enc2);
         let (enc2_relative, enc2_reference) = if p.concat {
             (
                 Some(enc2.rows(0, hidden, false)),
@@ -327,14 +364,14 @@ impl FastSgn {
         } else {
             (None, enc2)
         };
-        let att_left = Dense::from_linear(p.att_left);
-        let att_right = Dense::from_linear(p.att_right);
+        let att_left = Dense::from_linear(&p.att_left);
+        let att_right = Dense::from_linear(&p.att_right);
         let attention_width = att_left.output;
         let heads = Dense::side_by_side(&[
-            Dense::from_linear(p.mixture),
-            Dense::from_linear(p.insertion),
+            Dense::from_linear(&p.mixture),
+            Dense::from_linear(&p.insertion),
         ]);
-        let enc1 = Dense::from_linear(p.enc1);
+        let enc1 = Dense::from_linear(&p.enc1);
         Self {
             features,
             hidden,
@@ -352,7 +389,7 @@ impl FastSgn {
             enc2_relative,
             enc2_reference,
             one_plus_epsilon: 1.0 + tensor_values(p.epsilon.val())[0],
-            pred: Dense::from_linear(p.pred),
+            pred: Dense::from_linear(&p.pred),
             heads,
         }
     }
@@ -533,7 +570,7 @@ impl pulp::WithSimd for Forward<'_> {
 
 /// Standardised node features [ΣN, H, F] and the reference nodes' [B, H, F].
 #[inline(always)]
-fn standardised(
+pub(crate) fn standardised(
     graphs: &[&Graph],
     norm: &Normalizer,
     steps: usize,

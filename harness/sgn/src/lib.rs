@@ -8,9 +8,11 @@
 //! standardisation), `loss` (mixture NLL + β·CE), `training`, `predictor` (the trait,
 //! baselines, and the learned models behind it). The device is chosen once, at the edge.
 
+pub mod backprop;
 pub mod baselines;
 pub mod data;
 pub mod fast;
+mod head_loss;
 pub mod inference;
 pub mod loss;
 pub mod mlp3;

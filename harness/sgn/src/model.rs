@@ -62,22 +62,22 @@ pub struct SgnOutput {
 
 #[derive(Module, Debug)]
 pub struct Sgn {
-    relative: Linear,
-    gru_relative: Gru,
-    gru_reference: Gru,
-    enc1: Linear,
-    att_left: Linear,
-    att_right: Linear,
-    att_out: Linear,
-    enc2: Linear,
-    pred: Linear,
-    mixture: Linear,
-    insertion: Linear,
-    epsilon: Param<Tensor<1>>,
-    dropout: Dropout,
-    mixtures: usize,
-    uniform_attention: bool,
-    concat: bool,
+    pub(crate) relative: Linear,
+    pub(crate) gru_relative: Gru,
+    pub(crate) gru_reference: Gru,
+    pub(crate) enc1: Linear,
+    pub(crate) att_left: Linear,
+    pub(crate) att_right: Linear,
+    pub(crate) att_out: Linear,
+    pub(crate) enc2: Linear,
+    pub(crate) pred: Linear,
+    pub(crate) mixture: Linear,
+    pub(crate) insertion: Linear,
+    pub(crate) epsilon: Param<Tensor<1>>,
+    pub(crate) dropout: Dropout,
+    pub(crate) mixtures: usize,
+    pub(crate) uniform_attention: bool,
+    pub(crate) concat: bool,
 }
 
 impl SgnConfig {
@@ -163,46 +163,7 @@ pub(crate) fn gru_last_state(gru: &Gru, x: Tensor<3>) -> Tensor<2> {
     h.unwrap_or_else(|| Tensor::zeros([b, g], &dev))
 }
 
-/// Borrowed parameters, for the f32 inference path (`crate::fast`).
-pub(crate) struct SgnParts<'a> {
-    pub relative: &'a Linear,
-    pub gru_relative: &'a Gru,
-    pub gru_reference: &'a Gru,
-    pub enc1: &'a Linear,
-    pub att_left: &'a Linear,
-    pub att_right: &'a Linear,
-    pub att_out: &'a Linear,
-    pub enc2: &'a Linear,
-    pub pred: &'a Linear,
-    pub mixture: &'a Linear,
-    pub insertion: &'a Linear,
-    pub epsilon: &'a Param<Tensor<1>>,
-    pub mixtures: usize,
-    pub uniform_attention: bool,
-    pub concat: bool,
-}
-
 impl Sgn {
-    pub(crate) fn parts(&self) -> SgnParts<'_> {
-        SgnParts {
-            relative: &self.relative,
-            gru_relative: &self.gru_relative,
-            gru_reference: &self.gru_reference,
-            enc1: &self.enc1,
-            att_left: &self.att_left,
-            att_right: &self.att_right,
-            att_out: &self.att_out,
-            enc2: &self.enc2,
-            pred: &self.pred,
-            mixture: &self.mixture,
-            insertion: &self.insertion,
-            epsilon: &self.epsilon,
-            mixtures: self.mixtures,
-            uniform_attention: self.uniform_attention,
-            concat: self.concat,
-        }
-    }
-
     /// # Shapes
     /// - `x`: [B, N, H, F] node features, node 0 the reference DIA (standardised)
     /// - `node_mask`: [B, N], 1 for real nodes, 0 for padding

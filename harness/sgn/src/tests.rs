@@ -557,3 +557,102 @@ fn the_fused_gru_equals_burns_gru_at_the_last_step() {
         assert!(worst < 1e-6, "{steps} steps: {worst}");
     }
 }
+
+/// A parameter's gradient from burn's autodiff (zeros where none flows, as for the UA
+/// ablation's unused attention weights).
+struct GradsOf<'a>(&'a burn::tensor::Gradients);
+
+impl crate::fast::ReadParam for GradsOf<'_> {
+    fn read<const D: usize>(&self, p: &burn::module::Param<Tensor<D>>) -> Vec<f32> {
+        let t = p.val();
+        t.grad(self.0).map_or_else(
+            || vec![0.0; t.shape().num_elements()],
+            crate::fast::tensor_values,
+        )
+    }
+}
+
+/// The hand-written reverse pass (`crate::backprop`) computes burn's loss and burn's
+/// gradient of every parameter: every variant, ragged batches of 1–7 nodes, three history
+/// steps, a non-trivial standardisation (dropout off, so both see the same function).
+#[test]
+fn backprop_matches_burn_autodiff() {
+    let _rng = rng_lock();
+    use crate::backprop::{Batch, Params, Pass};
+    let d = device().autodiff();
+    let norm = Normalizer {
+        feature_mean: (0..10).map(|k| k as f32 * 0.3 - 1.0).collect(),
+        feature_std: (0..10).map(|k| 0.5 + k as f32 * 0.2).collect(),
+        target_mean: [1.0, -2.0, 3.0],
+        target_std: [2.0, 5.0, 1.5],
+    };
+    let graphs: Vec<Graph> = (0..9)
+        .map(|i| {
+            let nodes = 1 + (i * 5) % 7;
+            let h = 3;
+            Graph {
+                nodes,
+                history: h,
+                features_per_step: 10,
+                features: (0..nodes * h * 10)
+                    .map(|k| ((k * 37 + i * 11) % 101) as f32 / 17.0 - 3.0)
+                    .collect(),
+            }
+        })
+        .collect();
+    let refs: Vec<&Graph> = graphs.iter().collect();
+    let classes: Vec<usize> = graphs
+        .iter()
+        .enumerate()
+        .map(|(i, g)| i % g.nodes)
+        .collect();
+    let ys: Vec<[f32; 3]> = (0..graphs.len())
+        .map(|i| {
+            [
+                i as f32 * 1.5 - 4.0,
+                (i % 4) as f32 * 3.0,
+                2.0 + (i % 3) as f32,
+            ]
+        })
+        .collect();
+    for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
+        let config = SgnConfig::new(variant).with_dropout(0.0);
+        d.seed(5);
+        let model = config.init(&d);
+        let b = batch(&refs, &norm, &d);
+        let n = b.node_mask.dims()[1];
+        let (onehot, y) = crate::data::targets(&classes, &ys, n, &norm, &d);
+        let out = model.forward(b.x.clone(), b.node_mask.clone());
+        let terms = loss(&out, &onehot, &b.node_mask, y, 0.7, config.covariance_floor);
+        let burn_total = f64::from(vec_of(terms.total.clone())[0]);
+        let grads = terms.total.backward();
+        let mut expected = Params::read(&model, &GradsOf(&grads));
+        let params = Params::from_model(&model);
+        let ours = Batch::new(&refs, &classes, &ys, &norm);
+        let pass = Pass {
+            params: &params,
+            batch: &ours,
+            beta: 0.7,
+            floor: config.covariance_floor,
+        };
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
+        let (value, mut got) = pass.loss_and_grads(&mut rng, 0.0);
+        assert!(
+            (value.total - burn_total).abs() < 1e-4 * burn_total.abs().max(1.0),
+            "{variant:?}: loss {} vs burn {burn_total}",
+            value.total
+        );
+        for ((name, want), (_, have)) in expected.named().into_iter().zip(got.named()) {
+            let scale = want.iter().fold(0f32, |m, v| m.max(v.abs()));
+            let worst = want
+                .iter()
+                .zip(&have)
+                .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+            // f32 sums in different orders; a 0.1 % error in any one gradient fails this.
+            assert!(
+                worst <= 5e-4 * scale + 1e-6,
+                "{variant:?} {name}: max |ours − burn| = {worst} (largest |grad| {scale})"
+            );
+        }
+    }
+}

@@ -11,6 +11,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::backprop::{self, Trainer};
 use crate::data::{Normalizer, batch_at_least, targets};
 use crate::loss::{insertion_probabilities, loss};
 use crate::mlp3::{Mlp3, Mlp3Config};
@@ -120,19 +121,12 @@ impl std::fmt::Debug for TrainedMlp3 {
     }
 }
 
-/// What the training loop fits: the SGN (any variant) or the MLP3 baseline, both with
-/// SGN-shaped outputs so that one loss (eq. 16) serves.
+/// A burn module trained by burn's autodiff (the MLP3 baseline), with SGN-shaped outputs
+/// so that one loss (eq. 16) serves.
 trait Fit: Module + Clone {
     /// Nodes every batch is padded to at least (MLP3: its fixed slots).
     const MIN_NODES: usize;
     fn run(&self, x: Tensor<4>, node_mask: Tensor<2>) -> crate::model::SgnOutput;
-}
-
-impl Fit for Sgn {
-    const MIN_NODES: usize = 1;
-    fn run(&self, x: Tensor<4>, node_mask: Tensor<2>) -> crate::model::SgnOutput {
-        self.forward(x, node_mask)
-    }
 }
 
 impl Fit for Mlp3 {
@@ -177,7 +171,8 @@ fn to_f64(t: Tensor<1>) -> f64 {
         .map_or(f64::NAN, f64::from)
 }
 
-/// Trains SGN (or an ablation) on examples; `on_epoch` sees each epoch's statistics.
+/// Trains SGN (or an ablation) on examples with the hand-written reverse pass of
+/// [`crate::backprop`]; `on_epoch` sees each epoch's statistics.
 pub fn train(
     examples: &[Example],
     config: &SgnConfig,
@@ -186,18 +181,22 @@ pub fn train(
     on_epoch: impl FnMut(&EpochStats),
 ) -> Result<Trained, TrainError> {
     let split = Split::new(examples, options, config.features)?;
-    let train_device = seeded(device, options.seed);
-    let fitted = fit(
-        config.init(&train_device),
-        examples,
-        &split,
-        options,
-        config.covariance_floor,
-        (device, &train_device),
-        on_epoch,
-    )?;
+    device.seed(options.seed);
+    let mut model = config.init(device);
+    let learner = Backprop {
+        trainer: Trainer::new(
+            &model,
+            config,
+            options.learning_rate,
+            options.beta,
+            options.seed,
+        ),
+        norm: &split.normalizer,
+    };
+    let fitted = fit(learner, examples, &split, options, on_epoch)?;
+    fitted.model.write_into(&mut model);
     Ok(Trained {
-        model: fitted.model,
+        model,
         card: split.card(
             config,
             options,
@@ -242,15 +241,15 @@ pub fn train_mlp3(
         history: slotted[0].graph.history,
     };
     let train_device = seeded(device, options.seed);
-    let fitted = fit(
-        mlp.init(shared, &train_device),
-        &slotted,
-        &split,
-        options,
-        shared.covariance_floor,
-        (device, &train_device),
-        on_epoch,
-    )?;
+    let learner = Burn {
+        model: mlp.init(shared, &train_device),
+        optim: AdamConfig::new().init(),
+        norm: &split.normalizer,
+        learning_rate: options.learning_rate,
+        loss: (options.beta, shared.covariance_floor),
+        devices: (device, &train_device),
+    };
+    let fitted = fit(learner, &slotted, &split, options, on_epoch)?;
     let card = split.card(
         shared,
         options,
@@ -345,55 +344,141 @@ struct Fitted<M> {
     best_epoch: usize,
 }
 
-/// Adam over seeded shuffles of the training runs' examples, early stopping on the
-/// validation NLL; returns the best epoch's model (inference copy).
-fn fit<M: Fit>(
-    mut model: M,
+/// One model and its optimiser, as the epoch loop drives them.
+trait Learner {
+    /// What is kept of the best epoch.
+    type Model;
+    /// One optimiser step on the examples `ix`; returns the batch's loss (eq. 16).
+    fn step(&mut self, examples: &[Example], ix: &[usize]) -> f64;
+    /// The current model in eval mode on the examples `ix`: mean standardised mixture
+    /// NLL of the true DIA, mean cross-entropy, and the most probable DIA of each.
+    fn validate(&self, examples: &[Example], ix: &[usize]) -> (f64, f64, Vec<usize>);
+    /// The current model (inference copy).
+    fn snapshot(&self) -> Self::Model;
+}
+
+/// SGN through [`crate::backprop`].
+struct Backprop<'a> {
+    trainer: Trainer,
+    norm: &'a Normalizer,
+}
+
+impl Backprop<'_> {
+    fn batch(&self, examples: &[Example], ix: &[usize]) -> backprop::Batch {
+        let graphs: Vec<&Graph> = ix.iter().map(|&i| &examples[i].graph).collect();
+        let classes: Vec<usize> = ix.iter().map(|&i| examples[i].class).collect();
+        let ys: Vec<[f32; 3]> = ix.iter().map(|&i| examples[i].y).collect();
+        backprop::Batch::new(&graphs, &classes, &ys, self.norm)
+    }
+}
+
+impl Learner for Backprop<'_> {
+    type Model = Trainer;
+
+    fn step(&mut self, examples: &[Example], ix: &[usize]) -> f64 {
+        let batch = self.batch(examples, ix);
+        self.trainer.step(&batch).total
+    }
+
+    fn validate(&self, examples: &[Example], ix: &[usize]) -> (f64, f64, Vec<usize>) {
+        let loss = self.trainer.evaluate(&self.batch(examples, ix));
+        (loss.nll, loss.ce, loss.predicted)
+    }
+
+    fn snapshot(&self) -> Trainer {
+        self.trainer.clone()
+    }
+}
+
+/// A burn module through burn's autodiff and Adam.
+struct Burn<'a, M> {
+    model: M,
+    optim: burn::optim::ModuleOptimizer,
+    norm: &'a Normalizer,
+    learning_rate: f64,
+    /// β and the covariance floor k.
+    loss: (f64, f64),
+    /// (eval, autodiff) devices.
+    devices: (&'a Device, &'a Device),
+}
+
+impl<M: Fit> Learner for Burn<'_, M> {
+    type Model = M;
+
+    fn step(&mut self, examples: &[Example], ix: &[usize]) -> f64 {
+        let (_, _, terms) = forward_loss(
+            &self.model,
+            examples,
+            ix,
+            self.norm,
+            self.devices.1,
+            self.loss,
+        );
+        let grads = terms.total.backward();
+        let loss = to_f64(terms.total);
+        let grads = GradientsParams::from_grads(grads, &self.model);
+        self.model = self
+            .optim
+            .step(self.learning_rate, self.model.clone(), grads);
+        loss
+    }
+
+    fn validate(&self, examples: &[Example], ix: &[usize]) -> (f64, f64, Vec<usize>) {
+        let model = self.model.valid();
+        let (b, out, terms) =
+            forward_loss(&model, examples, ix, self.norm, self.devices.0, self.loss);
+        let probs = insertion_probabilities(out.insertion_score, b.node_mask.clone());
+        let n = b.node_mask.dims()[1];
+        let p: Vec<f32> = probs.into_data().try_to_vec::<f32>().unwrap_or_default();
+        let predicted = p
+            .chunks(n.max(1))
+            .map(|row| {
+                row.iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+                    .map_or(0, |(j, _)| j)
+            })
+            .collect();
+        (to_f64(terms.nll), to_f64(terms.ce), predicted)
+    }
+
+    fn snapshot(&self) -> M {
+        self.model.valid()
+    }
+}
+
+/// Seeded shuffles of the training runs' examples, early stopping on the validation NLL;
+/// returns the best epoch's model.
+fn fit<L: Learner>(
+    mut learner: L,
     examples: &[Example],
     split: &Split,
     options: &TrainOptions,
-    covariance_floor: f64,
-    (device, train_device): (&Device, &Device),
     mut on_epoch: impl FnMut(&EpochStats),
-) -> Result<Fitted<M>, TrainError> {
-    let mut optim = AdamConfig::new().init();
+) -> Result<Fitted<L::Model>, TrainError> {
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
-    let mut best: Option<(f64, usize, M)> = None;
+    let mut best: Option<(f64, usize, L::Model)> = None;
     let mut epochs = Vec::new();
     for epoch in 1..=options.epochs {
         let mut order = split.train_ix.clone();
         order.shuffle(&mut rng);
         let (mut loss_sum, mut batches) = (0.0, 0usize);
         for chunk in order.chunks(options.batch_size.max(1)) {
-            let (_, _, terms) = forward_loss(
-                &model,
-                examples,
-                chunk,
-                &split.normalizer,
-                train_device,
-                (options.beta, covariance_floor),
-            );
-            let grads = terms.total.backward();
-            loss_sum += to_f64(terms.total);
+            loss_sum += learner.step(examples, chunk);
             batches += 1;
-            let grads = GradientsParams::from_grads(grads, &model);
-            model = optim.step(options.learning_rate, model, grads);
         }
         let stats = evaluate(
-            &model.valid(),
+            &learner,
             examples,
             &split.val_ix,
             &split.normalizer,
-            options,
-            covariance_floor,
-            device,
-            epoch,
-            loss_sum / batches.max(1) as f64,
+            options.batch_size,
+            (epoch, loss_sum / batches.max(1) as f64),
         );
         on_epoch(&stats);
         let improved = best.as_ref().is_none_or(|(nll, _, _)| stats.val_nll < *nll);
         if improved {
-            best = Some((stats.val_nll, epoch, model.clone()));
+            best = Some((stats.val_nll, epoch, learner.snapshot()));
         }
         epochs.push(stats);
         if best
@@ -403,9 +488,9 @@ fn fit<M: Fit>(
             break;
         }
     }
-    let (_, best_epoch, best_model) = best.ok_or(TrainError::Empty)?;
+    let (_, best_epoch, model) = best.ok_or(TrainError::Empty)?;
     Ok(Fitted {
-        model: best_model.valid(),
+        model,
         epochs,
         best_epoch,
     })
@@ -436,43 +521,27 @@ fn forward_loss<M: Fit>(
     (b, out, terms)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn evaluate<M: Fit>(
-    model: &M,
+/// Validation statistics of the learner's current model; `(epoch, train_loss)` are
+/// recorded with them.
+fn evaluate<L: Learner>(
+    learner: &L,
     examples: &[Example],
     ix: &[usize],
     norm: &Normalizer,
-    options: &TrainOptions,
-    covariance_floor: f64,
-    device: &Device,
-    epoch: usize,
-    train_loss: f64,
+    batch_size: usize,
+    (epoch, train_loss): (usize, f64),
 ) -> EpochStats {
     let (mut nll, mut ce, mut correct, mut count) = (0.0, 0.0, 0usize, 0usize);
-    for chunk in ix.chunks(options.batch_size.max(1)) {
-        let (b, out, terms) = forward_loss(
-            model,
-            examples,
-            chunk,
-            norm,
-            device,
-            (options.beta, covariance_floor),
-        );
-        let probs = insertion_probabilities(out.insertion_score, b.node_mask.clone());
+    for chunk in ix.chunks(batch_size.max(1)) {
+        let (batch_nll, batch_ce, predicted) = learner.validate(examples, chunk);
         let k = chunk.len() as f64;
-        nll += to_f64(terms.nll) * k;
-        ce += to_f64(terms.ce) * k;
-        let n = b.node_mask.dims()[1];
-        let p: Vec<f32> = probs.into_data().try_to_vec::<f32>().unwrap_or_default();
-        for (row, &i) in chunk.iter().enumerate() {
-            let slice = &p[row * n..(row + 1) * n];
-            let arg = slice
-                .iter()
-                .enumerate()
-                .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
-                .map_or(0, |(j, _)| j);
-            correct += usize::from(arg == examples[i].class);
-        }
+        nll += batch_nll * k;
+        ce += batch_ce * k;
+        correct += chunk
+            .iter()
+            .zip(&predicted)
+            .filter(|&(&i, &p)| p == examples[i].class)
+            .count();
         count += chunk.len();
     }
     let count_f = count.max(1) as f64;

@@ -171,7 +171,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         "end_s": args.end,
         "training": suite.training,
         "models": {
-            "zero_shot": zero_shot_dir.display().to_string(),
+            // The shipped model by its repository path: the report must not depend on
+            // where the checkout lives.
+            "zero_shot": models.zero_shot.as_ref().map_or_else(
+                || "models/sgn-roundabout (shipped)".to_owned(),
+                |p| p.display().to_string(),
+            ),
             "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), v.display().to_string())).collect::<BTreeMap<_, _>>(),
             "training_samples": {
                 "zero_shot": samples_of(&zero_shot_dir),

@@ -7,6 +7,7 @@ use std::time::Instant;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use serde_json::json;
+use sgn::backprop::{Batch, Trainer};
 use sgn::data::{Normalizer, batch, targets};
 use sgn::loss::loss;
 use sgn::{Graph, SgnConfig, Variant};
@@ -41,6 +42,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             "infer_graphs_per_s": m.infer_fast,
             "infer_burn_graphs_per_s": m.infer_burn,
             "train_samples_per_s": (!m.train.is_nan()).then_some(m.train),
+            "train_burn_samples_per_s": (!m.train_burn.is_nan()).then_some(m.train_burn),
         }))?
     );
     Ok(ExitCode::SUCCESS)
@@ -52,7 +54,10 @@ struct Measured {
     infer_fast: f64,
     /// burn's forward on the flex backend (batching included).
     infer_burn: f64,
+    /// The hand-written reverse pass `diabench train` runs (batching included).
     train: f64,
+    /// burn's autodiff and Adam on the flex backend (batching included).
+    train_burn: f64,
 }
 
 fn measure(args: &Args) -> Measured {
@@ -102,6 +107,7 @@ fn measure(args: &Args) -> Measured {
             infer_fast,
             infer_burn,
             train: f64::NAN,
+            train_burn: f64::NAN,
         };
     }
     let classes: Vec<usize> = (0..args.batch).map(|i| i % args.nodes).collect();
@@ -118,10 +124,18 @@ fn measure(args: &Args) -> Measured {
         let grads = GradientsParams::from_grads(terms.total.backward(), &model);
         model = optim.step(1e-3, model, grads);
     }
+    let train_burn = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
+    let mut trainer = Trainer::new(&valid, &config, 1e-3, 1.0, 0);
+    let _ = trainer.step(&Batch::new(&refs, &classes, &ys, &norm));
+    let t = Instant::now();
+    for _ in 0..args.iters {
+        let _ = trainer.step(&Batch::new(&refs, &classes, &ys, &norm));
+    }
     let train = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
     Measured {
         infer_fast,
         infer_burn,
         train,
+        train_burn,
     }
 }

@@ -45,7 +45,8 @@ pub struct Args {
     /// thinned evenly, keeping every k-th sample.
     #[arg(long)]
     max_samples: Option<usize>,
-    /// Worker threads for burn's CPU backend. 1 (the default) makes training
+    /// Worker threads for burn's CPU backend, which trains the mlp3 baseline (SGN trains
+    /// through its own reverse pass on one thread). 1 (the default) makes training
     /// bit-reproducible: with more, rayon's adaptive splitting changes the order of float
     /// sums from run to run.
     #[arg(long, default_value_t = 1)]
@@ -68,7 +69,7 @@ pub fn device(name: &str) -> anyhow::Result<Device> {
     match name {
         "flex" | "cpu" => Ok(Device::flex()),
         other => anyhow::bail!(
-            "device `{other}` is not available in this build (only `flex`; a GPU backend of burn 0.22 cannot be built offline here)"
+            "device `{other}` is not available in this build (only `flex`, the CPU): burn 0.22's CUDA backend build-depends on cubecl-llvm, whose build script downloads an LLVM bundle from outside the package registries, which this project's builds do not use"
         ),
     }
 }
