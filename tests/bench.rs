@@ -389,3 +389,55 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
     assert!(stderr(&o).contains("0 to run"), "{}", stderr(&o));
     assert_eq!(stable(&report(&out)), stable(&r));
 }
+
+/// Every frame the extractor labels is scored, however long its event took to resolve: a
+/// scene worker scores exactly the frames `diabench extract` writes as samples.
+#[test]
+fn a_scene_worker_scores_every_labelled_frame() {
+    let scene = support::scenes()
+        .iter()
+        .find(|s| s.to_string_lossy().contains("roundabout"))
+        .expect("a roundabout test scene");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (samples, result) = (dir.path().join("s.jsonl"), dir.path().join("run.json"));
+    let s = scene.to_str().expect("utf-8");
+    let extracted = diabench(&[
+        "extract",
+        "--scenario",
+        s,
+        "--out",
+        samples.to_str().expect("utf-8"),
+        "--end",
+        "300",
+    ]);
+    assert!(extracted.status.success(), "{}", stderr(&extracted));
+    let scored = diabench(&[
+        "bench-scene",
+        "--scenario",
+        s,
+        "--family",
+        "roundabout",
+        "--out",
+        result.to_str().expect("utf-8"),
+        "--predictors",
+        "cv",
+        "--end",
+        "300",
+    ]);
+    assert!(scored.status.success(), "{}", stderr(&scored));
+    let labelled = std::fs::read_to_string(&samples)
+        .expect("samples")
+        .lines()
+        .count();
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&result).expect("result")).expect("JSON");
+    assert!(
+        labelled > 100,
+        "too few labelled frames to test: {labelled}"
+    );
+    assert_eq!(
+        run["frames"].as_u64(),
+        Some(labelled as u64),
+        "frames scored"
+    );
+}

@@ -3,7 +3,8 @@
 //! Table of contents:
 //! - `bench`      — the benchmark on the CI suite: 1 vs 2 workers, resume, a worker killed
 //!   mid-run, the gate, errors; a tiny suite that trains its zero-shot, mlp3 and in-domain
-//!   models and reports the transfer gap and example plots.
+//!   models and reports the transfer gap and example plots; a scene worker scores every
+//!   labelled frame.
 //! - `model`      — `diabench train` and `score` on real extracted samples; seeded training
 //!   reproducible across processes (SGN and mlp3); bad inputs.
 //! - `net_parser` — every network shipped with SUMO parses; counts agree with an

@@ -93,6 +93,9 @@ pub fn score_scene(
     let names: Vec<String> = predictors.iter().map(|p| p.name().to_owned()).collect();
     let config = ExtractConfig::default();
     let mut stored: HashMap<(u32, i64), Vec<Prediction>> = HashMap::new();
+    // The keys stored at each step, oldest first: pruning visits only what it removes.
+    let mut stored_by_step: std::collections::VecDeque<(i64, Vec<(u32, i64)>)> =
+        std::collections::VecDeque::new();
     let mut cells: HashMap<Cell, Sums> = HashMap::new();
     let mut events = 0u64;
     let mut frames_scored = 0u64;
@@ -107,13 +110,16 @@ pub fn score_scene(
                 .iter()
                 .map(|p| p.predict(&graphs).into_iter())
                 .collect();
+            let mut keys = Vec::with_capacity(out.frames.len());
             for frame in &out.frames {
                 let preds: Vec<Prediction> = per_predictor
                     .iter_mut()
                     .filter_map(Iterator::next)
                     .collect();
+                keys.push(frame_key(frame));
                 stored.insert(frame_key(frame), preds);
             }
+            stored_by_step.push_back((frame_key(&out.frames[0]).1, keys));
         }
         predict_s += t0.elapsed().as_secs_f64();
         events += out.events.len() as u64;
@@ -121,7 +127,11 @@ pub fn score_scene(
         let mut by_event: Vec<(EventKey, Vec<EventFrame>)> = Vec::new();
         for (i, lf) in out.labelled.iter().enumerate() {
             let Some(preds) = stored.get(&frame_key(&lf.frame)) else {
-                continue;
+                anyhow::bail!(
+                    "internal error: vehicle {}'s frame at {:.1} s was labelled without a stored prediction",
+                    lf.frame.vehicle,
+                    lf.frame.time
+                );
             };
             frames_scored += 1;
             let y = [lf.label.y_s1, lf.label.y_s2, lf.label.y_t];
@@ -207,10 +217,17 @@ pub fn score_scene(
                 }
             }
         }
-        // Frames older than T_max can no longer be labelled.
-        let horizon = ((out.frames.first().map_or(0.0, |f| f.time) - config.t_max - 1.0) * 10.0)
+        // A frame is labelled at most 2·T_max after it was taken: it waits at most T_max
+        // in the buffer for an event, and the event at most T_max for its follower.
+        let horizon = ((out.frames.first().map_or(0.0, |f| f.time) - 2.0 * config.t_max - 1.0)
+            * 10.0)
             .round() as i64;
-        stored.retain(|(_, t), _| *t >= horizon);
+        while let Some((_, keys)) = stored_by_step.front().filter(|(t, _)| *t < horizon) {
+            for key in keys {
+                stored.remove(key);
+            }
+            stored_by_step.pop_front();
+        }
         Ok(())
     })?;
     let plain_sumo_s = plain_sumo_wall(&scene.input, timing.simulated_s)?;
