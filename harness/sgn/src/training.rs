@@ -80,6 +80,19 @@ pub struct EpochStats {
     pub val_accuracy: f64,
 }
 
+/// What the training loop reports as it goes (for progress bars and logs).
+#[derive(Debug, Clone, Copy)]
+pub enum Progress<'a> {
+    /// A batch of `epoch` is done: `batch` of `batches`.
+    Batch {
+        epoch: usize,
+        batch: usize,
+        batches: usize,
+    },
+    /// An epoch is done and validated.
+    Epoch(&'a EpochStats),
+}
+
 /// What a model directory's config.json holds.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ModelCard {
@@ -172,13 +185,13 @@ fn to_f64(t: Tensor<1>) -> f64 {
 }
 
 /// Trains SGN (or an ablation) on examples with the hand-written reverse pass of
-/// [`crate::backprop`]; `on_epoch` sees each epoch's statistics.
+/// [`crate::backprop`]; `on_progress` sees each batch and each epoch's statistics.
 pub fn train(
     examples: &[Example],
     config: &SgnConfig,
     options: &TrainOptions,
     device: &Device,
-    on_epoch: impl FnMut(&EpochStats),
+    on_progress: impl FnMut(Progress<'_>),
 ) -> Result<Trained, TrainError> {
     let split = Split::new(examples, options, config.features)?;
     device.seed(options.seed);
@@ -193,7 +206,7 @@ pub fn train(
         ),
         norm: &split.normalizer,
     };
-    let fitted = fit(learner, examples, &split, options, on_epoch)?;
+    let fitted = fit(learner, examples, &split, options, on_progress)?;
     fitted.model.write_into(&mut model);
     Ok(Trained {
         model,
@@ -216,7 +229,7 @@ pub fn train_mlp3(
     shared: &SgnConfig,
     options: &TrainOptions,
     device: &Device,
-    on_epoch: impl FnMut(&EpochStats),
+    on_progress: impl FnMut(Progress<'_>),
 ) -> Result<(TrainedMlp3, usize), TrainError> {
     let slotted: Vec<Example> = examples
         .iter()
@@ -249,7 +262,7 @@ pub fn train_mlp3(
         loss: (options.beta, shared.covariance_floor),
         devices: (device, &train_device),
     };
-    let fitted = fit(learner, &slotted, &split, options, on_epoch)?;
+    let fitted = fit(learner, &slotted, &split, options, on_progress)?;
     let card = split.card(
         shared,
         options,
@@ -454,7 +467,7 @@ fn fit<L: Learner>(
     examples: &[Example],
     split: &Split,
     options: &TrainOptions,
-    mut on_epoch: impl FnMut(&EpochStats),
+    mut on_progress: impl FnMut(Progress<'_>),
 ) -> Result<Fitted<L::Model>, TrainError> {
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut best: Option<(f64, usize, L::Model)> = None;
@@ -463,9 +476,16 @@ fn fit<L: Learner>(
         let mut order = split.train_ix.clone();
         order.shuffle(&mut rng);
         let (mut loss_sum, mut batches) = (0.0, 0usize);
-        for chunk in order.chunks(options.batch_size.max(1)) {
+        let chunks = order.chunks(options.batch_size.max(1));
+        let total = chunks.len();
+        for chunk in chunks {
             loss_sum += learner.step(examples, chunk);
             batches += 1;
+            on_progress(Progress::Batch {
+                epoch,
+                batch: batches,
+                batches: total,
+            });
         }
         let stats = evaluate(
             &learner,
@@ -475,7 +495,7 @@ fn fit<L: Learner>(
             options.batch_size,
             (epoch, loss_sum / batches.max(1) as f64),
         );
-        on_epoch(&stats);
+        on_progress(Progress::Epoch(&stats));
         let improved = best.as_ref().is_none_or(|(nll, _, _)| stats.val_nll < *nll);
         if improved {
             best = Some((stats.val_nll, epoch, learner.snapshot()));

@@ -100,6 +100,9 @@ pub fn score_scene(
     let mut events = 0u64;
     let mut frames_scored = 0u64;
     let mut predict_s = 0.0;
+    // Each predictor's own `predict` calls (prediction_s adds building the graphs and
+    // storing the predictions).
+    let mut predictor_s = vec![0.0; predictors.len()];
     let mut examples: Vec<ExampleEvent> = Vec::new();
     let (timing, counts, extractor) = scene_loop::run(scene, end, None, config, |ex, out| {
         observe(out);
@@ -108,7 +111,13 @@ pub fn score_scene(
             let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
             let mut per_predictor: Vec<std::vec::IntoIter<Prediction>> = predictors
                 .iter()
-                .map(|p| p.predict(&graphs).into_iter())
+                .zip(predictor_s.iter_mut())
+                .map(|(p, seconds)| {
+                    let t = Instant::now();
+                    let predictions = p.predict(&graphs);
+                    *seconds += t.elapsed().as_secs_f64();
+                    predictions.into_iter()
+                })
                 .collect();
             let mut keys = Vec::with_capacity(out.frames.len());
             for frame in &out.frames {
@@ -248,6 +257,9 @@ pub fn score_scene(
         ("plain_sumo_wall_s", plain_sumo_s),
     ] {
         timing_map.insert(k.to_owned(), v);
+    }
+    for (name, v) in names.iter().zip(&predictor_s) {
+        timing_map.insert(format!("prediction_s.{name}"), *v);
     }
     Ok(RunResult {
         scene: scene.id.clone(),

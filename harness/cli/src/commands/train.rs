@@ -6,8 +6,9 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use burn::prelude::Device;
+use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use sgn::training::{Example, TrainOptions, save, train};
+use sgn::training::{Example, Progress, TrainOptions, save, train};
 use sgn::{Graph, SgnConfig, Variant};
 
 use crate::atomic::write_atomic;
@@ -190,30 +191,59 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         examples.len(),
         args.data.len()
     );
-    let on_epoch = |s: &sgn::training::EpochStats| {
-        eprintln!(
-            "epoch {:>3}  train loss {:.4}  val NLL {:.4}  val CE {:.4}  val acc {:.3}",
-            s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
-        );
+    // A bar over every batch of every epoch (hidden when stderr is not a terminal); the
+    // epoch lines are printed either way.
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("[{bar:30}] {pos}/{len} batches, epoch {msg} ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let epochs = options.epochs;
+    let on_progress = |p: Progress<'_>| match p {
+        Progress::Batch {
+            epoch,
+            batch,
+            batches,
+        } => {
+            if epoch == 1 && batch == 1 {
+                bar.set_length((batches * epochs) as u64);
+            }
+            bar.set_message(format!("{epoch}/{epochs}"));
+            bar.inc(1);
+        }
+        Progress::Epoch(s) => bar.suspend(|| {
+            eprintln!(
+                "epoch {:>3}  train loss {:.4}  val NLL {:.4}  val CE {:.4}  val acc {:.3}",
+                s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
+            );
+        }),
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.max(1))
         .build()?;
     let mut trained = pool.install(|| -> anyhow::Result<Model> {
         Ok(if mlp3 {
-        let (t, left_out) =
-            sgn::training::train_mlp3(&examples, &config, &options, &device, on_epoch)?;
-        eprintln!(
-            "mlp3: {left_out} of {} samples left out (the true DIA is not among the three nearest)",
-            examples.len()
-        );
+            let (t, left_out) =
+                sgn::training::train_mlp3(&examples, &config, &options, &device, on_progress)?;
+            bar.suspend(|| {
+                eprintln!(
+                    "mlp3: {left_out} of {} samples left out (the true DIA is not among the three nearest)",
+                    examples.len()
+                );
+            });
             Model::Mlp3(Box::new(t))
         } else {
             Model::Sgn(Box::new(train(
-                &examples, &config, &options, &device, on_epoch,
+                &examples,
+                &config,
+                &options,
+                &device,
+                on_progress,
             )?))
         })
     })?;
+    bar.finish_and_clear();
     let mut curve = String::from("epoch,train_loss,val_nll,val_ce,val_accuracy\n");
     for s in &trained.card().epochs {
         curve.push_str(&format!(
