@@ -78,7 +78,8 @@ fn train_then_score_with_the_model_and_the_baselines() {
 }
 
 /// Two `diabench train` processes with one seed give the same model — the SGN and the
-/// mlp3 baseline — and the two models score identically.
+/// mlp3 baseline: the same loss curve, byte-identical `model.bpk` — and the two models
+/// score identically.
 #[test]
 fn seeded_training_through_the_binary_is_reproducible_for_sgn_and_mlp3() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -110,6 +111,11 @@ fn seeded_training_through_the_binary_is_reproducible_for_sgn_and_mlp3() {
             dir.path().join(format!("{variant}-b")),
         );
         assert_eq!(train(&a), train(&b), "{variant}: the loss curves differ");
+        let weights = |d: &std::path::Path| std::fs::read(d.join("model.bpk")).expect("model.bpk");
+        assert!(
+            weights(&a) == weights(&b),
+            "{variant}: model.bpk differs between two seeded runs"
+        );
         let kind = if variant == "mlp3" { "mlp3" } else { "sgn" };
         let spec = format!("a={kind}:{},b={kind}:{}", path(&a), path(&b));
         let o = diabench(&["score", "--data", path(&data), "--predictors", &spec]);

@@ -592,7 +592,27 @@ pub fn save_mlp3(trained: &TrainedMlp3, dir: &Path) -> Result<(), TrainError> {
     save_parts(&trained.card, trained.model.clone(), dir)
 }
 
+/// Numbers a module's parameters 1, 2, … in its field order. burn draws parameter ids at
+/// random per process and saves them in `model.bpk`; numbered, a retrained model's file is
+/// byte-identical to the shipped one.
+#[derive(Debug, Default)]
+struct NumberParams {
+    next: u64,
+}
+
+impl burn::module::ModuleMapper for NumberParams {
+    fn map_float<const D: usize>(
+        &mut self,
+        param: burn::module::Param<Tensor<D>>,
+    ) -> burn::module::Param<Tensor<D>> {
+        let (_, tensor, mapper) = param.consume();
+        self.next += 1;
+        burn::module::Param::from_mapped_value(self.next.into(), tensor, mapper)
+    }
+}
+
 fn save_parts(card: &ModelCard, model: impl Module, dir: &Path) -> Result<(), TrainError> {
+    let model = model.map(&mut NumberParams::default());
     let io = |e: &dyn std::fmt::Display| io_error(dir, e);
     std::fs::create_dir_all(dir).map_err(|e| io(&e))?;
     let json = serde_json::to_string_pretty(card).map_err(|e| io(&e))?;
