@@ -335,6 +335,30 @@ fn training_refuses_a_single_run() {
     assert!(err.contains("at least 2 scenario runs"), "{err}");
 }
 
+/// A run whose loss stops being finite ends with an error that says where, instead of
+/// saving a model of NaNs.
+#[test]
+fn a_diverging_training_run_is_an_error() {
+    let _rng = rng_lock();
+    let options = TrainOptions {
+        learning_rate: 1e30,
+        epochs: 3,
+        batch_size: 16,
+        ..TrainOptions::default()
+    };
+    let err = train(
+        &examples(),
+        &SgnConfig::new(Variant::Full),
+        &options,
+        &device(),
+        |_| {},
+    )
+    .err()
+    .map(|e| e.to_string())
+    .unwrap_or_default();
+    assert!(err.contains("training diverged"), "{err}");
+}
+
 #[test]
 fn fast_tanh_is_within_a_few_ulp_of_the_exact_one() {
     let mut worst = 0f32;

@@ -26,6 +26,10 @@ pub enum TrainError {
     TooFewRuns(usize),
     #[error("no training samples")]
     Empty,
+    #[error(
+        "training diverged: the loss of batch {batch} in epoch {epoch} is not finite (try a lower learning rate or check the samples)"
+    )]
+    Diverged { epoch: usize, batch: usize },
     #[error("{path}: {message}")]
     Io { path: String, message: String },
 }
@@ -479,8 +483,15 @@ fn fit<L: Learner>(
         let chunks = order.chunks(options.batch_size.max(1));
         let total = chunks.len();
         for chunk in chunks {
-            loss_sum += learner.step(examples, chunk);
+            let loss = learner.step(examples, chunk);
             batches += 1;
+            if !loss.is_finite() {
+                return Err(TrainError::Diverged {
+                    epoch,
+                    batch: batches,
+                });
+            }
+            loss_sum += loss;
             on_progress(Progress::Batch {
                 epoch,
                 batch: batches,
