@@ -163,7 +163,8 @@ pub fn read(path: &Path) -> Result<(SampleHeader, Vec<Sample>), SampleError> {
             .collect();
         let mut mask = vec![0u8; n * header.history];
         r.read_exact(&mut mask).map_err(truncated)?;
-        if usize::from(class) >= n.max(1)
+        // A sample needs a DIA to insert into: no nodes is as malformed as a class past them.
+        if usize::from(class) >= n
             || features.iter().any(|f| !f.is_finite())
             || y.iter().any(|v| !v.is_finite())
         {
@@ -242,6 +243,24 @@ mod tests {
         let (h, back) = read(&path).expect("read");
         assert_eq!(h.count, 2);
         assert_eq!(back, samples);
+    }
+
+    #[test]
+    fn a_sample_without_nodes_or_with_its_class_past_them_is_an_error() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("s.diab");
+        let mut empty = sample(1);
+        empty.nodes = 0;
+        empty.class = 0;
+        empty.features.clear();
+        empty.mask.clear();
+        let mut past = sample(2);
+        past.class = 2;
+        for bad in [empty, past] {
+            write(&path, &header(), &[sample(2), bad]).expect("write");
+            let err = read(&path).expect_err("malformed").to_string();
+            assert!(err.contains("s.diab") && err.contains("sample 1"), "{err}");
+        }
     }
 
     #[test]

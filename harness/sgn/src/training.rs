@@ -26,6 +26,12 @@ pub enum TrainError {
     TooFewRuns(usize),
     #[error("no training samples")]
     Empty,
+    #[error("example {index}: its class {class} is not one of its {nodes} nodes")]
+    BadExample {
+        index: usize,
+        class: usize,
+        nodes: usize,
+    },
     #[error(
         "training diverged: the loss of batch {batch} in epoch {epoch} is not finite (try a lower learning rate or check the samples)"
     )]
@@ -301,6 +307,17 @@ impl Split {
     ) -> Result<Self, TrainError> {
         if examples.is_empty() {
             return Err(TrainError::Empty);
+        }
+        if let Some((index, e)) = examples
+            .iter()
+            .enumerate()
+            .find(|(_, e)| e.class >= e.graph.nodes)
+        {
+            return Err(TrainError::BadExample {
+                index,
+                class: e.class,
+                nodes: e.graph.nodes,
+            });
         }
         let (train_runs, val_runs) =
             split_runs(examples, options.validation_fraction, options.seed)?;
