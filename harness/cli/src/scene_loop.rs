@@ -82,6 +82,11 @@ pub struct RunCounts {
     pub teleports: u64,
 }
 
+/// Set by `bench` for its workers: the loop then prints [`PROGRESS_PREFIX`] lines on
+/// stderr (simulated seconds so far), which `bench` shows as a line per worker.
+pub const PROGRESS_ENV: &str = "DIABENCH_PROGRESS";
+pub const PROGRESS_PREFIX: &str = "diabench-progress ";
+
 /// Runs the scene for `end` simulated seconds (earlier if it empties).
 pub fn run(
     scene: &Scene,
@@ -109,6 +114,8 @@ pub fn run(
     let mut timing = LoopTiming::default();
     let mut counts = RunCounts::default();
     let mut step_times = Vec::new();
+    // Under `bench`, tell the parent how far the simulation is (its per-worker line).
+    let report_progress = std::env::var_os(PROGRESS_ENV).is_some();
     while timing.simulated_s < end - 1e-9 {
         let t0 = Instant::now();
         session
@@ -133,6 +140,9 @@ pub fn run(
         counts.arrived += snapshot.arrived.len() as u64;
         counts.collisions += u64::from(snapshot.collisions);
         counts.teleports += u64::from(snapshot.teleports);
+        if report_progress && timing.steps % 50 == 0 {
+            eprintln!("{}{:.1}", PROGRESS_PREFIX, timing.simulated_s);
+        }
         if !session.has_pending_vehicles() {
             break;
         }

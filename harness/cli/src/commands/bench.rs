@@ -21,7 +21,9 @@ use std::process::{Child, Command, ExitCode, Stdio};
 
 use anyhow::Context;
 use bench::{RunResult, build_report};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
 use scenario_gen::{Role, Suite, SuiteSet, ZeroShot};
 
 use crate::atomic::write_atomic;
@@ -448,8 +450,14 @@ struct ChildJob {
     output: PathBuf,
 }
 
-/// Runs children, at most `jobs` at a time, with a progress bar; returns the labels of
-/// those that failed (exit status, signal, or no output file), each with a message.
+/// What a worker left when it ended: its exit status and its stderr (progress lines
+/// taken out).
+type Ended = std::io::Result<(std::process::ExitStatus, String)>;
+
+/// Runs children, at most `jobs` at a time, starting the next as soon as any one ends;
+/// one progress bar over them all and a line per running worker. Returns the labels of
+/// those that failed (exit status, signal, or no output file), each with a message, in
+/// `todo` order.
 fn run_children(
     exe: &Path,
     todo: &[ChildJob],
@@ -459,49 +467,93 @@ fn run_children(
     if todo.is_empty() {
         return Ok(Vec::new());
     }
-    let bar = ProgressBar::new(todo.len() as u64);
-    bar.set_style(
+    let bars = MultiProgress::new();
+    let total = bars.add(ProgressBar::new(todo.len() as u64));
+    total.set_style(
         ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {what} {{msg}}"))
             .context("progress style")?,
     );
-    let mut running: Vec<(Child, &ChildJob)> = Vec::new();
+    let worker_style = ProgressStyle::with_template("  {spinner} {msg} {pos} s simulated")
+        .context("progress style")?;
+    let (ended_tx, ended_rx) = std::sync::mpsc::channel::<(usize, Ended)>();
+    let (mut next, mut running) = (0, 0);
     let mut failed = Vec::new();
-    let mut queue = todo.iter();
     loop {
-        while running.len() < jobs.max(1) {
-            let Some(job) = queue.next() else { break };
+        while running < jobs.max(1) && next < todo.len() {
+            let job = &todo[next];
             if let Some(parent) = job.output.parent() {
                 std::fs::create_dir_all(parent)
                     .with_context(|| format!("{}: cannot create", parent.display()))?;
             }
             let child = Command::new(exe)
                 .args(&job.args)
+                .env(PROGRESS_ENV, "1")
                 .stdout(Stdio::null())
                 .stderr(Stdio::piped())
                 .spawn()
                 .context("cannot start a worker")?;
-            running.push((child, job));
+            let line = bars.insert_before(&total, ProgressBar::new_spinner());
+            line.set_style(worker_style.clone());
+            line.set_message(job.label.clone());
+            let ended_tx = ended_tx.clone();
+            let index = next;
+            std::thread::spawn(move || {
+                let ended = watch_worker(child, &line);
+                line.finish_and_clear();
+                let _ = ended_tx.send((index, ended));
+            });
+            next += 1;
+            running += 1;
         }
-        if running.is_empty() {
+        if running == 0 {
             break;
         }
-        let (child, job) = running.remove(0);
-        let output = child.wait_with_output().context("lost a worker")?;
-        if !output.status.success() || !job.output.exists() {
-            let why = String::from_utf8_lossy(&output.stderr);
-            bar.println(format!(
-                "{} failed ({}): {}",
-                job.label,
-                output.status,
-                why.lines().last().unwrap_or("")
-            ));
-            failed.push(job.label.clone());
+        let (index, ended) = ended_rx.recv().context("lost a worker")?;
+        running -= 1;
+        let job = &todo[index];
+        let why = match ended {
+            Ok((status, _)) if status.success() && job.output.exists() => None,
+            Ok((status, stderr)) => {
+                Some(format!("{status}: {}", stderr.lines().last().unwrap_or("")))
+            }
+            Err(e) => Some(e.to_string()),
+        };
+        if let Some(why) = why {
+            // `println` on a hidden bar prints nothing: the message must reach logs too.
+            bars.suspend(|| eprintln!("{} failed ({why})", job.label));
+            failed.push(index);
         }
-        bar.set_message(job.label.clone());
-        bar.inc(1);
+        total.set_message(job.label.clone());
+        total.inc(1);
     }
-    bar.finish_and_clear();
-    Ok(failed)
+    total.finish_and_clear();
+    failed.sort_unstable();
+    Ok(failed.into_iter().map(|i| todo[i].label.clone()).collect())
+}
+
+/// Reads a worker's stderr to its end — progress lines move `line`, the rest is kept —
+/// then waits for it.
+fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
+    use std::io::BufRead;
+    let mut kept = String::new();
+    if let Some(stderr) = child.stderr.take() {
+        for text in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            match text
+                .strip_prefix(PROGRESS_PREFIX)
+                .and_then(|v| v.trim().parse::<f64>().ok())
+            {
+                Some(seconds) => line.set_position(seconds as u64),
+                None => {
+                    kept.push_str(&text);
+                    kept.push('\n');
+                }
+            }
+        }
+    }
+    Ok((child.wait()?, kept))
 }
 
 fn csv(report: &bench::Report) -> String {
