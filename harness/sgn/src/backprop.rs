@@ -263,12 +263,7 @@ impl Trainer {
 
     /// One Adam step on the batch's loss; returns the loss before the step.
     pub fn step(&mut self, batch: &Batch) -> BatchLoss {
-        let pass = Pass {
-            params: &self.params,
-            batch,
-            beta: self.beta,
-            floor: self.floor,
-        };
+        let pass = Pass::new(&self.params, batch, (self.beta, self.floor));
         let (loss, mut grads) = pass.loss_and_grads(&mut self.rng, self.dropout);
         self.adam.step(&mut self.params, &mut grads);
         loss
@@ -276,13 +271,7 @@ impl Trainer {
 
     /// The batch's loss in eval mode (no dropout).
     pub fn evaluate(&self, batch: &Batch) -> BatchLoss {
-        let pass = Pass {
-            params: &self.params,
-            batch,
-            beta: self.beta,
-            floor: self.floor,
-        };
-        pass.loss()
+        Pass::new(&self.params, batch, (self.beta, self.floor)).loss()
     }
 
     /// Writes the current parameters into `model`.
@@ -399,6 +388,41 @@ impl Batch {
 
     fn graph_nodes(&self, b: usize) -> std::ops::Range<usize> {
         self.offsets[b]..self.offsets[b + 1]
+    }
+
+    /// Adds each graph's row of `per_graph` [B, width] to its nodes' rows of `per_node`
+    /// [ΣN, width] (a per-graph term of a split product, eqs. 1 and 9).
+    #[inline(always)]
+    fn add_to_nodes(&self, per_graph: &[f32], width: usize, per_node: &mut [f32]) {
+        for b in 0..self.graphs() {
+            let src = &per_graph[b * width..(b + 1) * width];
+            for node in self.graph_nodes(b) {
+                for (d, v) in per_node[node * width..(node + 1) * width]
+                    .iter_mut()
+                    .zip(src)
+                {
+                    *d += v;
+                }
+            }
+        }
+    }
+
+    /// The reverse of [`Batch::add_to_nodes`]: each graph's nodes' rows summed. [B, width]
+    #[inline(always)]
+    fn sum_over_nodes(&self, per_node: &[f32], width: usize) -> Vec<f32> {
+        let mut per_graph = vec![0f32; self.graphs() * width];
+        for b in 0..self.graphs() {
+            let out = &mut per_graph[b * width..(b + 1) * width];
+            for node in self.graph_nodes(b) {
+                for (o, v) in out
+                    .iter_mut()
+                    .zip(&per_node[node * width..(node + 1) * width])
+                {
+                    *o += v;
+                }
+            }
+        }
+        per_graph
     }
 }
 
@@ -702,14 +726,24 @@ pub struct BatchLoss {
 
 /// A training or validation pass over one batch.
 pub(crate) struct Pass<'a> {
-    pub params: &'a Params,
-    pub batch: &'a Batch,
+    params: &'a Params,
+    batch: &'a Batch,
     /// β (eq. 16) and the covariance floor k.
-    pub beta: f64,
-    pub floor: f64,
+    beta: f64,
+    floor: f64,
 }
 
-impl Pass<'_> {
+impl<'a> Pass<'a> {
+    /// `(beta, floor)`: β (eq. 16) and the covariance floor k.
+    pub(crate) fn new(params: &'a Params, batch: &'a Batch, (beta, floor): (f64, f64)) -> Self {
+        Self {
+            params,
+            batch,
+            beta,
+            floor,
+        }
+    }
+
     /// Loss and gradient (training mode: dropout masks drawn from `rng` with rate
     /// `dropout`).
     pub(crate) fn loss_and_grads(&self, rng: &mut ChaCha8Rng, dropout: f32) -> (BatchLoss, Params) {
@@ -741,17 +775,7 @@ impl Pass<'_> {
             &mut rel,
         );
         let ref_part = linear(&p.relative.rows(0, f, true), &bt.x_ref, graphs * steps); // [B·H, R]
-        for b in 0..graphs {
-            for node in bt.graph_nodes(b) {
-                for t in 0..steps {
-                    let dst = &mut rel[(node * steps + t) * r..(node * steps + t + 1) * r];
-                    let src = &ref_part[(b * steps + t) * r..(b * steps + t + 1) * r];
-                    for (d, s) in dst.iter_mut().zip(src) {
-                        *d += s;
-                    }
-                }
-            }
-        }
+        bt.add_to_nodes(&ref_part, steps * r, &mut rel);
         // Eqs. 2–3.
         let gru_relative = gru_forward(&p.gru_relative, &rel, rows, steps);
         let gru_reference = gru_forward(&p.gru_reference, &bt.x_ref, graphs, steps);
@@ -784,11 +808,7 @@ impl Pass<'_> {
         let (rel_rows, ref_rows) = self.enc2_split();
         let ref_enc = linear(&ref_rows, gru_reference.last(), graphs); // [B, E]
         let mut edge = vec![0f32; rows * e];
-        for b in 0..graphs {
-            for node in bt.graph_nodes(b) {
-                edge[node * e..(node + 1) * e].copy_from_slice(&ref_enc[b * e..(b + 1) * e]);
-            }
-        }
+        bt.add_to_nodes(&ref_enc, e, &mut edge);
         if let Some(rel_rows) = rel_rows {
             gemm(
                 (rows, g, e),
@@ -980,15 +1000,7 @@ impl Pass<'_> {
             .iter_mut()
             .zip(&tape.edge)
             .for_each(|(v, h)| *v *= 1.0 - h * h);
-        let mut dref_enc = vec![0f32; graphs * e];
-        for b in 0..graphs {
-            let out = &mut dref_enc[b * e..(b + 1) * e];
-            for node in bt.graph_nodes(b) {
-                for (o, v) in out.iter_mut().zip(&dedge[node * e..(node + 1) * e]) {
-                    *o += v;
-                }
-            }
-        }
+        let dref_enc = bt.sum_over_nodes(&dedge, e);
         let h_ref = tape.gru_reference.last();
         let h_rel = tape.gru_relative.last();
         let mut dh_rel = vec![0f32; rows * g];
@@ -1063,18 +1075,7 @@ impl Pass<'_> {
             1.0,
             &mut grad.relative.weight[f * r..],
         );
-        let mut dref_part = vec![0f32; graphs * steps * r];
-        for b in 0..graphs {
-            for node in bt.graph_nodes(b) {
-                for t in 0..steps {
-                    let dst = &mut dref_part[(b * steps + t) * r..(b * steps + t + 1) * r];
-                    let src = &drel[(node * steps + t) * r..(node * steps + t + 1) * r];
-                    for (d, s) in dst.iter_mut().zip(src) {
-                        *d += s;
-                    }
-                }
-            }
-        }
+        let dref_part = bt.sum_over_nodes(&drel, steps * r);
         gemm(
             (f, graphs * steps, r),
             1.0,

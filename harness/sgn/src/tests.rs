@@ -55,6 +55,34 @@ fn identity_norm() -> Normalizer {
     }
 }
 
+/// Nine graphs of 1–7 nodes (ragged batches), three history steps.
+fn ragged_graphs() -> Vec<Graph> {
+    (0..9)
+        .map(|i| {
+            let nodes = 1 + (i * 5) % 7;
+            let h = 3;
+            Graph {
+                nodes,
+                history: h,
+                features_per_step: 10,
+                features: (0..nodes * h * 10)
+                    .map(|k| ((k * 37 + i * 11) % 101) as f32 / 17.0 - 3.0)
+                    .collect(),
+            }
+        })
+        .collect()
+}
+
+/// A standardisation that moves and scales every feature differently.
+fn skewed_norm(target_mean: [f32; 3], target_std: [f32; 3]) -> Normalizer {
+    Normalizer {
+        feature_mean: (0..10).map(|k| k as f32 * 0.3 - 1.0).collect(),
+        feature_std: (0..10).map(|k| 0.5 + k as f32 * 0.2).collect(),
+        target_mean,
+        target_std,
+    }
+}
+
 fn vec_of<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data().try_to_vec::<f32>().unwrap_or_default()
 }
@@ -378,26 +406,8 @@ fn fast_tanh_is_within_a_few_ulp_of_the_exact_one() {
 fn fast_path_matches_burn_forward() {
     let _rng = rng_lock();
     let d = device();
-    let norm = Normalizer {
-        feature_mean: (0..10).map(|k| k as f32 * 0.3 - 1.0).collect(),
-        feature_std: (0..10).map(|k| 0.5 + k as f32 * 0.2).collect(),
-        target_mean: [0.0; 3],
-        target_std: [1.0; 3],
-    };
-    let graphs: Vec<Graph> = (0..9)
-        .map(|i| {
-            let nodes = 1 + (i * 5) % 7;
-            let h = 3;
-            Graph {
-                nodes,
-                history: h,
-                features_per_step: 10,
-                features: (0..nodes * h * 10)
-                    .map(|k| ((k * 37 + i * 11) % 101) as f32 / 17.0 - 3.0)
-                    .collect(),
-            }
-        })
-        .collect();
+    let norm = skewed_norm([0.0; 3], [1.0; 3]);
+    let graphs = ragged_graphs();
     let refs: Vec<&Graph> = graphs.iter().collect();
     for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
         let model = SgnConfig::new(variant).init(&d);
@@ -604,26 +614,8 @@ fn backprop_matches_burn_autodiff() {
     let _rng = rng_lock();
     use crate::backprop::{Batch, Params, Pass};
     let d = device().autodiff();
-    let norm = Normalizer {
-        feature_mean: (0..10).map(|k| k as f32 * 0.3 - 1.0).collect(),
-        feature_std: (0..10).map(|k| 0.5 + k as f32 * 0.2).collect(),
-        target_mean: [1.0, -2.0, 3.0],
-        target_std: [2.0, 5.0, 1.5],
-    };
-    let graphs: Vec<Graph> = (0..9)
-        .map(|i| {
-            let nodes = 1 + (i * 5) % 7;
-            let h = 3;
-            Graph {
-                nodes,
-                history: h,
-                features_per_step: 10,
-                features: (0..nodes * h * 10)
-                    .map(|k| ((k * 37 + i * 11) % 101) as f32 / 17.0 - 3.0)
-                    .collect(),
-            }
-        })
-        .collect();
+    let norm = skewed_norm([1.0, -2.0, 3.0], [2.0, 5.0, 1.5]);
+    let graphs = ragged_graphs();
     let refs: Vec<&Graph> = graphs.iter().collect();
     let classes: Vec<usize> = graphs
         .iter()
@@ -653,12 +645,7 @@ fn backprop_matches_burn_autodiff() {
         let mut expected = Params::read(&model, &GradsOf(&grads));
         let params = Params::from_model(&model);
         let ours = Batch::new(&refs, &classes, &ys, &norm);
-        let pass = Pass {
-            params: &params,
-            batch: &ours,
-            beta: 0.7,
-            floor: config.covariance_floor,
-        };
+        let pass = Pass::new(&params, &ours, (0.7, config.covariance_floor));
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
         let (value, mut got) = pass.loss_and_grads(&mut rng, 0.0);
         assert!(

@@ -125,8 +125,9 @@ pub fn score_scene(
                     .iter_mut()
                     .filter_map(Iterator::next)
                     .collect();
-                keys.push(frame_key(frame));
-                stored.insert(frame_key(frame), preds);
+                let key = frame_key(frame);
+                keys.push(key);
+                stored.insert(key, preds);
             }
             stored_by_step.push_back((frame_key(&out.frames[0]).1, keys));
         }
