@@ -11,7 +11,7 @@ use sim_api::StepSnapshot;
 use crate::config::ExtractConfig;
 use crate::dia::{Boundary, BoundaryKind, Dia, DiaKey, Features, Relation, state_of};
 use crate::index::{LaneIx, MapIndex};
-use crate::labels::{Detector, InsertionEvent, LabelledFrame, Passage};
+use crate::labels::{Detector, InsertionEvent, LabelledFrame, LaneChange, Passage};
 use crate::world::{VehIx, World, follows_route};
 
 /// Which active reference point a frame has (paper Algorithm 1, part 1).
@@ -210,8 +210,10 @@ impl Extractor {
             self.history.remove(&v);
             self.chains.remove(&v);
         }
+        let lane_changes = self.lane_changes();
         self.detector.after_frames(
             &frames,
+            &lane_changes,
             &self.world,
             &self.index,
             &snapshot.arrived,
@@ -276,12 +278,148 @@ impl Extractor {
                 }
             }
         }
+        // Then the merges entered from beside, once per vehicle and point (a vehicle on
+        // the shared lane is on every path through it, so it gains all but one of them).
+        for &v in &self.world.present {
+            for &(path, s_now) in &self.world.vehicle(v).on_paths {
+                if self
+                    .world
+                    .vehicle(v)
+                    .prev_on_paths
+                    .iter()
+                    .any(|(p, _)| *p == path)
+                {
+                    continue;
+                }
+                if let Some(p) = self.merge_entered_beside(v, path, s_now)
+                    && !found.iter().any(|q| q.vehicle == v && q.point == p.point)
+                {
+                    found.push(p);
+                }
+            }
+        }
         found.sort_by(|a, b| {
             a.time
                 .total_cmp(&b.time)
                 .then_with(|| self.world.name(a.vehicle).cmp(self.world.name(b.vehicle)))
         });
         found
+    }
+
+    /// A vehicle that leaves a junction on one lane and is put onto the neighbouring lane
+    /// in the same step (SUMO moves it, then changes its lane) first appears on `path`
+    /// already past the path's merge point at the start of its lane. It joined that lane's
+    /// merged stream there, so the passage is logged, at the time its front reached the
+    /// lane start. Only merge points: a crossing point of that path lies on another link's
+    /// internal lane, which the vehicle never drove (ARCHITECTURE.md, "Decisions").
+    fn merge_entered_beside(&self, v: VehIx, path: PathId, s_now: f64) -> Option<Passage> {
+        let veh = self.world.vehicle(v);
+        let (prev, lane) = (veh.prev_lane?, veh.lane?);
+        if !self.index.lane(prev).internal || self.index.lane(lane).internal {
+            return None;
+        }
+        let lane_start = self.index.lane_start_on(lane, path)?;
+        let travel = veh.speed * self.world.dt;
+        let (t, dt) = (self.world.time, self.world.dt);
+        self.index
+            .path(path)
+            .points
+            .iter()
+            .find(|&&(_, s_pt, kind)| {
+                kind == PointKind::Merge
+                    && (s_pt - lane_start).abs() < 1e-6
+                    && s_now - s_pt <= travel + 1e-9
+            })
+            .map(|&(point, s_pt, _)| {
+                let back = if travel > 0.0 {
+                    dt * (s_now - s_pt) / travel
+                } else {
+                    0.0
+                };
+                Passage {
+                    vehicle: v,
+                    point,
+                    path,
+                    time: t - back.clamp(0.0, dt),
+                }
+            })
+    }
+
+    /// This step's lane changes (the lane id switched to a neighbour lane of the same edge),
+    /// each with the vehicles then around the ego on the target lane, read along its route.
+    fn lane_changes(&self) -> Vec<LaneChange> {
+        let mut out = Vec::new();
+        for &v in &self.world.present {
+            let veh = self.world.vehicle(v);
+            let (Some(prev), Some(lane)) = (veh.prev_lane, veh.lane) else {
+                continue;
+            };
+            let prev_info = self.index.lane(prev);
+            if prev == lane || (prev_info.left != Some(lane) && prev_info.right != Some(lane)) {
+                continue;
+            }
+            out.push(LaneChange {
+                vehicle: v,
+                target: lane,
+                ahead: self.vehicles_ahead_on_route(v, lane),
+                follower: self.follower_on_lane(v, lane),
+            });
+        }
+        out
+    }
+
+    /// Vehicles ahead of the ego within the observation range, nearest first, along its
+    /// route: on its lane, then across internal lanes into the next edges (the chain). A
+    /// vehicle on a branch the route does not take is on no lane of the chain.
+    fn vehicles_ahead_on_route(&self, v: VehIx, lane: LaneIx) -> Vec<VehIx> {
+        let range = self.config.observation_range;
+        let veh = self.world.vehicle(v);
+        let own_lane = [(lane, 0.0)];
+        let (lanes, s_ego): (&[(LaneIx, f64)], f64) = match self.chains.get(&v) {
+            Some((_, _, Some(chain))) if chain.lanes.first().map(|l| l.0) == Some(lane) => {
+                (&chain.lanes, self.ego_s(v, chain))
+            }
+            _ => (&own_lane, veh.lane_pos),
+        };
+        let mut ahead = Vec::new();
+        for &(l, start) in lanes {
+            let Some(list) = self.world.lane_occupancy.get(&l) else {
+                continue;
+            };
+            for &(pos, u) in list {
+                let d = start + pos - s_ego;
+                if u != v && d > 0.0 && d <= range && !ahead.contains(&u) {
+                    ahead.push(u);
+                }
+            }
+        }
+        ahead
+    }
+
+    /// The vehicle directly behind the ego on `lane` within the observation range, else
+    /// the nearest one on the lanes upstream of it whose route continues onto it.
+    fn follower_on_lane(&self, v: VehIx, lane: LaneIx) -> Option<VehIx> {
+        let range = self.config.observation_range;
+        let pos = self.world.vehicle(v).lane_pos;
+        if let Some(&(p, u)) = self
+            .world
+            .lane_occupancy
+            .get(&lane)
+            .and_then(|list| list.iter().rev().find(|(p, u)| *u != v && *p < pos))
+        {
+            return (pos - p <= range).then_some(u);
+        }
+        let mut best: Option<(f64, VehIx)> = None;
+        for &(path, lane_start) in &self.index.lane(lane).on_paths {
+            let s_ego = lane_start + pos;
+            for &(s, u) in &self.path_occupancy[path.0 as usize] {
+                let d = s_ego - s;
+                if u != v && s < lane_start && d <= range && best.is_none_or(|(bd, _)| d < bd) {
+                    best = Some((d, u));
+                }
+            }
+        }
+        best.map(|(_, u)| u)
     }
 
     fn refresh_chain(&mut self, v: VehIx) {

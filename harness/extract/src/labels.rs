@@ -100,6 +100,19 @@ struct PendingEvent {
     frames: Vec<Arc<Frame>>,
 }
 
+/// A lane change seen this step (the lane id switched to a neighbour lane), with the
+/// vehicles around the ego on the target lane read along its route by the extractor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LaneChange {
+    pub vehicle: VehIx,
+    pub target: crate::index::LaneIx,
+    /// Vehicles ahead within the observation range, nearest first: the first is the new
+    /// leader.
+    pub ahead: Vec<VehIx>,
+    /// The vehicle directly behind on the target lane (or upstream of it).
+    pub follower: Option<VehIx>,
+}
+
 /// Passed-vehicle logs per point are trimmed to this many entries.
 const LOG_KEEP: usize = 64;
 
@@ -209,6 +222,7 @@ impl Detector {
     pub fn after_frames(
         &mut self,
         frames: &[Arc<Frame>],
+        lane_changes: &[LaneChange],
         world: &World,
         index: &MapIndex,
         arrived: &[sim_api::VehicleId],
@@ -240,17 +254,14 @@ impl Detector {
                 let taken = self.take_frames(v, |a| *a == ActiveKind::Regulatory(point));
                 self.stop_line_event(v, point, taken, current.get(&v).copied(), world, index, out);
             }
-            let veh = world.vehicle(v);
-            if let (Some(prev), Some(lane)) = (veh.prev_lane, veh.lane) {
-                let prev_info = index.lane(prev);
-                if prev != lane && (prev_info.left == Some(lane) || prev_info.right == Some(lane)) {
-                    // Only frames taken on the lane it left had the target lane beside them.
-                    let taken = self.take_frames_where(v, |f| {
-                        f.active.kind == ActiveKind::Default && f.lane == Some(prev)
-                    });
-                    self.lane_change_event(v, lane, taken, world, index, out);
-                }
-            }
+        }
+        for change in lane_changes {
+            let prev = world.vehicle(change.vehicle).prev_lane;
+            // Only frames taken on the lane it left had the target lane beside them.
+            let taken = self.take_frames_where(change.vehicle, |f| {
+                f.active.kind == ActiveKind::Default && f.lane == prev
+            });
+            self.lane_change_event(change, taken, world, index, out);
         }
         for frame in frames {
             self.buffers
@@ -414,12 +425,15 @@ impl Detector {
         });
     }
 
-    /// A completed lane change onto `target`: the inserted DIA lies on the frame's DIAs of
-    /// the path through `target`, bounded in front by the new leader there.
+    /// A lane change onto `change.target` (at the step the lane id switches): the
+    /// inserted DIA lies on the frame's DIAs of the path through the target lane, bounded
+    /// in front by the new leader — the nearest vehicle ahead along the ego's route,
+    /// across internal lanes into the next edges. When the leader bounds no DIA of an
+    /// earlier frame (it was not observed then), the nearest vehicle ahead that does; when
+    /// none does, the gap with the free front; else the frame is dropped.
     fn lane_change_event(
         &mut self,
-        v: VehIx,
-        target: crate::index::LaneIx,
+        change: &LaneChange,
         frames: Vec<Arc<Frame>>,
         world: &World,
         index: &MapIndex,
@@ -428,22 +442,12 @@ impl Detector {
         if frames.is_empty() {
             return;
         }
+        let (v, target) = (change.vehicle, change.target);
         let range = self.config.observation_range;
         let now = world.time;
         let ego = world.vehicle(v);
-        // Vehicles ahead on the target lane at the event, nearest first.
-        let ahead: Vec<VehIx> = world
-            .lane_occupancy
-            .get(&target)
-            .map(|l| {
-                l.iter()
-                    .filter(|(pos, u)| *u != v && *pos > ego.lane_pos)
-                    .map(|(_, u)| *u)
-                    .collect()
-            })
-            .unwrap_or_default();
         let mut labelled = 0;
-        let mut dropped = 0;
+        let (mut dropped, mut unmatched) = (0, 0);
         let mut last: Option<&Dia> = None;
         for frame in &frames {
             let on_target: Vec<usize> = (0..frame.dias.len())
@@ -454,25 +458,25 @@ impl Detector {
                             .is_some()
                 })
                 .collect();
-            if on_target.is_empty() {
-                dropped += 1;
-                continue;
-            }
-            let class = ahead
+            let bounded_by = |kind: BoundaryKind| {
+                on_target
+                    .iter()
+                    .copied()
+                    .find(|&k| frame.dias[k].front.kind == kind)
+            };
+            let class = change
+                .ahead
                 .iter()
-                .find_map(|u| {
-                    on_target
-                        .iter()
-                        .copied()
-                        .find(|&k| frame.dias[k].front.kind == BoundaryKind::Vehicle(*u))
-                })
-                .or_else(|| {
-                    on_target
-                        .iter()
-                        .copied()
-                        .find(|&k| frame.dias[k].front.kind == BoundaryKind::Free)
-                })
-                .unwrap_or(on_target[0]);
+                .find_map(|u| bounded_by(BoundaryKind::Vehicle(*u)))
+                .or_else(|| bounded_by(BoundaryKind::Free));
+            let Some(class) = class else {
+                if on_target.is_empty() {
+                    dropped += 1;
+                } else {
+                    unmatched += 1;
+                }
+                continue;
+            };
             let dia = &frame.dias[class];
             let y_s2 = match dia.rear.kind {
                 BoundaryKind::Vehicle(q) => {
@@ -502,6 +506,7 @@ impl Detector {
             last = Some(dia);
         }
         self.drop_frames(DropReason::TargetLaneNotInGraph, dropped);
+        self.drop_frames(DropReason::NoInsertedDia, unmatched);
         out.events.push(InsertionEvent {
             vehicle: ego.name.clone(),
             time: now,
@@ -509,11 +514,11 @@ impl Detector {
             point: None,
             x: ego.x,
             y: ego.y,
-            leader: ahead.first().map(|u| world.name(*u).to_owned()),
-            follower: None,
+            leader: change.ahead.first().map(|u| world.name(*u).to_owned()),
+            follower: change.follower.map(|u| world.name(u).to_owned()),
             dia: last.map(|d| summary(d, world)),
             labelled_frames: labelled,
-            dropped_frames: dropped,
+            dropped_frames: dropped + unmatched,
         });
     }
 }

@@ -111,12 +111,17 @@ fn trace(
                 lane = to;
             }
             // The route index names the current edge; on an internal lane, the edge before it.
+            // (A lane switched to is not in the mover's list: its own edge then.)
             let lane_k = m.lanes.iter().position(|l| l.0 == lane).unwrap_or(0);
-            let normal = m.lanes[..=lane_k]
-                .iter()
-                .rev()
-                .find(|l| !l.0.starts_with(':'))
-                .map_or(lane, |l| l.0);
+            let normal = if lane.starts_with(':') {
+                m.lanes[..=lane_k]
+                    .iter()
+                    .rev()
+                    .find(|l| !l.0.starts_with(':'))
+                    .map_or(lane, |l| l.0)
+            } else {
+                lane
+            };
             let edge = normal.rsplit_once('_').map_or(normal, |(e, _)| e);
             let route_index = m.route.iter().position(|e| *e == edge).unwrap_or(0);
             snap.vehicles.push(VehicleState {
@@ -594,4 +599,216 @@ fn a_lane_change_inserts_behind_the_new_leader() {
         // y_s2 = (E front − 5 m) − B front = 15 m.
         assert!((l.label.y_s2 - 15.0).abs() < 1e-6, "{}", l.label.y_s2);
     }
+}
+
+/// Vehicle ids in interning order are their indices: a helper for boundary checks.
+fn veh(r: &Run, name: &str) -> u32 {
+    r.names
+        .iter()
+        .position(|n| n == name)
+        .map(|k| k as u32)
+        .unwrap_or_else(|| panic!("{name} never seen"))
+}
+
+#[test]
+fn a_lane_change_at_the_lane_end_finds_its_leader_on_the_next_lane() {
+    // E changes onto road_1 at 3.0 s, 6 m before the lane ends (189 m of 195 m); its new
+    // leader A is then 9 m into out_0 (214 m along the route, 25 m ahead), B 10 m behind.
+    // At every earlier frame A is before the point d_uo ahead of E, so the target path's
+    // gaps are (free, A), (A, B), (B, range): the label is (A, B), not the free gap.
+    let route = || vec!["road", "out"];
+    let through = || vec![("road_1", 195.0), (":J_0_0", 10.0), ("out_0", 95.0)];
+    let a = Mover::new("A", route(), through(), 185.0, 10.0);
+    let b = Mover::new("B", route(), through(), 150.0, 10.0);
+    let mut e = Mover::new(
+        "E",
+        route(),
+        vec![("road_0", 195.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        160.0,
+        10.0,
+    );
+    e.switch = Some((3.0, "road_0", "road_1"));
+    let r = run(lane_change_map(), &trace(&[a, b, e], 3.5, None));
+    let ev = event(&r, "E");
+    assert_eq!(ev.kind, EventKind::LaneChange);
+    assert!(
+        (ev.time - 3.0).abs() < 1e-9,
+        "at the step the lane id switches"
+    );
+    assert_eq!(ev.leader.as_deref(), Some("A"), "{ev:?}");
+    assert_eq!(ev.follower.as_deref(), Some("B"), "{ev:?}");
+    let (a_ix, b_ix) = (veh(&r, "A"), veh(&r, "B"));
+    let labels = labels_of(&r, "E");
+    assert!(labels.len() >= 25, "{} labels", labels.len());
+    for l in labels {
+        let d = &l.frame.dias[l.label.class];
+        assert_eq!(d.relation, crate::Relation::Parallel);
+        assert_eq!(d.front.kind, crate::BoundaryKind::Vehicle(a_ix), "behind A");
+        assert_eq!(
+            d.rear.kind,
+            crate::BoundaryKind::Vehicle(b_ix),
+            "ahead of B"
+        );
+        assert!((l.label.y_t - (3.0 - l.frame.time)).abs() < 1e-9);
+    }
+}
+
+/// A two-lane road whose left lane continues to `out` and also turns off to `side`.
+fn diverge_lane_change_map() -> Map {
+    let mut b = NetBuilder::new("priority");
+    b.edge(
+        "road",
+        &[
+            line((-200.0, -4.8), (-5.0, -4.8)),
+            line((-200.0, -1.6), (-5.0, -1.6)),
+        ],
+        13.89,
+    )
+    .edge("out", &[line((5.0, -1.6), (100.0, -1.6))], 13.89)
+    .edge("side", &[line((5.0, 3.0), (100.0, 60.0))], 13.89);
+    b.link(
+        ("road", 1),
+        ("out", 0),
+        line((-5.0, -1.6), (5.0, -1.6)),
+        "M",
+    );
+    b.link(
+        ("road", 1),
+        ("side", 0),
+        line((-5.0, -1.6), (5.0, 3.0)),
+        "M",
+    );
+    Map::build(&b.build(), MapConfig::default())
+}
+
+#[test]
+fn a_vehicle_turning_off_ahead_is_not_the_leader_of_a_lane_change() {
+    // At E's change (3.0 s, 189 m) S is 5 m into the internal lane to `side` (200 m)
+    // and C is 8 m into out_0 (213 m): E's route goes to `out`, so C leads, not S.
+    let side_len = (10.0f64.powi(2) + 4.6f64.powi(2)).sqrt();
+    let s = Mover::new(
+        "S",
+        vec!["road", "side"],
+        vec![("road_1", 195.0), (":J_1_0", side_len), ("side_0", 110.0)],
+        171.0,
+        10.0,
+    );
+    let c = Mover::new(
+        "C",
+        vec!["road", "out"],
+        vec![("road_1", 195.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        184.0,
+        10.0,
+    );
+    let mut e = Mover::new(
+        "E",
+        vec!["road", "out"],
+        vec![("road_0", 195.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        160.0,
+        10.0,
+    );
+    e.switch = Some((3.0, "road_0", "road_1"));
+    let r = run(diverge_lane_change_map(), &trace(&[s, c, e], 3.5, None));
+    let ev = event(&r, "E");
+    assert_eq!(ev.kind, EventKind::LaneChange);
+    assert_eq!(ev.leader.as_deref(), Some("C"), "{ev:?}");
+    assert_eq!(ev.follower, None, "nobody behind on road_1 within range");
+}
+
+/// A two-lane road `a` (a_0 → out_0, a_1 → out_1) and a ramp that merges into out_0
+/// (merge point at out_0's start, shared by the a_0 and ramp links).
+fn two_lane_merge_map() -> Map {
+    let mut nb = NetBuilder::new("priority");
+    nb.edge(
+        "a",
+        &[
+            line((-100.0, -4.8), (-5.0, -4.8)),
+            line((-100.0, -1.6), (-5.0, -1.6)),
+        ],
+        13.89,
+    )
+    .edge("ramp", &[line((-100.0, -30.0), (-5.0, -8.0))], 13.89)
+    .edge(
+        "out",
+        &[
+            line((5.0, -4.8), (100.0, -4.8)),
+            line((5.0, -1.6), (100.0, -1.6)),
+        ],
+        13.89,
+    );
+    let right = nb.link(("a", 0), ("out", 0), line((-5.0, -4.8), (5.0, -4.8)), "M");
+    let _left = nb.link(("a", 1), ("out", 1), line((-5.0, -1.6), (5.0, -1.6)), "M");
+    let ramp = nb.link(
+        ("ramp", 0),
+        ("out", 0),
+        line((-5.0, -8.0), (5.0, -4.8)),
+        "m",
+    );
+    nb.conflict(right, ramp, Some(ramp));
+    Map::build(&nb.build(), MapConfig::default())
+}
+
+#[test]
+fn leaving_the_junction_onto_the_neighbour_lane_passes_that_lanes_merge_point() {
+    // J leaves the junction on out_1 (0.5 m in at 2.1 s) and in the same step SUMO puts it
+    // onto out_0, the lane the ramp merges into: it passed out_0's start at 2.05 s. R comes
+    // along the ramp after it (out_0 at ~5.2 s), M along a_0 after R (8.6 s).
+    let mut j = Mover::new(
+        "J",
+        vec!["a", "out"],
+        vec![("a_1", 95.0), (":J_1_0", 10.0), ("out_1", 95.0)],
+        85.5,
+        10.0,
+    );
+    j.switch = Some((2.0, "out_1", "out_0"));
+    let m = Mover::new(
+        "M",
+        vec!["a", "out"],
+        vec![("a_0", 95.0), (":J_0_0", 10.0), ("out_0", 95.0)],
+        20.0,
+        10.0,
+    );
+    let ramp_len = (95.0f64.powi(2) + 22.0f64.powi(2)).sqrt();
+    let via_len = (100.0f64 + 3.2f64.powi(2)).sqrt();
+    let r_mover = Mover::new(
+        "R",
+        vec!["ramp", "out"],
+        vec![("ramp_0", ramp_len), (":J_2_0", via_len), ("out_0", 95.0)],
+        ramp_len - 40.0,
+        10.0,
+    );
+    let r = run(two_lane_merge_map(), &trace(&[j, m, r_mover], 10.0, None));
+    let ev = event(&r, "R");
+    assert_eq!(ev.kind, EventKind::Merge);
+    assert_eq!(ev.leader.as_deref(), Some("J"), "{:?}", r.events);
+    assert_eq!(
+        event(&r, "M").leader.as_deref(),
+        Some("R"),
+        "{:?}",
+        r.events
+    );
+    assert!(
+        r.events
+            .iter()
+            .all(|e| e.vehicle != "J" || e.kind != EventKind::LaneChange),
+        "leaving the junction is no lane change"
+    );
+}
+
+#[test]
+fn switching_internal_lanes_does_not_pass_the_other_links_crossing() {
+    // E drives along WE and, inside the junction before the crossing, SUMO's lane id
+    // switches to SN's internal lane: it came along neither SN's approach nor SN's lane
+    // before the crossing, so it did not pass SN's link at the crossing point.
+    let mut e = we("E", 80.0, 10.0);
+    e.switch = Some((2.0, ":J_0_0", ":J_1_0"));
+    let n = sn("N", 60.0, 10.0);
+    let r = run(crossing_map(), &trace(&[e, n], 6.0, None));
+    let n_ev = event(&r, "N");
+    assert_eq!(n_ev.kind, EventKind::Crossing);
+    assert_eq!(
+        n_ev.leader, None,
+        "E never passed on N's link: {:?}",
+        r.events
+    );
 }
