@@ -282,6 +282,7 @@ seed = 3
 zero_shot = "train"
 epochs = 2
 max_samples = 3000
+max_growth = 3
 
 [[set]]
 role = "train"
@@ -346,6 +347,20 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
             .is_some_and(|p| p.ends_with("models/zero-shot")),
         "{}",
         r["config"]["models"]
+    );
+    // The in-domain set grows until it holds the zero-shot model's sample count (or
+    // reaches 3× its count), and its model trains on at most that many.
+    let samples = &r["config"]["models"]["training_samples"];
+    let zero_shot = samples["zero_shot"].as_u64().expect("zero-shot samples");
+    let in_domain = samples["in_domain"]["t-intersection"]
+        .as_u64()
+        .expect("in-domain samples");
+    let in_domain_scenes = std::fs::read_dir(out.join("scenes/t-intersection-train"))
+        .expect("in-domain scenes")
+        .count();
+    assert!(
+        in_domain == zero_shot || (in_domain < zero_shot && in_domain_scenes == 6),
+        "in-domain {in_domain} samples from {in_domain_scenes} scenes, zero-shot {zero_shot}"
     );
     let predictors: std::collections::BTreeSet<&str> = r["results"]
         .as_array()

@@ -19,6 +19,8 @@
 //! seed = 1
 //! interactive_only = true
 //! max_samples = 18000           # a larger set is thinned evenly (0: no limit)
+//! match_zero_shot = true        # grow in-domain sets to the zero-shot model's sample count
+//! max_growth = 8                # … up to this many times their count
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -88,6 +90,11 @@ pub struct TrainingPlan {
     /// At most this many training samples per model (0: no limit), so that in-domain
     /// models see about as much data as the zero-shot one.
     pub max_samples: usize,
+    /// Grow each in-domain set (more scenes per regulation) until the recipe keeps as
+    /// many samples from it as the zero-shot model saw, and train it on exactly that many.
+    pub match_zero_shot: bool,
+    /// An in-domain set grows to at most this many times its `count`.
+    pub max_growth: u32,
 }
 
 impl Default for TrainingPlan {
@@ -100,6 +107,8 @@ impl Default for TrainingPlan {
             seed: 1,
             interactive_only: true,
             max_samples: 18_000,
+            match_zero_shot: true,
+            max_growth: 8,
         }
     }
 }

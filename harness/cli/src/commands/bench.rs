@@ -24,7 +24,7 @@ use bench::{RunResult, build_report};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
-use scenario_gen::{Role, Suite, SuiteSet, ZeroShot};
+use scenario_gen::{Role, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
 use crate::atomic::write_atomic;
 
@@ -335,55 +335,42 @@ fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
 }
 
 /// Trains what [`targets`] lists: extraction workers per scene into OUT/train/SET/, then
-/// one training worker per model into OUT/models/NAME/. Any failure stops the run: a
-/// model trained on part of its data would be silently weaker.
+/// one training worker per model into OUT/models/NAME/. With `match_zero_shot`, each
+/// in-domain set is first grown (more scenes of its spec) until it holds as many training
+/// samples as the zero-shot model saw, so the transfer gap compares like with like. Any
+/// failure stops the run: a model trained on part of its data would be silently weaker.
 fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
     let plan = &suite.training;
-    let targets = targets(suite, &args.predictors);
+    // (Declared before `targets`, which may borrow the grown sets.)
+    let mut grown: BTreeMap<String, SuiteSet> = BTreeMap::new();
+    let mut in_domain_max: Option<usize> = None;
+    let mut targets = targets(suite, &args.predictors);
     if targets.is_empty() {
         return Ok(Models::default());
     }
     let exe = std::env::current_exe().context("cannot find the diabench binary")?;
     // 1. Samples, one file per scene (sets shared by several models are extracted once).
-    let mut extraction: Vec<ChildJob> = Vec::new();
     let mut data: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
-    for set in targets.iter().flat_map(|t| t.sets.iter()) {
-        if data.contains_key(&set.name) {
-            continue;
+    let sets: Vec<SuiteSet> = targets
+        .iter()
+        .flat_map(|t| t.sets.iter().map(|s| (*s).clone()))
+        .collect();
+    extract_sets(&sets, args, &exe, &mut data)?;
+    if plan.match_zero_shot {
+        let target_samples = zero_shot_samples(suite, &data)?;
+        in_domain_max = Some(target_samples);
+        for set in sets.iter().filter(|s| s.role == Role::InDomain) {
+            let set = grow_in_domain(set, target_samples, plan, args, &exe, &mut data)?;
+            grown.insert(set.name.clone(), set);
         }
-        let mut files = Vec::new();
-        for scene in generate_set(set, &args.out, false)? {
-            let file = args
-                .out
-                .join("train")
-                .join(&set.name)
-                .join(format!("{}.diab", scene_name(&scene)));
-            files.push(file.clone());
-            if args.resume && file.is_file() {
-                continue;
-            }
-            extraction.push(ChildJob {
-                label: scene_name(&scene),
-                args: vec![
-                    "extract".into(),
-                    "--scenario".into(),
-                    scene.into_os_string(),
-                    "--out".into(),
-                    file.clone().into_os_string(),
-                    "--end".into(),
-                    args.end.to_string().into(),
-                ],
-                output: file,
-            });
-        }
-        data.insert(set.name.clone(), files);
     }
-    let failed = run_children(&exe, &extraction, args.jobs, "training scenes extracted")?;
-    anyhow::ensure!(
-        failed.is_empty(),
-        "extracting training samples failed for {} (see the messages above); nothing was trained",
-        failed.join(", ")
-    );
+    for target in &mut targets {
+        for set in &mut target.sets {
+            if let Some(g) = grown.get(&set.name) {
+                *set = g;
+            }
+        }
+    }
     // 2. One model per target.
     let mut models = Models::default();
     let mut training = Vec::new();
@@ -423,7 +410,10 @@ fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
                 "--seed".into(),
                 plan.seed.to_string().into(),
                 "--max-samples".into(),
-                plan.max_samples.to_string().into(),
+                match (&target.pairs_with, in_domain_max) {
+                    (Some(_), Some(n)) => n.to_string().into(),
+                    _ => plan.max_samples.to_string().into(),
+                },
             ]
             .into_iter()
             .chain(plan.interactive_only.then(|| "--interactive-only".into())),
@@ -441,6 +431,118 @@ fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
         failed.join(", ")
     );
     Ok(models)
+}
+
+/// Extracts every scene of `sets` not yet in `data` (or, with `--resume`, not yet on
+/// disk) with worker processes, and records each set's sample files.
+fn extract_sets(
+    sets: &[SuiteSet],
+    args: &Args,
+    exe: &Path,
+    data: &mut BTreeMap<String, Vec<PathBuf>>,
+) -> anyhow::Result<()> {
+    let mut extraction: Vec<ChildJob> = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    for set in sets {
+        if !seen.insert(set.name.clone()) {
+            continue;
+        }
+        let mut files = Vec::new();
+        for scene in generate_set(set, &args.out, false)? {
+            let file = args
+                .out
+                .join("train")
+                .join(&set.name)
+                .join(format!("{}.diab", scene_name(&scene)));
+            files.push(file.clone());
+            let known = data.get(&set.name).is_some_and(|f| f.contains(&file));
+            if known || (args.resume && file.is_file()) {
+                continue;
+            }
+            extraction.push(ChildJob {
+                label: scene_name(&scene),
+                args: vec![
+                    "extract".into(),
+                    "--scenario".into(),
+                    scene.into_os_string(),
+                    "--out".into(),
+                    file.clone().into_os_string(),
+                    "--end".into(),
+                    args.end.to_string().into(),
+                ],
+                output: file,
+            });
+        }
+        data.insert(set.name.clone(), files);
+    }
+    let failed = run_children(exe, &extraction, args.jobs, "training scenes extracted")?;
+    anyhow::ensure!(
+        failed.is_empty(),
+        "extracting training samples failed for {} (see the messages above); nothing was trained",
+        failed.join(", ")
+    );
+    Ok(())
+}
+
+/// How many samples the recipe keeps from these files (what `train` will train on).
+fn kept_samples(files: &[PathBuf], plan: &TrainingPlan) -> anyhow::Result<usize> {
+    let (all, _) = super::train::load_examples(files)?;
+    let max = (plan.max_samples > 0).then_some(plan.max_samples);
+    Ok(super::train::select(all, plan.interactive_only, plan.stride, max).len())
+}
+
+/// The number of samples the zero-shot SGN saw: the shipped model's card, or what the
+/// recipe keeps of the suite's train sets.
+fn zero_shot_samples(suite: &Suite, data: &BTreeMap<String, Vec<PathBuf>>) -> anyhow::Result<usize> {
+    match suite.training.zero_shot {
+        ZeroShot::Shipped => samples_of(Path::new(super::score::SHIPPED_MODEL)).with_context(|| {
+            format!("{}/config.json records no sample count", super::score::SHIPPED_MODEL)
+        }),
+        ZeroShot::Train => {
+            let files: Vec<PathBuf> = suite
+                .sets
+                .iter()
+                .filter(|s| s.role == Role::Train)
+                .flat_map(|s| data.get(&s.name).into_iter().flatten().cloned())
+                .collect();
+            kept_samples(&files, &suite.training)
+        }
+    }
+}
+
+/// Grows an in-domain set (more scenes per regulation, the same spec and seeds, so the
+/// first scenes stay the same) until the recipe keeps at least `target` samples from it,
+/// or its count reaches `max_growth` times the suite's. Returns the set as grown.
+fn grow_in_domain(
+    set: &SuiteSet,
+    target: usize,
+    plan: &TrainingPlan,
+    args: &Args,
+    exe: &Path,
+    data: &mut BTreeMap<String, Vec<PathBuf>>,
+) -> anyhow::Result<SuiteSet> {
+    let limit = set.spec.count.saturating_mul(plan.max_growth.max(1));
+    let mut set = set.clone();
+    loop {
+        let files = data.get(&set.name).cloned().unwrap_or_default();
+        let kept = kept_samples(&files, plan)?;
+        if kept >= target || set.spec.count >= limit {
+            eprintln!(
+                "in-domain set {}: {} scenes per regulation, {kept} samples (target {target})",
+                set.name, set.spec.count
+            );
+            return Ok(set);
+        }
+        // Scale the count by the shortfall (10 % margin), at least one more scene.
+        let wanted = (f64::from(set.spec.count) * target as f64 * 1.1 / kept.max(1) as f64).ceil();
+        let next = (wanted as u32).clamp(set.spec.count + 1, limit);
+        eprintln!(
+            "in-domain set {}: {kept} of {target} samples with {} scenes per regulation; growing to {next}",
+            set.name, set.spec.count
+        );
+        set.spec.count = next;
+        extract_sets(std::slice::from_ref(&set), args, exe, data)?;
+    }
 }
 
 /// One `diabench` child process and the file it leaves when it succeeds.

@@ -115,6 +115,26 @@ pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)>
     Ok((examples, history))
 }
 
+/// The training recipe's choice of examples: interactive ones only (if asked), every
+/// `stride`-th of those, then thinned evenly to at most `max`. `bench` sizes in-domain
+/// sets with it, so it counts what `train` will train on.
+pub fn select(
+    all: Vec<Example>,
+    interactive_only: bool,
+    stride: usize,
+    max: Option<usize>,
+) -> Vec<Example> {
+    let stride = stride.max(1);
+    let examples: Vec<Example> = all
+        .into_iter()
+        .filter(|e| !interactive_only || e.graph.nodes >= 2)
+        .enumerate()
+        .filter(|(i, _)| i % stride == 0)
+        .map(|(_, e)| e)
+        .collect();
+    thin(examples, max)
+}
+
 /// Keeps every k-th example, k the smallest that leaves at most `max` (all if no max).
 fn thin(examples: Vec<Example>, max: Option<usize>) -> Vec<Example> {
     let Some(max) = max.filter(|&m| m > 0 && examples.len() > m) else {
@@ -157,14 +177,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let (all, _) = load_examples(&args.data)?;
     let total = all.len();
     let stride = args.stride.max(1);
-    let examples: Vec<Example> = all
-        .into_iter()
-        .filter(|e| !args.interactive_only || e.graph.nodes >= 2)
-        .enumerate()
-        .filter(|(i, _)| i % stride == 0)
-        .map(|(_, e)| e)
-        .collect();
-    let examples = thin(examples, args.max_samples);
+    let examples = select(all, args.interactive_only, stride, args.max_samples);
     anyhow::ensure!(
         !examples.is_empty(),
         "no samples to train on in {:?}",
