@@ -2,7 +2,9 @@
 //!
 //! Every later stage (extraction, detection, scoring) consumes [`StepSnapshot`]s through the
 //! [`Simulation`] trait, so a live SUMO session (crate `sumo-bridge`) and a recorded
-//! [`trace::RecordedTrace`] are interchangeable. This crate knows nothing of Python.
+//! [`trace::RecordedTrace`] are interchangeable. Between steps, [`SimQueries`] asks the
+//! live simulation for what a snapshot does not hold (SUMO's leaders, followers, conflict
+//! zones, lane links). This crate knows nothing of Python.
 //!
 //! Glossary:
 //! - **snapshot**: the whole dynamic state after one simulation step (all vehicles, all signals).
@@ -10,9 +12,11 @@
 //! - **fingerprint**: a 64-bit hash of a snapshot sequence; equal seeds must give equal hashes.
 
 pub mod install;
+pub mod queries;
 pub mod state;
 pub mod trace;
 
+pub use queries::{LaneLink, SimQueries};
 pub use state::{
     DepartedVehicle, Fingerprint, JunctionFoe, LaneId, NextSignal, SignalState, StepSnapshot,
     VehicleId, VehicleState,

@@ -95,6 +95,36 @@ def junction_foes(vehicle, dist):
     return [tuple(f) for f in libsumo.vehicle.getJunctionFoes(vehicle, dist)]
 
 
+def leader(vehicle, dist):
+    """SUMO's leader (along the best lanes, or a link leader inside a junction): (id, gap)
+    or None (1.28 returns None when there is none)."""
+    found = libsumo.vehicle.getLeader(vehicle, dist)
+    if not found or not found[0]:
+        return None
+    return (found[0], found[1])
+
+
+def follower(vehicle, dist):
+    """SUMO's follower: (id, gap) or None (1.28 answers ('', -1.0) when there is none)."""
+    found = libsumo.vehicle.getFollower(vehicle, dist)
+    if not found or not found[0]:
+        return None
+    return (found[0], found[1])
+
+
+def min_gap(vehicle):
+    return libsumo.vehicle.getMinGap(vehicle)
+
+
+def lane_links(lane):
+    """(toLane, viaInternal) per link; the other six fields of getLinks are not needed."""
+    return [(link[0], link[4]) for link in libsumo.lane.getLinks(lane)]
+
+
+def lane_length(lane):
+    return libsumo.lane.getLength(lane)
+
+
 def close():
     libsumo.close()
 

@@ -160,8 +160,12 @@ fn config_inputs(cfg: &Path) -> Result<Vec<(String, &'static str)>, BridgeError>
             );
         }
     }
-    if !text.contains("<configuration") {
-        return Err(bad("no <configuration> element".into()));
+    // SUMO takes any root element name: netconvert-era files say <configuration>, the
+    // ones shipped with SUMO (tools/game/*.sumocfg) <sumoConfiguration>.
+    if !text.contains("<configuration") && !text.contains("<sumoConfiguration") {
+        return Err(bad(
+            "no <configuration> or <sumoConfiguration> element".into()
+        ));
     }
     Ok(inputs)
 }
@@ -192,6 +196,23 @@ mod tests {
             Some("r1.rou.xml, r2.rou.xml")
         );
         assert_eq!(attribute_of(cfg, "additional-files"), None);
+    }
+
+    #[test]
+    fn sumo_configuration_roots_are_accepted() {
+        let dir = std::env::temp_dir().join(format!("diabench-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let cfg = dir.join("game.sumocfg");
+        std::fs::write(
+            &cfg,
+            r#"<sumoConfiguration><input><net-file value="g.net.xml"/></input></sumoConfiguration>"#,
+        )
+        .expect("write");
+        let inputs = config_inputs(&cfg).expect("a <sumoConfiguration> is a configuration");
+        assert_eq!(inputs[0].0, "g.net.xml");
+        std::fs::write(&cfg, "<routes/>").expect("write");
+        assert!(config_inputs(&cfg).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -6,8 +6,8 @@ use std::time::Instant;
 use pyo3::prelude::*;
 use pyo3::types::{PyModule, PyTuple};
 use sim_api::{
-    DepartedVehicle, JunctionFoe, LaneId, NextSignal, SignalState, Simulation, StepSnapshot,
-    VehicleId, VehicleState,
+    DepartedVehicle, JunctionFoe, LaneId, LaneLink, NextSignal, SignalState, SimQueries,
+    Simulation, StepSnapshot, VehicleId, VehicleState,
 };
 
 use crate::python::{bridge_module, describe};
@@ -91,48 +91,111 @@ impl SumoSession {
     }
 
     /// A vehicle's route (edge ids). Unknown vehicles are a typed SUMO error.
-    pub fn vehicle_route(&mut self, vehicle: &VehicleId) -> Result<Vec<String>, BridgeError> {
-        self.check_health()?;
-        // An unknown id is the caller's mistake, not a broken simulation: stay healthy.
-        Python::attach(|py| {
-            let module = self.module.bind(py);
-            module
-                .call_method1("route", (vehicle.as_str(),))
-                .and_then(|r| r.extract::<Vec<String>>())
-                .map_err(|e| sumo_error(py, "vehicle.getRoute", &e))
+    pub fn vehicle_route(&self, vehicle: &VehicleId) -> Result<Vec<String>, BridgeError> {
+        self.query("vehicle.getRoute", |m| {
+            m.call_method1("route", (vehicle.as_str(),))?.extract()
         })
     }
 
     /// SUMO's conflict zones within `distance` m ahead of a vehicle.
+    ///
+    /// libsumo 1.28 crashes the process (a null junction logic) when the look-ahead
+    /// reaches an internal lane of a junction without right-of-way logic (type
+    /// `unregulated`) that has foe lanes: keep `distance` within junctions that have
+    /// logic (the oracle does, see `oracle::Oracle`).
     pub fn junction_foes(
-        &mut self,
+        &self,
         vehicle: &VehicleId,
         distance: f64,
     ) -> Result<Vec<JunctionFoe>, BridgeError> {
-        self.check_health()?;
         type Raw = (String, f64, f64, f64, f64, String, String, bool, bool);
-        Python::attach(|py| {
-            let raw: Vec<Raw> = self
-                .module
-                .bind(py)
-                .call_method1("junction_foes", (vehicle.as_str(), distance))
-                .and_then(|r| r.extract())
-                .map_err(|e| sumo_error(py, "vehicle.getJunctionFoes", &e))?;
-            Ok(raw
-                .into_iter()
-                .map(|f| JunctionFoe {
-                    foe: VehicleId::new(f.0),
-                    ego_dist: f.1,
-                    foe_dist: f.2,
-                    ego_exit_dist: f.3,
-                    foe_exit_dist: f.4,
-                    ego_lane: LaneId::new(f.5),
-                    foe_lane: LaneId::new(f.6),
-                    ego_response: f.7,
-                    foe_response: f.8,
-                })
-                .collect())
+        let raw: Vec<Raw> = self.query("vehicle.getJunctionFoes", |m| {
+            m.call_method1("junction_foes", (vehicle.as_str(), distance))?
+                .extract()
+        })?;
+        Ok(raw
+            .into_iter()
+            .map(|f| JunctionFoe {
+                foe: VehicleId::new(f.0),
+                ego_dist: f.1,
+                foe_dist: f.2,
+                ego_exit_dist: f.3,
+                foe_exit_dist: f.4,
+                ego_lane: LaneId::new(f.5),
+                foe_lane: LaneId::new(f.6),
+                ego_response: f.7,
+                foe_response: f.8,
+            })
+            .collect())
+    }
+
+    /// SUMO's leader along the vehicle's best lanes (across junctions), with the gap from
+    /// its front plus minGap to the leader's back; `None` when there is none (notes §7).
+    /// `distance` is a minimum look-ahead, not a cap.
+    pub fn leader(
+        &self,
+        vehicle: &VehicleId,
+        distance: f64,
+    ) -> Result<Option<(VehicleId, f64)>, BridgeError> {
+        let found: Option<(String, f64)> = self.query("vehicle.getLeader", |m| {
+            m.call_method1("leader", (vehicle.as_str(), distance))?
+                .extract()
+        })?;
+        Ok(found.map(|(id, gap)| (VehicleId::new(id), gap)))
+    }
+
+    /// SUMO's follower, with the gap from its front plus its minGap to the ego's back;
+    /// `None` when there is none (libsumo 1.28 answers `('', -1)`, mapped here).
+    pub fn follower(
+        &self,
+        vehicle: &VehicleId,
+        distance: f64,
+    ) -> Result<Option<(VehicleId, f64)>, BridgeError> {
+        let found: Option<(String, f64)> = self.query("vehicle.getFollower", |m| {
+            m.call_method1("follower", (vehicle.as_str(), distance))?
+                .extract()
+        })?;
+        Ok(found.map(|(id, gap)| (VehicleId::new(id), gap)))
+    }
+
+    /// The vehicle's minGap, m.
+    pub fn min_gap(&self, vehicle: &VehicleId) -> Result<f64, BridgeError> {
+        self.query("vehicle.getMinGap", |m| {
+            m.call_method1("min_gap", (vehicle.as_str(),))?.extract()
         })
+    }
+
+    /// A lane's outgoing links (`lane.getLinks`): the lane each leads to and its first
+    /// internal lane, enough to rebuild the internal-lane chain of every link.
+    pub fn lane_links(&self, lane: &LaneId) -> Result<Vec<LaneLink>, BridgeError> {
+        let raw: Vec<(String, String)> = self.query("lane.getLinks", |m| {
+            m.call_method1("lane_links", (lane.as_str(),))?.extract()
+        })?;
+        Ok(raw
+            .into_iter()
+            .map(|(to, via)| LaneLink {
+                to: LaneId::new(to),
+                via: (!via.is_empty()).then(|| LaneId::new(via)),
+            })
+            .collect())
+    }
+
+    /// A lane's length in SUMO's units.
+    pub fn lane_length(&self, lane: &LaneId) -> Result<f64, BridgeError> {
+        self.query("lane.getLength", |m| {
+            m.call_method1("lane_length", (lane.as_str(),))?.extract()
+        })
+    }
+
+    /// One query into the bridge module. A failed query (an unknown id) is the caller's
+    /// mistake, not a broken simulation, so the session stays healthy.
+    fn query<T>(
+        &self,
+        call: &'static str,
+        ask: impl FnOnce(&Bound<'_, PyModule>) -> PyResult<T>,
+    ) -> Result<T, BridgeError> {
+        self.check_health()?;
+        Python::attach(|py| ask(self.module.bind(py)).map_err(|e| sumo_error(py, call, &e)))
     }
 
     /// Closes SUMO and frees the process's session slot.
@@ -180,6 +243,48 @@ impl SumoSession {
             };
             Ok(())
         })
+    }
+}
+
+/// The oracle's questions (crate `oracle`), answered by libsumo. Takes `&self`, so a
+/// caller can hold the step's snapshot while it asks.
+impl SimQueries for SumoSession {
+    type Error = BridgeError;
+
+    fn junction_foes(
+        &self,
+        vehicle: &VehicleId,
+        distance: f64,
+    ) -> Result<Vec<JunctionFoe>, BridgeError> {
+        SumoSession::junction_foes(self, vehicle, distance)
+    }
+
+    fn leader(
+        &self,
+        vehicle: &VehicleId,
+        distance: f64,
+    ) -> Result<Option<(VehicleId, f64)>, BridgeError> {
+        SumoSession::leader(self, vehicle, distance)
+    }
+
+    fn follower(
+        &self,
+        vehicle: &VehicleId,
+        distance: f64,
+    ) -> Result<Option<(VehicleId, f64)>, BridgeError> {
+        SumoSession::follower(self, vehicle, distance)
+    }
+
+    fn min_gap(&self, vehicle: &VehicleId) -> Result<f64, BridgeError> {
+        SumoSession::min_gap(self, vehicle)
+    }
+
+    fn lane_links(&self, lane: &LaneId) -> Result<Vec<LaneLink>, BridgeError> {
+        SumoSession::lane_links(self, lane)
+    }
+
+    fn lane_length(&self, lane: &LaneId) -> Result<f64, BridgeError> {
+        SumoSession::lane_length(self, lane)
     }
 }
 
