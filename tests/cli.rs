@@ -117,6 +117,7 @@ fn every_subcommand_has_help() {
         "bench-generate",
         "bench-map",
         "bench-extract",
+        "validate",
     ] {
         let out = diabench(&[sub, "--help"]);
         assert!(out.status.success(), "{sub} --help");

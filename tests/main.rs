@@ -14,6 +14,10 @@
 //! - `cli`        — the `diabench` binary: doctor, net, simulate, exit codes and messages.
 //! - `extract`    — leaders of insertion events against SUMO's own lane occupancy, on
 //!   every family and SUMO's example nets; 1 vs 2 rayon threads give identical bytes.
+//! - `oracle`     — insertion events against SUMO itself (conflict-zone passing orders,
+//!   lane entries, getLeader/getFollower at lane changes) on every family × regulation
+//!   and on SUMO's ramp, two signalised grids and an OSM import: ≥ 99.5 % found and
+//!   leaders; `diabench validate` prints the table and writes JSON.
 //! - `generate`   — scenario-gen: every family × regulation validates in SUMO, runs like
 //!   plain `sumo`, is byte-reproducible; sampled nets over many seeds; specs and suites.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
@@ -27,3 +31,4 @@ mod generate;
 mod map;
 mod model;
 mod net_parser;
+mod oracle;

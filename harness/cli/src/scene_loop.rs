@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::Context;
 use extract::{ExtractConfig, Extractor, StepOutput};
 use serde::Serialize;
-use sim_api::Simulation;
+use sim_api::{Simulation, StepSnapshot};
 use sumo_bridge::{SimInput, StartOptions, SumoSession};
 
 use crate::scene_dir;
@@ -56,6 +56,14 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
     })
 }
 
+/// The file SUMO is started from, for messages.
+fn input_file(input: &SimInput) -> String {
+    match input {
+        SimInput::Config(cfg) => cfg.display().to_string(),
+        SimInput::NetRoutes { net, .. } => net.display().to_string(),
+    }
+}
+
 /// What the loop measured (timing.json).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct LoopTiming {
@@ -93,6 +101,20 @@ pub fn run(
     end: f64,
     seed: Option<u64>,
     config: ExtractConfig,
+    consume: impl FnMut(&Extractor, &StepOutput) -> anyhow::Result<()>,
+) -> anyhow::Result<(LoopTiming, RunCounts, Extractor)> {
+    run_observed(scene, end, seed, config, |_, _, _| Ok(()), consume)
+}
+
+/// [`run`], with `observe` called after every step, before `consume`, with the step's
+/// snapshot and the live session to ask (`validate`'s oracle); its time counts as the
+/// consumer's.
+pub fn run_observed(
+    scene: &Scene,
+    end: f64,
+    seed: Option<u64>,
+    config: ExtractConfig,
+    mut observe: impl FnMut(&Extractor, &StepSnapshot, &SumoSession) -> anyhow::Result<()>,
     mut consume: impl FnMut(&Extractor, &StepOutput) -> anyhow::Result<()>,
 ) -> anyhow::Result<(LoopTiming, RunCounts, Extractor)> {
     anyhow::ensure!(
@@ -110,7 +132,10 @@ pub fn run(
     );
     let mut extractor = Extractor::new(map, config);
     let mut session =
-        SumoSession::start(&StartOptions::new(scene.input.clone()).with_optional_seed(seed))?;
+        SumoSession::start(&StartOptions::new(scene.input.clone()).with_optional_seed(seed))
+            .with_context(|| {
+                format!("{}: SUMO did not start the scene", input_file(&scene.input))
+            })?;
     let mut timing = LoopTiming::default();
     let mut counts = RunCounts::default();
     let mut step_times = Vec::new();
@@ -126,6 +151,7 @@ pub fn run(
         let t1 = Instant::now();
         let output = extractor.step(snapshot);
         let t2 = Instant::now();
+        observe(&extractor, snapshot, &session)?;
         consume(&extractor, &output)?;
         let t3 = Instant::now();
         timing.steps += 1;

@@ -22,6 +22,7 @@ mod run;
 mod score;
 mod simulate;
 mod train;
+mod validate;
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -35,6 +36,8 @@ pub enum Command {
     Render(render::Args),
     /// Run one scene in the loop: DIAs every step, insertion events to events.jsonl.
     Run(run::Args),
+    /// Check a scene's insertion events against SUMO itself: passing orders, leaders, followers.
+    Validate(validate::Args),
     /// Extract labelled samples (graph sequences and labels) for training.
     Extract(extract::Args),
     /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
@@ -70,6 +73,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Net(args) => net::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Validate(args) => validate::run(&args),
         Command::Extract(args) => extract::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Render(args) => render::run(&args),
