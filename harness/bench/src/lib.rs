@@ -6,9 +6,12 @@
 //! frames, for its 95 % intervals ([`report`]), and compares two predictors with a paired
 //! bootstrap of the difference. Metric definitions: DESIGN.md, "Benchmark protocol".
 
+pub mod gate;
+pub mod metric;
 pub mod metrics;
 pub mod plots;
 pub mod report;
 
+pub use metric::{Direction, Metric};
 pub use metrics::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
 pub use report::{Report, ReportContext, TransferPair, TransferRow, build_report};

@@ -2,6 +2,8 @@
 
 use std::collections::BTreeMap;
 
+use crate::metric::Metric;
+use predict_api::{Gaussian3, mixture_log_density};
 use serde::{Deserialize, Serialize};
 
 /// Horizon-to-event bins (s): ≤1, 1–2, 2–3, 3–5, >5.
@@ -17,15 +19,12 @@ pub fn horizon_bin(y_t: f64) -> &'static str {
     }
 }
 
-/// One mixture component: (weight, mean, covariance) over (y_s1, y_s2, y_t).
-pub type Component = (f64, [f64; 3], [[f64; 3]; 3]);
-
 /// What scoring one frame needs: the predictor's output and the ground truth.
 #[derive(Debug, Clone)]
 pub struct FrameInput<'a> {
     pub probs: &'a [f64],
-    /// The true DIA's mixture: (weight, mean, cov).
-    pub mixture: &'a [Component],
+    /// The true DIA's mixture over (y_s1, y_s2, y_t).
+    pub mixture: &'a [Gaussian3],
     pub class: usize,
     pub y: [f64; 3],
 }
@@ -47,23 +46,8 @@ pub struct FrameScore {
     pub cover50: f64,
     pub cover90: f64,
     pub top1_class: usize,
-}
-
-fn log_density(mean: &[f64; 3], cov: &[[f64; 3]; 3], y: [f64; 3]) -> f64 {
-    let s = cov;
-    let l11 = s[0][0].sqrt();
-    let l21 = s[1][0] / l11;
-    let l31 = s[2][0] / l11;
-    let l22 = (s[1][1] - l21 * l21).sqrt();
-    let l32 = (s[2][1] - l31 * l21) / l22;
-    let l33 = (s[2][2] - l31 * l31 - l32 * l32).sqrt();
-    let e = [y[0] - mean[0], y[1] - mean[1], y[2] - mean[2]];
-    let z1 = e[0] / l11;
-    let z2 = (e[1] - l21 * z1) / l22;
-    let z3 = (e[2] - l31 * z1 - l32 * z2) / l33;
-    -0.5 * (z1 * z1 + z2 * z2 + z3 * z3)
-        - (l11 * l22 * l33).ln()
-        - 1.5 * (2.0 * std::f64::consts::PI).ln()
+    /// The true DIA is node 0, the ego's own front gap (the reference DIA).
+    pub truth_is_own_gap: bool,
 }
 
 /// NLL values are capped so one degenerate frame cannot dominate a mean.
@@ -81,9 +65,12 @@ impl FrameScore {
             .enumerate()
             .map(|(k, &q)| (q - if k == input.class { 1.0 } else { 0.0 }).powi(2))
             .sum();
-        let mode = input.mixture.iter().max_by(|a, b| a.0.total_cmp(&b.0));
+        let mode = input
+            .mixture
+            .iter()
+            .max_by(|a, b| a.weight.total_cmp(&b.weight));
         let (error, cover50, cover90) = match mode {
-            Some((_, mean, cov)) => {
+            Some(Gaussian3 { mean, cov, .. }) => {
                 let error = [0, 1, 2].map(|d| mean[d] - input.y[d]);
                 let inside = |z: f64| {
                     (0..3)
@@ -95,18 +82,7 @@ impl FrameScore {
             }
             None => ([f64::NAN; 3], 0.0, 0.0),
         };
-        let terms: Vec<f64> = input
-            .mixture
-            .iter()
-            .map(|(w, m, c)| w.max(1e-300).ln() + log_density(m, c, input.y))
-            .filter(|v| !v.is_nan())
-            .collect();
-        let max = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let log_p = if max.is_finite() {
-            max + terms.iter().map(|t| (t - max).exp()).sum::<f64>().ln()
-        } else {
-            f64::NEG_INFINITY
-        };
+        let log_p = mixture_log_density(input.mixture, input.y);
         Self {
             top1: top1_class == input.class,
             top2: order.iter().take(2).any(|&k| k == input.class),
@@ -118,6 +94,7 @@ impl FrameScore {
             cover50,
             cover90,
             top1_class,
+            truth_is_own_gap: input.class == 0,
         }
     }
 }
@@ -144,6 +121,12 @@ pub struct Sums {
     /// Consecutive frame pairs of an event, and how often the top-1 DIA changed.
     pub flip_pairs: f64,
     pub flips: f64,
+    /// Frames whose top-1 DIA is node 0 (the ego's own front gap), and frames whose true
+    /// DIA is (for the report's reading; absent from results written before).
+    #[serde(default)]
+    pub top1_own_gap: f64,
+    #[serde(default)]
+    pub truth_own_gap: f64,
 }
 
 impl Sums {
@@ -169,6 +152,8 @@ impl Sums {
         self.ece[bin].0 += 1.0;
         self.ece[bin].1 += s.confidence;
         self.ece[bin].2 += f64::from(u8::from(s.top1));
+        self.top1_own_gap += f64::from(u8::from(s.top1_class == 0));
+        self.truth_own_gap += f64::from(u8::from(s.truth_is_own_gap));
     }
 
     pub fn merge(&mut self, other: &Sums) {
@@ -196,6 +181,8 @@ impl Sums {
         self.anticipation_s += other.anticipation_s;
         self.flip_pairs += other.flip_pairs;
         self.flips += other.flips;
+        self.top1_own_gap += other.top1_own_gap;
+        self.truth_own_gap += other.truth_own_gap;
     }
 
     /// Adds one event's frames in time order: (top-1 correct, top-1 DIA id, frame time),
@@ -221,8 +208,9 @@ impl Sums {
         }
     }
 
-    /// The named metric, or NaN when undefined (no frames).
-    pub fn metric(&self, name: &str) -> f64 {
+    /// The metric's value, NaN when it is undefined here (no frames, no events). The
+    /// all-frames accuracy is the accuracy of a cell built over every frame.
+    pub fn metric(&self, metric: Metric) -> f64 {
         let n = self.frames as f64;
         let mean = |x: f64| if n > 0.0 { x / n } else { f64::NAN };
         let rmse = |d: usize| mean(self.err2[d]).sqrt();
@@ -231,12 +219,12 @@ impl Sums {
                 .max(0.0)
                 .sqrt()
         };
-        match name {
-            "accuracy" => mean(self.top1),
-            "top2_accuracy" => mean(self.top2),
-            "nll_class" => mean(self.nll_class),
-            "brier" => mean(self.brier),
-            "ece" => {
+        match metric {
+            Metric::Accuracy | Metric::AccuracyAllFrames => mean(self.top1),
+            Metric::Top2Accuracy => mean(self.top2),
+            Metric::NllClass => mean(self.nll_class),
+            Metric::Brier => mean(self.brier),
+            Metric::Ece => {
                 if n == 0.0 {
                     return f64::NAN;
                 }
@@ -246,52 +234,32 @@ impl Sums {
                     .map(|(c, conf, ok)| (c / n) * (conf / c - ok / c).abs())
                     .sum()
             }
-            "rmse_s1" => rmse(0),
-            "rmse_s2" => rmse(1),
-            "rmse_t" => rmse(2),
-            "std_s1" => std(0),
-            "std_s2" => std(1),
-            "std_t" => std(2),
-            "nll_gmm" => mean(self.nll_gmm),
-            "coverage_50" => mean(self.cover50),
-            "coverage_90" => mean(self.cover90),
-            "anticipation_s" => {
+            Metric::RmseS1 => rmse(0),
+            Metric::RmseS2 => rmse(1),
+            Metric::RmseT => rmse(2),
+            Metric::StdS1 => std(0),
+            Metric::StdS2 => std(1),
+            Metric::StdT => std(2),
+            Metric::NllGmm => mean(self.nll_gmm),
+            Metric::Coverage50 => mean(self.cover50),
+            Metric::Coverage90 => mean(self.cover90),
+            Metric::AnticipationS => {
                 if self.anticipation_events > 0.0 {
                     self.anticipation_s / self.anticipation_events
                 } else {
                     f64::NAN
                 }
             }
-            "flip_rate" => {
+            Metric::FlipRate => {
                 if self.flip_pairs > 0.0 {
                     self.flips / self.flip_pairs
                 } else {
                     f64::NAN
                 }
             }
-            _ => f64::NAN,
         }
     }
 }
-
-pub const METRICS: [&str; 16] = [
-    "accuracy",
-    "top2_accuracy",
-    "nll_class",
-    "brier",
-    "ece",
-    "rmse_t",
-    "std_t",
-    "rmse_s1",
-    "std_s1",
-    "rmse_s2",
-    "std_s2",
-    "nll_gmm",
-    "coverage_50",
-    "coverage_90",
-    "anticipation_s",
-    "flip_rate",
-];
 
 /// A cell of a run's results.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -356,7 +324,11 @@ mod tests {
 
     #[test]
     fn a_frame_score_has_known_values() {
-        let mix = [(1.0, [1.0, 2.0, 3.0], unit())];
+        let mix = [Gaussian3 {
+            weight: 1.0,
+            mean: [1.0, 2.0, 3.0],
+            cov: unit(),
+        }];
         let s = FrameScore::of(&FrameInput {
             probs: &[0.2, 0.5, 0.3],
             mixture: &mix,
@@ -374,7 +346,11 @@ mod tests {
 
     #[test]
     fn sums_give_accuracy_rmse_ece_anticipation_and_flips() {
-        let mix = [(1.0, [0.0, 0.0, 0.0], unit())];
+        let mix = [Gaussian3 {
+            weight: 1.0,
+            mean: [0.0; 3],
+            cov: unit(),
+        }];
         let mut sums = Sums::default();
         for (probs, class, y) in [([0.9, 0.1], 0, 1.0), ([0.6, 0.4], 1, -1.0)] {
             sums.add(&FrameScore::of(&FrameInput {
@@ -384,11 +360,11 @@ mod tests {
                 y: [y, 0.0, 0.0],
             }));
         }
-        assert_eq!(sums.metric("accuracy"), 0.5);
-        assert_eq!(sums.metric("rmse_s1"), 1.0);
-        assert_eq!(sums.metric("std_s1"), 1.0);
+        assert_eq!(sums.metric(Metric::Accuracy), 0.5);
+        assert_eq!(sums.metric(Metric::RmseS1), 1.0);
+        assert_eq!(sums.metric(Metric::StdS1), 1.0);
         // Bins: 0.9 (correct) and 0.6 (wrong): ECE = ½·|0.9 − 1| + ½·|0.6 − 0| = 0.35.
-        assert!((sums.metric("ece") - 0.35).abs() < 1e-12);
+        assert!((sums.metric(Metric::Ece) - 0.35).abs() < 1e-12);
         sums.add_event(
             &[
                 (false, "a".into(), 1.0),
@@ -397,8 +373,8 @@ mod tests {
             ],
             4.0,
         );
-        assert_eq!(sums.metric("anticipation_s"), 2.0);
-        assert_eq!(sums.metric("flip_rate"), 0.5);
-        assert!(Sums::default().metric("accuracy").is_nan());
+        assert_eq!(sums.metric(Metric::AnticipationS), 2.0);
+        assert_eq!(sums.metric(Metric::FlipRate), 0.5);
+        assert!(Sums::default().metric(Metric::Accuracy).is_nan());
     }
 }

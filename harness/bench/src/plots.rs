@@ -3,6 +3,7 @@
 
 use std::fmt::Write;
 
+use crate::metric::Metric;
 use crate::metrics::{AttentionMap, ExampleEvent, HORIZON_BINS, RunResult};
 use crate::report::Report;
 
@@ -90,7 +91,7 @@ pub fn plots(report: &Report) -> Vec<(String, String)> {
                             && r.regulation == "all"
                             && r.horizon == *h
                     })?;
-                    let v = row.metrics.get("accuracy")?.value;
+                    let v = row.metrics.get(Metric::Accuracy.name())?.value;
                     v.is_finite().then(|| {
                         let (x, y) = xy((k as f64 + 0.5) / HORIZON_BINS.len() as f64, v);
                         format!("{x:.1},{y:.1}")

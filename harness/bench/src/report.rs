@@ -8,7 +8,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::metrics::{METRICS, RunResult, Sums};
+use crate::metric::Metric;
+use crate::metrics::{RunResult, Sums};
 
 /// Bootstrap resamples per interval.
 pub const RESAMPLES: usize = 1000;
@@ -42,6 +43,17 @@ pub struct Row {
     /// with frames, (mean confidence, accuracy, frames).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub reliability: Vec<[f64; 3]>,
+    /// Rows over all horizons: the share of interactive frames whose top-1 DIA is the
+    /// ego's own front gap (node 0), and the share whose true DIA is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub own_gap: Option<OwnGap>,
+}
+
+/// How often a predictor picks the ego's own front gap, against how often it is right.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct OwnGap {
+    pub top1_share: f64,
+    pub truth_share: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -72,9 +84,6 @@ pub struct TransferPair<'a> {
     pub zero_shot: &'a str,
     pub in_domain: &'a str,
 }
-
-/// Metrics of the transfer table.
-pub const TRANSFER_METRICS: [&str; 3] = ["accuracy", "nll_class", "nll_gmm"];
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
@@ -164,7 +173,7 @@ fn bootstrap(per_run: &[Sums], metric: impl Fn(&Sums) -> f64, seed: u64) -> Metr
 }
 
 /// Paired bootstrap of metric(a) − metric(b) over the same resampled runs.
-fn paired(a: &[Sums], b: &[Sums], metric: &str, seed: u64) -> MetricValue {
+fn paired(a: &[Sums], b: &[Sums], metric: Metric, seed: u64) -> MetricValue {
     resampled(a.len(), seed, |ix| {
         total(a, ix.iter().copied()).metric(metric) - total(b, ix.iter().copied()).metric(metric)
     })
@@ -232,12 +241,12 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
                     }
                     let key = format!("{predictor}|{family}|{regulation}|{horizon}");
                     let mut metrics = BTreeMap::new();
-                    for (i, name) in METRICS.iter().enumerate() {
+                    for (i, metric) in Metric::PER_CELL.into_iter().enumerate() {
                         metrics.insert(
-                            (*name).to_owned(),
+                            metric.name().to_owned(),
                             bootstrap(
                                 &per_run,
-                                |s| s.metric(name),
+                                |s| s.metric(metric),
                                 seed_for(seed, &format!("{key}|{i}")),
                             ),
                         );
@@ -248,10 +257,10 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
                         .map(|r| cell_sums(r, predictor, regulation, horizon, None))
                         .collect();
                     metrics.insert(
-                        "accuracy_all_frames".into(),
+                        Metric::AccuracyAllFrames.name().to_owned(),
                         bootstrap(
                             &all_frames,
-                            |s| s.metric("accuracy"),
+                            |s| s.metric(Metric::AccuracyAllFrames),
                             seed_for(seed, &format!("{key}|all")),
                         ),
                     );
@@ -265,6 +274,13 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
                     } else {
                         Vec::new()
                     };
+                    let own_gap = (horizon == "all").then(|| {
+                        let t = total(&per_run, 0..per_run.len());
+                        OwnGap {
+                            top1_share: t.top1_own_gap / frames as f64,
+                            truth_share: t.truth_own_gap / frames as f64,
+                        }
+                    });
                     results.push(Row {
                         predictor: predictor.clone(),
                         family: family.to_owned(),
@@ -273,6 +289,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
                         counts: counts(&fam_runs, regulation, frames),
                         metrics,
                         reliability,
+                        own_gap,
                     });
                 }
             }
@@ -288,10 +305,10 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
                     .iter()
                     .map(|r| cell_sums(r, other, "all", "all", Some(true)))
                     .collect();
-                for metric in ["accuracy", "nll_class"] {
+                for metric in [Metric::Accuracy, Metric::NllClass] {
                     comparisons.push(Comparison {
                         family: family.to_owned(),
-                        metric: metric.into(),
+                        metric: metric.name().into(),
                         a: first.clone(),
                         b: other.clone(),
                         difference: paired(
@@ -323,7 +340,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
             continue;
         }
         let mut metrics = BTreeMap::new();
-        for name in METRICS.iter().copied().chain(["accuracy_all_frames"]) {
+        for name in Metric::ALL.map(Metric::name) {
             let vals: Vec<f64> = rows
                 .iter()
                 .filter_map(|r| r.metrics.get(name))
@@ -375,6 +392,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
             counts: c,
             metrics,
             reliability: Vec::new(),
+            own_gap: None,
         });
     }
     let mut timing = BTreeMap::new();
@@ -425,7 +443,7 @@ fn transfer_rows(
     pair: TransferPair<'_>,
     seed: u64,
 ) -> Vec<TransferRow> {
-    let pooled = |predictor: &str, family: &str, metric: &str| {
+    let pooled = |predictor: &str, family: &str, metric: Metric| {
         results
             .iter()
             .find(|r| {
@@ -434,7 +452,7 @@ fn transfer_rows(
                     && r.regulation == "all"
                     && r.horizon == "all"
             })
-            .and_then(|r| r.metrics.get(metric))
+            .and_then(|r| r.metrics.get(metric.name()))
             .cloned()
     };
     let mut rows = Vec::new();
@@ -450,7 +468,7 @@ fn transfer_rows(
         if b.iter().all(|s| s.frames == 0) {
             continue;
         }
-        for metric in TRANSFER_METRICS {
+        for metric in Metric::TRANSFER {
             let (Some(zero_shot), Some(in_domain)) = (
                 pooled(pair.zero_shot, family, metric),
                 pooled(pair.in_domain, family, metric),
@@ -459,7 +477,7 @@ fn transfer_rows(
             };
             rows.push(TransferRow {
                 family: family.to_owned(),
-                metric: metric.to_owned(),
+                metric: metric.name().to_owned(),
                 zero_shot,
                 in_domain,
                 gap: paired(
@@ -543,6 +561,28 @@ impl Report {
         })
     }
 
+    /// Where a predictor's top choice is the ego's own front gap (node 0) far more often
+    /// than that gap is the true DIA, the reading says so: such a model treats the scene
+    /// as "keep following", which is wrong where vehicles must merge or change lanes.
+    fn own_gap_reading(&self, out: &mut String) {
+        for r in self.results.iter().filter(|r| {
+            r.horizon == "all" && r.regulation != "all" && r.family != "all" && r.family != "macro"
+        }) {
+            let Some(g) = r.own_gap else { continue };
+            if g.top1_share - g.truth_share >= 0.15 {
+                let _ = writeln!(
+                    out,
+                    "- {} / {}: {} puts its top choice on the ego's own front gap in {:.0} % of interactive frames; that gap is the true DIA in {:.0} %.",
+                    r.family,
+                    r.regulation,
+                    r.predictor,
+                    100.0 * g.top1_share,
+                    100.0 * g.truth_share
+                );
+            }
+        }
+    }
+
     /// The human-readable report: tables like the paper's Table III and the transfer
     /// table, a per-regulation stress table, accuracy by horizon, and a short reading.
     pub fn markdown(&self) -> String {
@@ -586,22 +626,22 @@ impl Report {
         for family in families.iter().map(String::as_str).chain(["all", "macro"]) {
             for p in &predictors {
                 if let Some(r) = self.row(p, family, "all", "all") {
-                    let m = |k: &str| fmt(r.metrics.get(k));
+                    let m = |k: Metric| fmt(r.metrics.get(k.name()));
                     let _ = writeln!(
                         out,
                         "| {family} | {p} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                         r.counts.runs,
                         r.counts.events,
                         r.counts.frames,
-                        m("accuracy"),
-                        m("top2_accuracy"),
-                        m("nll_class"),
-                        m("brier"),
-                        m("ece"),
-                        m("rmse_t"),
-                        m("nll_gmm"),
-                        m("anticipation_s"),
-                        m("flip_rate")
+                        m(Metric::Accuracy),
+                        m(Metric::Top2Accuracy),
+                        m(Metric::NllClass),
+                        m(Metric::Brier),
+                        m(Metric::Ece),
+                        m(Metric::RmseT),
+                        m(Metric::NllGmm),
+                        m(Metric::AnticipationS),
+                        m(Metric::FlipRate)
                     );
                 }
             }
@@ -623,7 +663,7 @@ impl Report {
                     .map(|p| {
                         fmt(self
                             .row(p, family, reg, "all")
-                            .and_then(|r| r.metrics.get("accuracy")))
+                            .and_then(|r| r.metrics.get(Metric::Accuracy.name())))
                     })
                     .collect();
                 let _ = writeln!(out, "| {family} | {reg} | {} |", cells.join(" | "));
@@ -648,7 +688,7 @@ impl Report {
                     .iter()
                     .map(|h| {
                         self.row(p, family, "all", h)
-                            .and_then(|r| r.metrics.get("accuracy"))
+                            .and_then(|r| r.metrics.get(Metric::Accuracy.name()))
                             .map_or("–".into(), |m| format!("{:.3}", m.value))
                     })
                     .collect();
@@ -678,7 +718,7 @@ impl Report {
         for c in self
             .comparisons
             .iter()
-            .filter(|c| c.metric == "accuracy" && c.family != "all")
+            .filter(|c| c.metric == Metric::Accuracy.name() && c.family != "all")
         {
             let d = &c.difference;
             let _ = writeln!(
@@ -693,7 +733,11 @@ impl Report {
                 verdict(d, &c.a, &c.b)
             );
         }
-        for t in self.transfer.iter().filter(|t| t.metric == "accuracy") {
+        for t in self
+            .transfer
+            .iter()
+            .filter(|t| t.metric == Metric::Accuracy.name())
+        {
             let g = &t.gap;
             let _ = writeln!(
                 out,
@@ -705,6 +749,7 @@ impl Report {
                 verdict(g, "zero-shot", "in-domain")
             );
         }
+        self.own_gap_reading(&mut out);
         let _ = writeln!(out, "\n## Timing\n");
         let _ = writeln!(out, "| what | value |");
         let _ = writeln!(out, "|---|---|");

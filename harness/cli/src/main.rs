@@ -7,6 +7,7 @@ use clap::Parser;
 
 mod atomic;
 mod commands;
+mod predictors;
 mod raster;
 mod scene_dir;
 mod scene_loop;

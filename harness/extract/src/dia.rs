@@ -46,10 +46,8 @@ pub enum DiaState {
     Stopped,
 }
 
-/// Table I, in this order.
-pub const FEATURE_NAMES: [&str; 10] = [
-    "l", "theta", "v_f", "v_r", "a_f", "a_r", "d_lon_f", "d_lon_r", "d_lat_f", "d_lat_r",
-];
+/// Table I, in this order (the layout is defined once, in `predict-api`).
+pub use predict_api::FEATURE_NAMES;
 
 pub type Features = [f64; 10];
 

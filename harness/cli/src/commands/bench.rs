@@ -27,6 +27,7 @@ use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
 use scenario_gen::{Role, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
 use crate::atomic::write_atomic;
+use crate::predictors::{Kind, PredictorSpec};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -72,15 +73,18 @@ impl Models {
     /// The worker's predictor list: `sgn` and `mlp3` point at the models trained on the
     /// suite's train sets when there are some, and the family's in-domain model joins
     /// as `sgn-in-domain`.
-    fn predictors_for(&self, base: &str, family: &str) -> String {
+    fn predictors_for(&self, base: &[PredictorSpec], family: &str) -> String {
         let mut list: Vec<String> = base
-            .split(',')
-            .map(str::trim)
-            .filter(|p| !p.is_empty())
-            .map(|p| match (p, &self.zero_shot, &self.zero_shot_mlp3) {
-                ("sgn", Some(dir), _) => format!("sgn:{}", dir.display()),
-                ("mlp3", _, Some(dir)) => format!("mlp3:{}", dir.display()),
-                _ => p.to_owned(),
+            .iter()
+            .map(|p| {
+                let trained = match (&p.kind, p.label.is_none()) {
+                    (Kind::Sgn { variant: "sgn", .. }, true) => self.zero_shot.as_ref(),
+                    (Kind::Mlp3 { .. }, true) => self.zero_shot_mlp3.as_ref(),
+                    _ => None,
+                };
+                trained
+                    .map_or_else(|| p.clone(), |dir| p.clone().with_default_dir(dir))
+                    .to_string()
             })
             .collect();
         if let Some(dir) = self.in_domain.get(family) {
@@ -94,15 +98,18 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let suite = Suite::load(&args.suite)?;
     // Fail early on unknown predictors or a missing model, before any scene runs (a
     // suite that trains its zero-shot models still needs the names to be valid).
-    let mut predictor_names: Vec<String> = super::score::predictors(&args.predictors)?
-        .iter()
-        .map(|p| p.name().to_owned())
-        .collect();
-    let models = train_models(&suite, args)?;
+    let specs = PredictorSpec::parse_list(&args.predictors)?;
+    crate::predictors::load_all(&specs)?;
+    let mut predictor_names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
+    anyhow::ensure!(
+        !predictor_names.iter().any(|n| n == IN_DOMAIN),
+        "the label `{IN_DOMAIN}` is reserved for the suite's in-domain models"
+    );
+    let models = train_models(&suite, &specs, args)?;
     if !models.in_domain.is_empty() {
         predictor_names.push(IN_DOMAIN.to_owned());
     }
-    let jobs = plan(&suite, &args.out, args.resume, &models, &args.predictors)?;
+    let jobs = plan(&suite, &args.out, args.resume, &models, &specs)?;
     let todo: Vec<&Job> = jobs
         .iter()
         .filter(|j| !(args.resume && j.result.is_file()))
@@ -165,7 +172,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let zero_shot_dir = models
         .zero_shot
         .clone()
-        .unwrap_or_else(|| PathBuf::from(super::score::SHIPPED_MODEL));
+        .unwrap_or_else(|| PathBuf::from(crate::predictors::SHIPPED_MODEL));
     let config = serde_json::json!({
         "extraction": extract::ExtractConfig::default(),
         "predictors": predictor_names,
@@ -263,7 +270,7 @@ fn plan(
     out: &Path,
     resume: bool,
     models: &Models,
-    predictors: &str,
+    predictors: &[PredictorSpec],
 ) -> anyhow::Result<Vec<Job>> {
     let mut jobs = Vec::new();
     for set in suite.sets.iter().filter(|s| s.role == Role::Test) {
@@ -295,8 +302,9 @@ struct Target<'a> {
 /// What the suite asks to train, for the predictors being scored: with `zero_shot =
 /// "train"`, the SGN (`sgn`) and the MLP3 baseline (`mlp3`) on all train sets; one SGN
 /// per in-domain set (with `sgn`).
-fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
-    let scored = |name: &str| predictors.split(',').any(|p| p.trim() == name);
+fn targets<'a>(suite: &'a Suite, predictors: &[PredictorSpec]) -> Vec<Target<'a>> {
+    // By name in the report: `sgn:MODEL_DIR` is the zero-shot `sgn` as much as `sgn` is.
+    let scored = |name: &str| predictors.iter().any(|p| p.name() == name);
     let mut targets = Vec::new();
     if suite.training.zero_shot == ZeroShot::Train {
         let train_sets: Vec<&SuiteSet> = suite
@@ -339,12 +347,16 @@ fn targets<'a>(suite: &'a Suite, predictors: &str) -> Vec<Target<'a>> {
 /// in-domain set is first grown (more scenes of its spec) until it holds as many training
 /// samples as the zero-shot model saw, so the transfer gap compares like with like. Any
 /// failure stops the run: a model trained on part of its data would be silently weaker.
-fn train_models(suite: &Suite, args: &Args) -> anyhow::Result<Models> {
+fn train_models(
+    suite: &Suite,
+    predictors: &[PredictorSpec],
+    args: &Args,
+) -> anyhow::Result<Models> {
     let plan = &suite.training;
     // (Declared before `targets`, which may borrow the grown sets.)
     let mut grown: BTreeMap<String, SuiteSet> = BTreeMap::new();
     let mut in_domain_max: Option<usize> = None;
-    let mut targets = targets(suite, &args.predictors);
+    let mut targets = targets(suite, predictors);
     if targets.is_empty() {
         return Ok(Models::default());
     }
@@ -493,11 +505,19 @@ fn kept_samples(files: &[PathBuf], plan: &TrainingPlan) -> anyhow::Result<usize>
 
 /// The number of samples the zero-shot SGN saw: the shipped model's card, or what the
 /// recipe keeps of the suite's train sets.
-fn zero_shot_samples(suite: &Suite, data: &BTreeMap<String, Vec<PathBuf>>) -> anyhow::Result<usize> {
+fn zero_shot_samples(
+    suite: &Suite,
+    data: &BTreeMap<String, Vec<PathBuf>>,
+) -> anyhow::Result<usize> {
     match suite.training.zero_shot {
-        ZeroShot::Shipped => samples_of(Path::new(super::score::SHIPPED_MODEL)).with_context(|| {
-            format!("{}/config.json records no sample count", super::score::SHIPPED_MODEL)
-        }),
+        ZeroShot::Shipped => {
+            samples_of(Path::new(crate::predictors::SHIPPED_MODEL)).with_context(|| {
+                format!(
+                    "{}/config.json records no sample count",
+                    crate::predictors::SHIPPED_MODEL
+                )
+            })
+        }
         ZeroShot::Train => {
             let files: Vec<PathBuf> = suite
                 .sets

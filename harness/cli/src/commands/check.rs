@@ -20,19 +20,6 @@ pub struct Args {
     tolerance: f64,
 }
 
-/// Whether larger is better, and whether the metric is a rate (absolute tolerance).
-fn direction(metric: &str) -> Option<(bool, bool)> {
-    match metric {
-        "accuracy" | "top2_accuracy" | "accuracy_all_frames" | "coverage_50" | "coverage_90" => {
-            Some((true, true))
-        }
-        "anticipation_s" => Some((true, false)),
-        "brier" | "ece" | "flip_rate" => Some((false, true)),
-        "nll_class" | "nll_gmm" | "rmse_t" | "rmse_s1" | "rmse_s2" => Some((false, false)),
-        _ => None, // spreads (std_*) are reported, not gated
-    }
-}
-
 fn load(path: &PathBuf) -> anyhow::Result<Value> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
@@ -46,53 +33,15 @@ fn load(path: &PathBuf) -> anyhow::Result<Value> {
     Ok(json)
 }
 
-fn key(row: &Value) -> String {
-    ["predictor", "family", "regulation", "horizon"]
-        .map(|k| row[k].as_str().unwrap_or("?").to_owned())
-        .join(" / ")
-}
-
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    anyhow::ensure!(
+        args.tolerance.is_finite() && args.tolerance >= 0.0,
+        "--tolerance must be a non-negative number, got {}",
+        args.tolerance
+    );
     let report = load(&args.report)?;
     let baseline = load(&args.baseline)?;
-    let rows: Vec<&Value> = report["results"]
-        .as_array()
-        .map(|v| v.iter().collect())
-        .unwrap_or_default();
-    let mut regressions = Vec::new();
-    let mut compared = 0;
-    for base in baseline["results"].as_array().into_iter().flatten() {
-        let k = key(base);
-        let Some(now) = rows.iter().find(|r| key(r) == k) else {
-            regressions.push(format!("{k}: row missing from the report"));
-            continue;
-        };
-        for (metric, b) in base["metrics"].as_object().into_iter().flatten() {
-            let Some((higher_better, rate)) = direction(metric) else {
-                continue;
-            };
-            let (Some(bv), Some(nv)) = (
-                b["value"].as_f64(),
-                now["metrics"][metric]["value"].as_f64(),
-            ) else {
-                continue;
-            };
-            compared += 1;
-            let allowed = if rate {
-                args.tolerance
-            } else {
-                args.tolerance * bv.abs().max(1e-9)
-            };
-            let worse = if higher_better { bv - nv } else { nv - bv };
-            if worse > allowed {
-                regressions.push(format!(
-                    "{k}: {metric} {bv:.4} → {nv:.4} ({}{:.4}, tolerance {allowed:.4})",
-                    if higher_better { "−" } else { "+" },
-                    worse
-                ));
-            }
-        }
-    }
+    let (compared, regressions) = bench::gate::regressions(&report, &baseline, args.tolerance);
     if regressions.is_empty() {
         println!(
             "ok: {compared} metrics within tolerance of {}",

@@ -66,7 +66,7 @@ fn checks() -> Vec<Check> {
 
 /// burn's CPU backend, proven by loading the shipped model and predicting once.
 fn model_backend() -> Result<String, String> {
-    let dir = std::path::Path::new(super::score::SHIPPED_MODEL);
+    let dir = std::path::Path::new(crate::predictors::SHIPPED_MODEL);
     let device = burn::prelude::Device::flex();
     let trained = sgn::training::load(dir, &device).map_err(|e| {
         format!(
@@ -82,7 +82,7 @@ fn model_backend() -> Result<String, String> {
     };
     let p = sgn::Predictor::predict(&predictor, std::slice::from_ref(&graph));
     let sum: f64 = p.first().map_or(0.0, |p| p.probs.iter().sum());
-    let mlp3_dir = std::path::Path::new(super::score::SHIPPED_MLP3);
+    let mlp3_dir = std::path::Path::new(crate::predictors::SHIPPED_MLP3);
     let mlp3 = sgn::training::load_mlp3(mlp3_dir, &device).map_err(|e| {
         format!(
             "{e} — fix: restore models/mlp3-roundabout (git checkout) or retrain it (see its README)"

@@ -1,0 +1,162 @@
+//! The CI gate: a report's metrics against a golden baseline (`diabench check`). Pure:
+//! it reads two parsed report.json values.
+
+use serde_json::Value;
+
+use crate::metric::{Direction, Metric};
+
+fn key(row: &Value) -> String {
+    ["predictor", "family", "regulation", "horizon"]
+        .map(|k| row[k].as_str().unwrap_or("?").to_owned())
+        .join(" / ")
+}
+
+/// What a report's value of a metric is, where the baseline has a number.
+enum Found {
+    Value(f64),
+    /// Missing, null (serde writes NaN as null) or not a number: a regression too.
+    Broken(&'static str),
+}
+
+fn found(now: &Value, metric: &str) -> Found {
+    match now["metrics"].get(metric).map(|m| &m["value"]) {
+        None => Found::Broken("missing from the report"),
+        Some(Value::Null) => Found::Broken("null in the report (not computed: NaN)"),
+        Some(v) => v.as_f64().filter(|x| x.is_finite()).map_or(
+            Found::Broken("not a finite number in the report"),
+            Found::Value,
+        ),
+    }
+}
+
+/// Every gated metric of every baseline row against the report: (metrics compared, the
+/// regressions). A row or metric the report lacks, or a value it cannot give, fails.
+pub fn regressions(report: &Value, baseline: &Value, tolerance: f64) -> (usize, Vec<String>) {
+    let rows: Vec<&Value> = report["results"]
+        .as_array()
+        .map(|v| v.iter().collect())
+        .unwrap_or_default();
+    let mut out = Vec::new();
+    let mut compared = 0;
+    for base in baseline["results"].as_array().into_iter().flatten() {
+        let k = key(base);
+        let Some(now) = rows.iter().find(|r| key(r) == k) else {
+            out.push(format!("{k}: row missing from the report"));
+            continue;
+        };
+        for (name, b) in base["metrics"].as_object().into_iter().flatten() {
+            let Some(metric) = Metric::from_name(name) else {
+                out.push(format!("{k}: the baseline's metric `{name}` is unknown"));
+                continue;
+            };
+            // Nothing to hold the report to where the baseline had no number.
+            let Some(bv) = b["value"].as_f64().filter(|v| v.is_finite()) else {
+                continue;
+            };
+            if !metric.is_gated() {
+                continue;
+            }
+            compared += 1;
+            let nv = match found(now, name) {
+                Found::Value(v) => v,
+                Found::Broken(why) => {
+                    out.push(format!("{k}: {name} {bv:.4} in the baseline, {why}"));
+                    continue;
+                }
+            };
+            let allowed = if metric.is_rate() {
+                tolerance
+            } else {
+                tolerance * bv.abs().max(1e-9)
+            };
+            let higher_better = metric.direction() == Direction::HigherIsBetter;
+            let worse = if higher_better { bv - nv } else { nv - bv };
+            if worse > allowed {
+                out.push(format!(
+                    "{k}: {name} {bv:.4} → {nv:.4} ({}{:.4}, tolerance {allowed:.4})",
+                    if higher_better { "−" } else { "+" },
+                    worse
+                ));
+            }
+        }
+    }
+    (compared, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn report(metrics: Value) -> Value {
+        json!({"results": [{
+            "predictor": "sgn", "family": "t", "regulation": "all", "horizon": "all",
+            "metrics": metrics,
+        }]})
+    }
+
+    fn baseline() -> Value {
+        report(json!({
+            "accuracy": {"value": 0.8, "ci": [0.7, 0.9]},
+            "nll_class": {"value": 0.5, "ci": [0.4, 0.6]},
+            "std_t": {"value": 1.0, "ci": [0.9, 1.1]},
+        }))
+    }
+
+    fn check(now: Value) -> (usize, Vec<String>) {
+        regressions(&report(now), &baseline(), 0.02)
+    }
+
+    #[test]
+    fn equal_and_within_tolerance_pass() {
+        let (n, r) = check(json!({
+            "accuracy": {"value": 0.79, "ci": [0.7, 0.9]},
+            "nll_class": {"value": 0.505, "ci": [0.4, 0.6]},
+            "std_t": {"value": 9.0, "ci": [0.9, 1.1]},
+        }));
+        assert_eq!((n, r.len()), (2, 0), "{r:?}");
+    }
+
+    #[test]
+    fn a_worse_metric_fails_naming_it() {
+        let (_, r) = check(json!({
+            "accuracy": {"value": 0.7, "ci": [0.6, 0.8]},
+            "nll_class": {"value": 0.5, "ci": [0.4, 0.6]},
+        }));
+        assert_eq!(r.len(), 1, "{r:?}");
+        assert!(r[0].contains("accuracy 0.8000 → 0.7000"), "{r:?}");
+    }
+
+    #[test]
+    fn a_missing_null_or_non_numeric_metric_fails() {
+        for (value, why) in [
+            (None, "missing"),
+            (Some(Value::Null), "null"),
+            (Some(json!("0.8")), "not a finite number"),
+        ] {
+            let mut metrics = json!({"nll_class": {"value": 0.5, "ci": [0.4, 0.6]}});
+            if let Some(v) = value {
+                metrics["accuracy"] = json!({"value": v, "ci": [0.7, 0.9]});
+            }
+            let (_, r) = check(metrics);
+            assert_eq!(r.len(), 1, "{why}: {r:?}");
+            assert!(r[0].contains("accuracy") && r[0].contains(why), "{r:?}");
+        }
+    }
+
+    #[test]
+    fn a_missing_row_fails() {
+        let (_, r) = regressions(&json!({"results": []}), &baseline(), 0.02);
+        assert_eq!(r, ["sgn / t / all / all: row missing from the report"]);
+    }
+
+    #[test]
+    fn an_unknown_baseline_metric_fails() {
+        let base = report(json!({"acuracy": {"value": 0.8, "ci": [0.7, 0.9]}}));
+        let (_, r) = regressions(&baseline(), &base, 0.02);
+        assert!(
+            r.len() == 1 && r[0].contains("`acuracy` is unknown"),
+            "{r:?}"
+        );
+    }
+}

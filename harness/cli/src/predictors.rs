@@ -1,0 +1,256 @@
+//! `--predictors` lists, parsed in one place: what each entry names, how it is labelled
+//! in reports, how it is written back for a worker, and how it is loaded.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use sgn::Predictor;
+use sgn::baselines::{ConstantVelocity, NearestGap};
+
+/// The zero-shot model shipped in the repository (models/sgn-roundabout).
+pub const SHIPPED_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/sgn-roundabout");
+
+/// The `mlp3` baseline shipped beside it, trained on the same samples (models/mlp3-roundabout).
+pub const SHIPPED_MLP3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/mlp3-roundabout");
+
+/// What a predictor entry runs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Kind {
+    /// SGN or an ablation (`sgn`, `sgn-nc`, `sgn-ua`) from a model directory; `None`:
+    /// the shipped model.
+    Sgn {
+        variant: &'static str,
+        dir: Option<PathBuf>,
+    },
+    /// The fixed-input MLP baseline; `None`: the shipped one.
+    Mlp3 {
+        dir: Option<PathBuf>,
+    },
+    ConstantVelocity,
+    Nearest,
+}
+
+/// One entry of a `--predictors` list: `[LABEL=]KIND[:MODEL_DIR]`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PredictorSpec {
+    pub label: Option<String>,
+    pub kind: Kind,
+}
+
+pub const HELP: &str = "sgn, mlp3, cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR; LABEL=sgn:MODEL_DIR renames a model";
+
+impl PredictorSpec {
+    /// Parses one entry.
+    pub fn parse(entry: &str) -> anyhow::Result<Self> {
+        let entry = entry.trim();
+        let (label, spec) = match entry.split_once('=') {
+            Some((label, spec)) => (Some(label.trim()), spec.trim()),
+            None => (None, entry),
+        };
+        if let Some(label) = label {
+            anyhow::ensure!(
+                !label.is_empty()
+                    && label
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || "-_".contains(c)),
+                "predictor label `{label}` must be letters, digits, `-` or `_`"
+            );
+        }
+        let dir = |d: &str| -> anyhow::Result<PathBuf> {
+            anyhow::ensure!(
+                !d.is_empty(),
+                "predictor `{entry}`: the model directory is empty"
+            );
+            Ok(PathBuf::from(d))
+        };
+        let kind = match spec.split_once(':') {
+            None => match spec {
+                "sgn" => Kind::Sgn {
+                    variant: "sgn",
+                    dir: None,
+                },
+                "mlp3" => Kind::Mlp3 { dir: None },
+                "cv" if label.is_none() => Kind::ConstantVelocity,
+                "nearest" if label.is_none() => Kind::Nearest,
+                _ => anyhow::bail!("unknown predictor `{entry}` ({HELP})"),
+            },
+            Some(("sgn", d)) => Kind::Sgn {
+                variant: "sgn",
+                dir: Some(dir(d)?),
+            },
+            Some(("sgn-nc", d)) => Kind::Sgn {
+                variant: "sgn-nc",
+                dir: Some(dir(d)?),
+            },
+            Some(("sgn-ua", d)) => Kind::Sgn {
+                variant: "sgn-ua",
+                dir: Some(dir(d)?),
+            },
+            Some(("mlp3", d)) => Kind::Mlp3 { dir: Some(dir(d)?) },
+            _ => anyhow::bail!("unknown predictor `{entry}` ({HELP})"),
+        };
+        Ok(Self {
+            label: label.map(str::to_owned),
+            kind,
+        })
+    }
+
+    /// Parses a comma-separated list (at least one entry; labels unique).
+    pub fn parse_list(list: &str) -> anyhow::Result<Vec<Self>> {
+        let specs: Vec<Self> = list
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(Self::parse)
+            .collect::<anyhow::Result<_>>()?;
+        anyhow::ensure!(!specs.is_empty(), "no predictors given");
+        let mut names: Vec<&str> = specs.iter().map(Self::name).collect();
+        names.sort_unstable();
+        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+            anyhow::bail!("predictor `{}` is listed twice (give one a LABEL=)", w[0]);
+        }
+        Ok(specs)
+    }
+
+    /// The predictor's name in reports.
+    pub fn name(&self) -> &str {
+        if let Some(label) = &self.label {
+            return label;
+        }
+        match &self.kind {
+            Kind::Sgn { variant, .. } => variant,
+            Kind::Mlp3 { .. } => "mlp3",
+            Kind::ConstantVelocity => "cv",
+            Kind::Nearest => "nearest",
+        }
+    }
+
+    /// This entry with its model directory set, when it names none (the shipped one).
+    pub fn with_default_dir(mut self, model: &Path) -> Self {
+        match &mut self.kind {
+            Kind::Sgn { dir, .. } | Kind::Mlp3 { dir } if dir.is_none() => {
+                *dir = Some(model.to_path_buf());
+            }
+            _ => {}
+        }
+        self
+    }
+
+    /// Loads the predictor.
+    pub fn load(&self) -> anyhow::Result<Box<dyn Predictor>> {
+        let device = crate::commands::model_device()?;
+        Ok(match &self.kind {
+            Kind::ConstantVelocity => Box::new(ConstantVelocity),
+            Kind::Nearest => Box::new(NearestGap),
+            Kind::Sgn { variant, dir } => {
+                let dir = dir.clone().unwrap_or_else(|| PathBuf::from(SHIPPED_MODEL));
+                let trained = sgn::training::load(&dir, &device)
+                    .with_context(|| format!("predictor {variant}: cannot load the model"))?;
+                Box::new(sgn::SgnPredictor::new(self.name(), trained))
+            }
+            Kind::Mlp3 { dir } => {
+                let dir = dir.clone().unwrap_or_else(|| PathBuf::from(SHIPPED_MLP3));
+                let trained = sgn::training::load_mlp3(&dir, &device)
+                    .context("predictor mlp3: cannot load the model")?;
+                Box::new(sgn::mlp3::Mlp3Predictor::new(self.name(), &trained))
+            }
+        })
+    }
+}
+
+/// The entry as a `--predictors` item (what `bench` hands its workers).
+impl fmt::Display for PredictorSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(label) = &self.label {
+            write!(f, "{label}=")?;
+        }
+        match &self.kind {
+            Kind::Sgn { variant, dir: None } => write!(f, "{variant}"),
+            Kind::Sgn {
+                variant,
+                dir: Some(d),
+            } => write!(f, "{variant}:{}", d.display()),
+            Kind::Mlp3 { dir: None } => write!(f, "mlp3"),
+            Kind::Mlp3 { dir: Some(d) } => write!(f, "mlp3:{}", d.display()),
+            Kind::ConstantVelocity => write!(f, "cv"),
+            Kind::Nearest => write!(f, "nearest"),
+        }
+    }
+}
+
+/// Loads every predictor of a list (an unknown name or a missing model fails here,
+/// before any scene runs).
+pub fn load_all(specs: &[PredictorSpec]) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
+    specs.iter().map(PredictorSpec::load).collect()
+}
+
+/// Parses and loads a `--predictors` list.
+pub fn load_list(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
+    load_all(&PredictorSpec::parse_list(list)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn entries_parse_and_print_back() {
+        for entry in [
+            "sgn",
+            "mlp3",
+            "cv",
+            "nearest",
+            "sgn:/m",
+            "sgn-nc:/m",
+            "x=sgn:/m",
+            "mlp3:/d",
+        ] {
+            let spec = PredictorSpec::parse(entry).expect(entry);
+            assert_eq!(spec.to_string(), entry);
+        }
+    }
+
+    #[test]
+    fn a_model_directory_keeps_the_name_sgn() {
+        let spec = PredictorSpec::parse("sgn:/some/dir").expect("parse");
+        assert_eq!(spec.name(), "sgn");
+        assert_eq!(
+            PredictorSpec::parse("in=sgn:/d").expect("parse").name(),
+            "in"
+        );
+    }
+
+    #[test]
+    fn bad_entries_are_refused_with_the_list_of_names() {
+        for entry in ["sgm", "cv:/x", "sgn:", "bad label=sgn:/d", "x=cv"] {
+            let e = PredictorSpec::parse(entry).expect_err(entry).to_string();
+            assert!(
+                e.contains(entry.split('=').next().unwrap_or(entry)) || e.contains("label"),
+                "{e}"
+            );
+        }
+        let e = PredictorSpec::parse_list("sgn,sgn:/x")
+            .expect_err("twice")
+            .to_string();
+        assert!(e.contains("twice"), "{e}");
+        assert!(PredictorSpec::parse_list(" , ").is_err());
+    }
+
+    #[test]
+    fn the_default_dir_fills_only_a_bare_model() {
+        let d = Path::new("/trained");
+        let bare = PredictorSpec::parse("sgn")
+            .expect("parse")
+            .with_default_dir(d);
+        assert_eq!(bare.to_string(), "sgn:/trained");
+        let own = PredictorSpec::parse("sgn:/mine")
+            .expect("parse")
+            .with_default_dir(d);
+        assert_eq!(own.to_string(), "sgn:/mine");
+        let cv = PredictorSpec::parse("cv")
+            .expect("parse")
+            .with_default_dir(d);
+        assert_eq!(cv.to_string(), "cv");
+    }
+}
