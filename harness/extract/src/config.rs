@@ -31,3 +31,14 @@ impl Default for ExtractConfig {
         }
     }
 }
+
+impl ExtractConfig {
+    /// The longest a frame can wait for its label, s: it stays buffered at most `t_max`
+    /// for its event, and a crossing or merge event waits at most `t_max` more for the
+    /// first vehicle after the ego from another path (its label's fallback); one second
+    /// of margin covers the step on which either wait ends. Whoever stores per-frame
+    /// data until the label arrives (the in-loop scorer) may drop it after this.
+    pub fn labelling_delay(&self) -> f64 {
+        2.0 * self.t_max + 1.0
+    }
+}

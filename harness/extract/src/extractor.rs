@@ -62,6 +62,17 @@ impl Frame {
     pub fn is_interactive(&self) -> bool {
         self.dias.len() >= 2
     }
+
+    /// The graph's features as a predictor reads them and sample files store them:
+    /// node-major, then history (oldest first), then the Table I features, as f32.
+    pub fn features_f32(&self) -> Vec<f32> {
+        self.history
+            .iter()
+            .flatten()
+            .flatten()
+            .map(|&x| x as f32)
+            .collect()
+    }
 }
 
 /// Why a frame got no label.

@@ -21,6 +21,7 @@
 pub mod config;
 pub mod dia;
 mod extractor;
+pub mod fixtures;
 pub mod index;
 pub mod labels;
 #[cfg(test)]

@@ -34,4 +34,22 @@ pub trait Simulation {
 
     /// Whether vehicles are still running or waiting to depart (SUMO's "min expected number").
     fn has_pending_vehicles(&self) -> bool;
+
+    /// The state after the last step (empty before the first).
+    fn snapshot(&self) -> &StepSnapshot;
+
+    /// Wall time of the last step, split into stepping and reading the state (zero for a
+    /// simulation that does not measure it).
+    fn last_step_timing(&self) -> StepTiming {
+        StepTiming::default()
+    }
+}
+
+/// Wall time of one step, split as the benchmark reports it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StepTiming {
+    /// Advancing the simulation alone, ns.
+    pub sim_step_ns: u64,
+    /// Reading and converting the state, ns.
+    pub read_ns: u64,
 }

@@ -90,6 +90,14 @@ impl Simulation for RecordedTrace {
     fn has_pending_vehicles(&self) -> bool {
         self.next < self.steps.len()
     }
+
+    fn snapshot(&self) -> &StepSnapshot {
+        static EMPTY: std::sync::OnceLock<StepSnapshot> = std::sync::OnceLock::new();
+        self.next
+            .checked_sub(1)
+            .and_then(|k| self.steps.get(k))
+            .unwrap_or_else(|| EMPTY.get_or_init(StepSnapshot::default))
+    }
 }
 
 #[cfg(test)]

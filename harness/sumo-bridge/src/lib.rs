@@ -16,7 +16,8 @@ mod session;
 pub use error::BridgeError;
 pub use options::{SimInput, StartOptions};
 pub use python::{PythonInfo, python_info};
-pub use session::{StepTiming, SumoSession};
+pub use session::SumoSession;
+pub use sim_api::StepTiming;
 
 /// The bridge's Python source, for the plain-Python benchmark baseline.
 pub const BRIDGE_PY: &str = include_str!("../python/diabench_bridge.py");

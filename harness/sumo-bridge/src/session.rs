@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyModule, PyTuple};
 use sim_api::{
     DepartedVehicle, JunctionFoe, LaneId, LaneLink, NextSignal, SignalState, SimQueries,
-    Simulation, StepSnapshot, VehicleId, VehicleState,
+    Simulation, StepSnapshot, StepTiming, VehicleId, VehicleState,
 };
 
 use crate::python::{bridge_module, describe};
@@ -16,15 +16,6 @@ use crate::{BridgeError, StartOptions};
 /// Set while a session exists: libsumo silently *replaces* a running simulation on a
 /// second start (notes §3), so the bridge refuses instead.
 static SESSION_ACTIVE: AtomicBool = AtomicBool::new(false);
-
-/// Wall time of the last step, split as the benchmark reports it.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct StepTiming {
-    /// `simulationStep()` alone, ns.
-    pub sumo_step_ns: u64,
-    /// Reading and converting the state, ns.
-    pub read_ns: u64,
-}
 
 #[derive(Debug)]
 enum Health {
@@ -238,7 +229,7 @@ impl SumoSession {
             self.pending = fill_snapshot(&state, &mut self.snapshot)?;
             let t2 = Instant::now();
             self.timing = StepTiming {
-                sumo_step_ns: nanos(t1 - t0),
+                sim_step_ns: nanos(t1 - t0),
                 read_ns: nanos(t2 - t1),
             };
             Ok(())
@@ -302,6 +293,14 @@ impl Simulation for SumoSession {
 
     fn has_pending_vehicles(&self) -> bool {
         self.pending
+    }
+
+    fn snapshot(&self) -> &StepSnapshot {
+        &self.snapshot
+    }
+
+    fn last_step_timing(&self) -> StepTiming {
+        self.timing
     }
 }
 

@@ -116,7 +116,7 @@ fn rust_window(options: &StartOptions, args: &Args) -> anyhow::Result<Window> {
     for _ in 0..args.steps {
         let vehicles = session.step()?.vehicles.len() as u64;
         let timing = session.last_timing();
-        window.step_s += timing.sumo_step_ns as f64 * 1e-9;
+        window.step_s += timing.sim_step_ns as f64 * 1e-9;
         window.read_s += timing.read_ns as f64 * 1e-9;
         window.vehicle_steps += vehicles;
     }

@@ -108,13 +108,7 @@ pub fn to_sample(lf: &LabelledFrame, scene: u32, run: u32) -> Sample {
             lf.label.y_s2 as f32,
             lf.label.y_t as f32,
         ],
-        features: f
-            .history
-            .iter()
-            .flatten()
-            .flatten()
-            .map(|&x| x as f32)
-            .collect(),
+        features: f.features_f32(),
         mask: f
             .history_mask
             .iter()

@@ -1,0 +1,362 @@
+//! Asks every predictor about every frame of a step, stores the answers, and scores them
+//! when the frames' labels arrive (DESIGN.md, "Benchmark protocol").
+
+use std::collections::{BTreeMap, HashMap};
+use std::time::Instant;
+
+use bench::metrics::{AttentionMap, ExampleEvent};
+use bench::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
+use extract::{Extractor, LabelledFrame, StepOutput};
+use predict_api::{Graph, Prediction, Predictor};
+
+use crate::graph::graph_of;
+use crate::store::PredictionStore;
+
+/// Example events kept per scene for the plots.
+const EXAMPLES_PER_SCENE: usize = 1;
+
+/// An event: (ego, event time bits).
+type EventKey = (u32, u64);
+/// A labelled frame of an event: (index in the step's labels, predictor, frame time).
+type EventFrame = (usize, usize, f64);
+
+/// One scene's scoring, step by step.
+pub struct Scorer<'p> {
+    predictors: &'p [Box<dyn Predictor>],
+    names: Vec<String>,
+    regulation: String,
+    labelling_delay: f64,
+    store: PredictionStore,
+    cells: HashMap<Cell, Sums>,
+    events: u64,
+    frames_scored: u64,
+    /// Building graphs, predicting and storing, s.
+    predict_s: f64,
+    /// Each predictor's own `predict` calls, s.
+    predictor_s: Vec<f64>,
+    examples: Vec<ExampleEvent>,
+}
+
+impl std::fmt::Debug for Scorer<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Scorer")
+            .field("predictors", &self.names)
+            .field("frames_scored", &self.frames_scored)
+            .finish_non_exhaustive()
+    }
+}
+
+/// What a scene's scoring produced, before the report's metadata is attached.
+#[derive(Debug, Clone)]
+pub struct Scored {
+    pub cells: Vec<(Cell, Sums)>,
+    pub events: u64,
+    /// Labelled frames scored (each once, for every predictor).
+    pub frames: u64,
+    /// Frames whose predictions were stored.
+    pub frames_predicted: u64,
+    pub predict_s: f64,
+    /// (predictor name, its own `predict` seconds).
+    pub predictor_s: Vec<(String, f64)>,
+    pub examples: Vec<ExampleEvent>,
+}
+
+impl<'p> Scorer<'p> {
+    /// `labelling_delay`: how long a stored prediction may wait for its label (the
+    /// extractor's [`extract::ExtractConfig::labelling_delay`]).
+    pub fn new(
+        predictors: &'p [Box<dyn Predictor>],
+        regulation: &str,
+        labelling_delay: f64,
+    ) -> Self {
+        Self {
+            predictors,
+            names: predictors.iter().map(|p| p.name().to_owned()).collect(),
+            regulation: regulation.to_owned(),
+            labelling_delay,
+            store: PredictionStore::default(),
+            cells: HashMap::new(),
+            events: 0,
+            frames_scored: 0,
+            predict_s: 0.0,
+            predictor_s: vec![0.0; predictors.len()],
+            examples: Vec::new(),
+        }
+    }
+
+    /// The store (for tests and diagnostics).
+    pub fn store(&self) -> &PredictionStore {
+        &self.store
+    }
+
+    /// One step: predict this step's frames, then score the frames this step labelled.
+    pub fn on_step(&mut self, ex: &Extractor, out: &StepOutput) -> anyhow::Result<()> {
+        let t0 = Instant::now();
+        self.predict(out);
+        self.predict_s += t0.elapsed().as_secs_f64();
+        self.events += out.events.len() as u64;
+        let by_event = self.score_labelled(out)?;
+        self.keep_example(ex, out, &by_event);
+        self.add_events(out, &by_event);
+        // Nothing taken before this can still be labelled.
+        if let Some(first) = out.frames.first() {
+            self.store.prune_before(first.time - self.labelling_delay);
+        }
+        Ok(())
+    }
+
+    /// Every predictor, once per step, on all of the step's frames as one batch.
+    fn predict(&mut self, out: &StepOutput) {
+        if out.frames.is_empty() {
+            return;
+        }
+        let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
+        let mut per_predictor: Vec<std::vec::IntoIter<Prediction>> = self
+            .predictors
+            .iter()
+            .zip(self.predictor_s.iter_mut())
+            .map(|(p, seconds)| {
+                let t = Instant::now();
+                let predictions = p.predict(&graphs);
+                *seconds += t.elapsed().as_secs_f64();
+                predictions.into_iter()
+            })
+            .collect();
+        let per_frame: Vec<Vec<Prediction>> = out
+            .frames
+            .iter()
+            .map(|_| {
+                per_predictor
+                    .iter_mut()
+                    .filter_map(Iterator::next)
+                    .collect()
+            })
+            .collect();
+        self.store.insert_step(&out.frames, per_frame);
+    }
+
+    /// Scores each labelled frame against its stored predictions; groups them by event.
+    fn score_labelled(
+        &mut self,
+        out: &StepOutput,
+    ) -> anyhow::Result<Vec<(EventKey, Vec<EventFrame>)>> {
+        let mut by_event: Vec<(EventKey, Vec<EventFrame>)> = Vec::new();
+        for (i, lf) in out.labelled.iter().enumerate() {
+            let Some(preds) = self.store.get(&lf.frame) else {
+                anyhow::bail!(
+                    "internal error: vehicle {}'s frame at {:.1} s was labelled without a stored prediction",
+                    lf.frame.vehicle,
+                    lf.frame.time
+                );
+            };
+            self.frames_scored += 1;
+            let y = [lf.label.y_s1, lf.label.y_s2, lf.label.y_t];
+            for (p, pred) in preds.iter().enumerate() {
+                let score = FrameScore::of(&FrameInput {
+                    probs: &pred.probs,
+                    mixture: pred.mixtures.get(lf.label.class).map_or(&[], Vec::as_slice),
+                    class: lf.label.class,
+                    y,
+                });
+                let cell = Cell {
+                    predictor: self.names[p].clone(),
+                    regulation: self.regulation.clone(),
+                    horizon: horizon_bin(lf.label.y_t).to_owned(),
+                    interactive: lf.frame.is_interactive(),
+                };
+                self.cells.entry(cell).or_default().add(&score);
+                let key = (lf.frame.vehicle, lf.label.event_time.to_bits());
+                match by_event.iter_mut().find(|(k, _)| *k == key) {
+                    Some((_, list)) => list.push((i, p, lf.frame.time)),
+                    None => by_event.push((key, vec![(i, p, lf.frame.time)])),
+                }
+            }
+        }
+        Ok(by_event)
+    }
+
+    /// Keeps the scene's first event worth plotting, as the first predictor saw it.
+    fn keep_example(
+        &mut self,
+        ex: &Extractor,
+        out: &StepOutput,
+        by_event: &[(EventKey, Vec<EventFrame>)],
+    ) {
+        if self.examples.len() >= EXAMPLES_PER_SCENE {
+            return;
+        }
+        for ((_, event_bits), list) in by_event {
+            let frames: Vec<&LabelledFrame> = list
+                .iter()
+                .filter(|(_, q, _)| *q == 0)
+                .map(|&(i, _, _)| &out.labelled[i])
+                .collect();
+            if let Some(example) = example_event(
+                ex,
+                &frames,
+                &self.store,
+                self.predictors.first().map(AsRef::as_ref),
+                f64::from_bits(*event_bits),
+            ) {
+                self.examples.push(example);
+                break;
+            }
+        }
+    }
+
+    /// Anticipation time and flips per event and predictor (the `event` horizon cells).
+    fn add_events(&mut self, out: &StepOutput, by_event: &[(EventKey, Vec<EventFrame>)]) {
+        for ((_, event_bits), list) in by_event {
+            for (p, name) in self.names.iter().enumerate() {
+                let mut seq: Vec<(bool, String, f64, bool)> = list
+                    .iter()
+                    .filter(|(_, q, _)| *q == p)
+                    .filter_map(|&(i, _, t)| {
+                        let lf = &out.labelled[i];
+                        let pred = self.store.get(&lf.frame)?.get(p)?;
+                        let top = (0..pred.probs.len())
+                            .max_by(|&a, &b| {
+                                pred.probs[a].total_cmp(&pred.probs[b]).then(b.cmp(&a))
+                            })
+                            .unwrap_or(0);
+                        Some((
+                            top == lf.label.class,
+                            format!("{:?}", lf.frame.dias.get(top)?.key),
+                            t,
+                            lf.frame.is_interactive(),
+                        ))
+                    })
+                    .collect();
+                seq.sort_by(|a, b| a.2.total_cmp(&b.2));
+                if let Some(first) = seq.first() {
+                    let cell = Cell {
+                        predictor: name.clone(),
+                        regulation: self.regulation.clone(),
+                        horizon: "event".into(),
+                        interactive: first.3,
+                    };
+                    let frames: Vec<(bool, String, f64)> =
+                        seq.into_iter().map(|(a, b, c, _)| (a, b, c)).collect();
+                    self.cells
+                        .entry(cell)
+                        .or_default()
+                        .add_event(&frames, f64::from_bits(*event_bits));
+                }
+            }
+        }
+    }
+
+    /// The scene's scores, cells in a fixed order.
+    pub fn finish(self) -> Scored {
+        let mut cells: Vec<(Cell, Sums)> = self.cells.into_iter().collect();
+        cells.sort_by(|a, b| a.0.cmp(&b.0));
+        Scored {
+            cells,
+            events: self.events,
+            frames: self.frames_scored,
+            frames_predicted: self.store.stored(),
+            predict_s: self.predict_s,
+            predictor_s: self.names.into_iter().zip(self.predictor_s).collect(),
+            examples: self.examples,
+        }
+    }
+}
+
+impl Scored {
+    /// The run's result file: these scores with the scene's identity, the run's counts
+    /// and the timing table.
+    pub fn into_run_result(
+        self,
+        scene: &str,
+        family: &str,
+        regulation: &str,
+        dropped_frames: u64,
+        counts: &crate::RunCounts,
+        mut timing: BTreeMap<String, f64>,
+    ) -> RunResult {
+        for (name, v) in &self.predictor_s {
+            timing.insert(format!("prediction_s.{name}"), *v);
+        }
+        RunResult {
+            scene: scene.to_owned(),
+            family: family.to_owned(),
+            regulation: regulation.to_owned(),
+            cells: self.cells,
+            events: self.events,
+            frames: self.frames,
+            dropped_frames,
+            collisions: counts.collisions,
+            teleports: counts.teleports,
+            timing,
+            examples: self.examples,
+        }
+    }
+}
+
+/// A DIA's label in plots: its stable id, as in events.jsonl (`p<path>|<front>|<rear>`).
+fn dia_label(ex: &Extractor, dia: &extract::Dia) -> String {
+    extract::labels::dia_id(dia, |v| ex.vehicle_name(v).to_owned())
+}
+
+/// An event worth plotting: at least 2 s of frames, at least three candidate DIAs at
+/// some frame. Holds the first predictor's probabilities per frame and its attention at
+/// one frame at least 1 s before the event.
+fn example_event(
+    ex: &Extractor,
+    frames: &[&LabelledFrame],
+    store: &PredictionStore,
+    predictor: Option<&dyn Predictor>,
+    event_time: f64,
+) -> Option<ExampleEvent> {
+    let predictor = predictor?;
+    let mut frames = frames.to_vec();
+    frames.sort_by(|a, b| a.frame.time.total_cmp(&b.frame.time));
+    let widest = frames.iter().map(|lf| lf.frame.dias.len()).max()?;
+    if frames.len() < 20 || widest < 3 {
+        return None;
+    }
+    let last = frames.last()?;
+    let series = frames
+        .iter()
+        .filter_map(|lf| {
+            let pred = store.get(&lf.frame)?.first()?;
+            let probs = lf
+                .frame
+                .dias
+                .iter()
+                .zip(&pred.probs)
+                .map(|(d, p)| (dia_label(ex, d), *p))
+                .collect();
+            Some((lf.frame.time, probs))
+        })
+        .collect();
+    // Attention a little ahead of the event (≥ 1 s when the event has such frames), at
+    // the frame with the most candidates (the latest of them).
+    let ahead: Vec<&&LabelledFrame> = frames
+        .iter()
+        .filter(|lf| event_time - lf.frame.time >= 1.0)
+        .collect();
+    let pool = if ahead.is_empty() {
+        frames.iter().collect()
+    } else {
+        ahead
+    };
+    let most = pool.iter().map(|lf| lf.frame.dias.len()).max()?;
+    let at = pool.iter().rev().find(|lf| lf.frame.dias.len() == most)?;
+    let attention = predictor
+        .attention(std::slice::from_ref(&graph_of(&at.frame)))
+        .and_then(|mut a| a.pop())
+        .map(|alpha| AttentionMap {
+            time: at.frame.time,
+            labels: at.frame.dias.iter().map(|d| dia_label(ex, d)).collect(),
+            alpha,
+        });
+    Some(ExampleEvent {
+        predictor: predictor.name().to_owned(),
+        vehicle: ex.vehicle_name(last.frame.vehicle).to_owned(),
+        event_time,
+        inserted: dia_label(ex, last.frame.dias.get(last.label.class)?),
+        frames: series,
+        attention,
+    })
+}

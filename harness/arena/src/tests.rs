@@ -1,0 +1,263 @@
+//! The protocol on recorded traces, without SUMO: every labelled frame scored exactly
+//! once, no prediction read before it was stored, pruning after the labelling delay.
+
+use std::sync::Mutex;
+
+use extract::fixtures::{Mover, line, trace};
+use extract::{ExtractConfig, Extractor};
+use predict_api::{Gaussian3, Graph, Prediction, Predictor};
+use scene::fixtures::NetBuilder;
+use scene::{Map, MapConfig};
+use sim_api::StepSnapshot;
+use sim_api::trace::RecordedTrace;
+
+use crate::{Scorer, drive};
+
+/// West→east (major) crossing south→north (minor), as in extract's trace tests.
+fn crossing_map() -> Map {
+    let mut b = NetBuilder::new("priority");
+    b.edge("in_we", &[line((-100.0, -1.6), (-5.0, -1.6))], 13.89)
+        .edge("out_we", &[line((5.0, -1.6), (100.0, -1.6))], 13.89)
+        .edge("in_sn", &[line((1.6, -100.0), (1.6, -5.0))], 13.89)
+        .edge("out_sn", &[line((1.6, 5.0), (1.6, 100.0))], 13.89);
+    let we = b.link(
+        ("in_we", 0),
+        ("out_we", 0),
+        line((-5.0, -1.6), (5.0, -1.6)),
+        "M",
+    );
+    let sn = b.link(
+        ("in_sn", 0),
+        ("out_sn", 0),
+        line((1.6, -5.0), (1.6, 5.0)),
+        "M",
+    );
+    b.conflict(we, sn, Some(sn));
+    Map::build(&b.build(), MapConfig::default())
+}
+
+fn mover(id: &'static str, we: bool, s0: f64, v: f64) -> Mover {
+    let (route, lanes) = if we {
+        (
+            vec!["in_we", "out_we"],
+            vec![("in_we_0", 95.0), (":J_0_0", 10.0), ("out_we_0", 95.0)],
+        )
+    } else {
+        (
+            vec!["in_sn", "out_sn"],
+            vec![("in_sn_0", 95.0), (":J_1_0", 10.0), ("out_sn_0", 95.0)],
+        )
+    };
+    Mover::new(id, route, lanes, s0, v)
+}
+
+/// A scene with several crossings, and one (E first, F very slow) whose label waits for
+/// F's passage up to T_max after E's: its earliest frame is labelled > T_max after it.
+fn busy_trace() -> Vec<StepSnapshot> {
+    trace(
+        &[
+            mover("E", true, 30.0, 10.0),
+            mover("F", false, 40.0, 1.0),
+            mover("G", true, 0.0, 8.0),
+            mover("H", false, 0.0, 6.0),
+        ],
+        25.0,
+        None,
+    )
+}
+
+/// Uniform probabilities; remembers every frame it was asked about.
+#[derive(Default)]
+struct Uniform {
+    asked: Mutex<Vec<Graph>>,
+}
+
+impl Predictor for Uniform {
+    fn name(&self) -> &str {
+        "uniform"
+    }
+
+    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+        if let Ok(mut asked) = self.asked.lock() {
+            asked.extend(graphs.iter().cloned());
+        }
+        graphs
+            .iter()
+            .map(|g| Prediction {
+                probs: vec![1.0 / g.nodes as f64; g.nodes],
+                mixtures: vec![
+                    vec![Gaussian3 {
+                        weight: 1.0,
+                        mean: [1.0; 3],
+                        cov: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                    }];
+                    g.nodes
+                ],
+            })
+            .collect()
+    }
+}
+
+/// The labelled frames an extractor alone writes for the trace: (vehicle, time) each.
+fn labelled_by_extractor(steps: &[StepSnapshot]) -> Vec<(u32, i64)> {
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let mut out = Vec::new();
+    for s in steps {
+        out.extend(
+            ex.step(s)
+                .labelled
+                .iter()
+                .map(|l| crate::frame_key(&l.frame)),
+        );
+    }
+    out.extend(
+        ex.finish()
+            .labelled
+            .iter()
+            .map(|l| crate::frame_key(&l.frame)),
+    );
+    out
+}
+
+fn score(
+    steps: Vec<StepSnapshot>,
+    predictors: &[Box<dyn Predictor>],
+    delay: f64,
+) -> anyhow::Result<(crate::Scored, usize)> {
+    let mut sim = RecordedTrace::new(steps);
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let mut scorer = Scorer::new(predictors, "priority", delay);
+    let mut held_at_most = 0;
+    drive(
+        &mut sim,
+        &mut ex,
+        1e9,
+        |_, _, _| Ok(()),
+        |ex, out| {
+            scorer.on_step(ex, out)?;
+            held_at_most = held_at_most.max(scorer.store().len());
+            Ok(())
+        },
+        |_| {},
+    )?;
+    Ok((scorer.finish(), held_at_most))
+}
+
+#[test]
+fn every_labelled_frame_is_scored_exactly_once_for_every_predictor() {
+    let steps = busy_trace();
+    let expected = labelled_by_extractor(&steps);
+    assert!(expected.len() > 50, "{} labelled frames", expected.len());
+    let predictors: Vec<Box<dyn Predictor>> =
+        vec![Box::new(Uniform::default()), Box::new(Uniform::default())];
+    let config = ExtractConfig::default();
+    let (scored, _) = score(steps, &predictors, config.labelling_delay()).expect("scores");
+    assert_eq!(scored.frames, expected.len() as u64);
+    // Each predictor's frame cells add up to the labelled frames, once each.
+    let per_predictor: u64 = scored
+        .cells
+        .iter()
+        .filter(|(c, _)| c.horizon != "event")
+        .map(|(_, s)| s.frames)
+        .sum();
+    assert_eq!(per_predictor, 2 * expected.len() as u64);
+}
+
+#[test]
+fn a_label_waits_up_to_twice_t_max_and_the_store_keeps_its_prediction_that_long() {
+    let config = ExtractConfig::default();
+    let steps = busy_trace();
+    // The slowest label: E's first frame (0.1 s) is labelled when E's event resolves,
+    // T_max after E passed (7.26 s) with no foe following.
+    let mut ex = Extractor::new(crossing_map(), config);
+    let mut slowest: f64 = 0.0;
+    for s in &steps {
+        for l in ex.step(s).labelled {
+            slowest = slowest.max(s.time - l.frame.time);
+        }
+    }
+    assert!(
+        slowest > config.t_max && slowest <= config.labelling_delay(),
+        "{slowest}"
+    );
+    let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Uniform::default())];
+    assert!(score(steps.clone(), &predictors, config.labelling_delay()).is_ok());
+    // A store that forgot after T_max alone would lose that prediction: the scorer says so.
+    let err = score(steps, &predictors, config.t_max).expect_err("pruned too early");
+    assert!(
+        err.to_string().contains("without a stored prediction"),
+        "{err}"
+    );
+}
+
+#[test]
+fn pruning_bounds_what_the_store_holds() {
+    let config = ExtractConfig::default();
+    let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Uniform::default())];
+    let steps = busy_trace();
+    let (scored, held) = score(steps, &predictors, config.labelling_delay()).expect("scores");
+    // At most one frame per vehicle and step within the delay (4 vehicles, 10 Hz).
+    let bound = 4 * ((config.labelling_delay() + 0.1) * 10.0) as usize;
+    assert!(held <= bound, "held {held} > {bound}");
+    assert!(scored.frames_predicted as usize >= held);
+}
+
+#[test]
+fn a_labelled_frame_never_predicted_is_an_error_not_a_skip() {
+    let steps = busy_trace();
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Uniform::default())];
+    let mut scorer = Scorer::new(&predictors, "priority", 21.0);
+    // Feed the scorer only steps that carry labels: their frames were never predicted.
+    let mut failed = None;
+    for s in &steps {
+        let out = ex.step(s);
+        if !out.labelled.is_empty() {
+            let only_labels = extract::StepOutput {
+                frames: Vec::new(),
+                labelled: out.labelled,
+                events: out.events,
+            };
+            failed = scorer.on_step(&ex, &only_labels).err();
+            break;
+        }
+    }
+    let err = failed.expect("an error");
+    assert!(
+        err.to_string().contains("without a stored prediction"),
+        "{err}"
+    );
+}
+
+/// Delegates to a shared [`Uniform`], so the test can read what it was asked.
+struct Shared(std::sync::Arc<Uniform>);
+
+impl Predictor for Shared {
+    fn name(&self) -> &str {
+        self.0.name()
+    }
+
+    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+        self.0.predict(graphs)
+    }
+}
+
+#[test]
+fn predictors_are_asked_about_every_frame_once_and_before_its_label_exists() {
+    let steps = busy_trace();
+    // Labels always refer to frames of earlier steps: a frame is predicted at its own
+    // step, so its prediction exists before the outcome does.
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let mut frames = 0;
+    for s in &steps {
+        let out = ex.step(s);
+        frames += out.frames.len();
+        assert!(out.labelled.iter().all(|l| l.frame.time < s.time - 1e-9));
+    }
+    let uniform = std::sync::Arc::new(Uniform::default());
+    let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Shared(uniform.clone()))];
+    let (scored, _) = score(steps, &predictors, 21.0).expect("scores");
+    let asked = uniform.asked.lock().map(|a| a.len()).unwrap_or(0);
+    assert_eq!(asked, frames, "each frame asked once");
+    assert_eq!(scored.frames_predicted as usize, frames);
+}
