@@ -6,7 +6,7 @@ VENV := .venv
 VENV_STAMP := $(VENV)/.requirements-installed
 CARGO ?= cargo
 
-.PHONY: build bench test demo lint clean ci-baseline
+.PHONY: build bench test demo lint clean ci-baseline fuzz
 
 build: $(VENV_STAMP)
 	$(CARGO) build --release --locked --bin diabench
@@ -43,6 +43,10 @@ test: build
 ci-baseline: build
 	./target/release/diabench bench --suite scenarios/suites/ci.toml --out target/ci-suite --jobs 2
 	cp target/ci-suite/report.json scenarios/suites/ci.baseline.json
+
+# The parser fuzzer at 10⁶ inputs per parser (make test runs 10⁵ of each).
+fuzz:
+	$(CARGO) run --release --locked -p fuzz --bin diabench-fuzz -- --cases 1000000
 
 lint: $(VENV_STAMP)
 	$(CARGO) fmt --all -- --check

@@ -12,7 +12,7 @@
 //! ```
 //! `run` groups samples of one scenario run: validation splits by run, never by frame.
 
-use std::io::{BufReader, BufWriter, Read, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -121,83 +121,148 @@ pub fn write(path: &Path, header: &SampleHeader, samples: &[Sample]) -> Result<(
 
 /// Reads a whole file.
 pub fn read(path: &Path) -> Result<(SampleHeader, Vec<Sample>), SampleError> {
-    let file = std::fs::File::open(path).map_err(io(path))?;
-    let mut r = BufReader::new(file);
-    let bad = |message: String| SampleError::Format {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    parse(&bytes).map_err(|(offset, message)| SampleError::Format {
         path: path.to_path_buf(),
-        message,
-    };
-    let mut magic = [0u8; 6];
-    r.read_exact(&mut magic)
-        .map_err(|_| bad("too short to be a sample file".into()))?;
-    if &magic != MAGIC {
-        return Err(bad("not a diabench sample file (bad magic)".into()));
-    }
-    let len = read_u32(&mut r).map_err(|_| bad("truncated header".into()))? as usize;
-    let mut json = vec![0u8; len];
-    r.read_exact(&mut json)
-        .map_err(|_| bad("truncated header".into()))?;
-    let header: SampleHeader =
-        serde_json::from_slice(&json).map_err(|e| bad(format!("bad header: {e}")))?;
-    let per_node = header.history * header.feature_names.len();
-    let mut samples = Vec::with_capacity(usize::try_from(header.count).unwrap_or(0).min(1 << 24));
-    for i in 0..header.count {
-        let truncated = |_| bad(format!("truncated at sample {i} of {}", header.count));
-        let scene = read_u32(&mut r).map_err(truncated)?;
-        let run = read_u32(&mut r).map_err(truncated)?;
-        let time = f32::from_bits(read_u32(&mut r).map_err(truncated)?);
-        let nodes = read_u16(&mut r).map_err(truncated)?;
-        let mut two = [0u8; 2];
-        r.read_exact(&mut two).map_err(truncated)?;
-        let class = read_u16(&mut r).map_err(truncated)?;
-        let mut y = [0f32; 3];
-        for v in &mut y {
-            *v = f32::from_bits(read_u32(&mut r).map_err(truncated)?);
+        message: format!("{message} (at byte {offset})"),
+    })
+}
+
+/// The fixed part of a sample record before its features: scene, run, time, nodes,
+/// interactive, event kind, class, y.
+const RECORD_FIXED: usize = 4 + 4 + 4 + 2 + 1 + 1 + 2 + 3 * 4;
+
+/// A cursor over the file's bytes: every read is checked against what is left, so a
+/// corrupt size can neither overrun the buffer nor ask for an unbounded allocation.
+struct Cursor<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], (usize, String)> {
+        let left = self.bytes.len() - self.at;
+        if n > left {
+            return Err((
+                self.at,
+                format!("truncated: {what} needs {n} bytes, {left} left"),
+            ));
         }
+        let out = &self.bytes[self.at..self.at + n];
+        self.at += n;
+        Ok(out)
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, (usize, String)> {
+        let b = self.take(4, what)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    fn u16(&mut self, what: &str) -> Result<u16, (usize, String)> {
+        let b = self.take(2, what)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+
+    fn f32(&mut self, what: &str) -> Result<f32, (usize, String)> {
+        self.u32(what).map(f32::from_bits)
+    }
+}
+
+/// Parses a sample file's bytes; an error carries the byte offset and what is wrong.
+pub fn parse(bytes: &[u8]) -> Result<(SampleHeader, Vec<Sample>), (usize, String)> {
+    let mut c = Cursor { bytes, at: 0 };
+    if c.take(MAGIC.len(), "the magic").ok() != Some(MAGIC.as_slice()) {
+        return Err((0, "not a diabench sample file (bad magic)".into()));
+    }
+    let len = c.u32("the header length")? as usize;
+    let json = c.take(len, "the header")?;
+    let header: SampleHeader =
+        serde_json::from_slice(json).map_err(|e| (10, format!("bad header: {e}")))?;
+    let per_node = header
+        .history
+        .checked_mul(header.feature_names.len())
+        .filter(|&n| n > 0 && n <= 1 << 16)
+        .ok_or_else(|| {
+            (
+                10,
+                format!(
+                    "bad header: {} history steps × {} features",
+                    header.history,
+                    header.feature_names.len()
+                ),
+            )
+        })?;
+    // Every record holds at least its fixed part: a count the bytes left cannot hold is
+    // corrupt, and it bounds the allocation below.
+    let left = bytes.len() - c.at;
+    let count = usize::try_from(header.count).unwrap_or(usize::MAX);
+    if count > left / RECORD_FIXED {
+        return Err((
+            c.at,
+            format!(
+                "the header counts {} samples, but only {left} bytes follow",
+                header.count
+            ),
+        ));
+    }
+    let mut samples = Vec::with_capacity(count);
+    for i in 0..count {
+        let start = c.at;
+        let what = format!("sample {i} of {count}");
+        let scene = c.u32(&what)?;
+        let run = c.u32(&what)?;
+        let time = c.f32(&what)?;
+        let nodes = c.u16(&what)?;
+        let two = c.take(2, &what)?;
+        let (interactive, event_kind) = (two[0] != 0, two[1]);
+        let class = c.u16(&what)?;
+        let y = [c.f32(&what)?, c.f32(&what)?, c.f32(&what)?];
         let n = usize::from(nodes);
-        let mut raw = vec![0u8; n * per_node * 4];
-        r.read_exact(&mut raw).map_err(truncated)?;
-        let features: Vec<f32> = raw
+        let features: Vec<f32> = c
+            .take(n * per_node * 4, &what)?
             .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
             .collect();
-        let mut mask = vec![0u8; n * header.history];
-        r.read_exact(&mut mask).map_err(truncated)?;
+        let mask = c.take(n * header.history, &what)?.to_vec();
         // A sample needs a DIA to insert into: no nodes is as malformed as a class past them.
         if usize::from(class) >= n
             || features.iter().any(|f| !f.is_finite())
             || y.iter().any(|v| !v.is_finite())
         {
-            return Err(bad(format!(
-                "sample {i}: class out of range or non-finite values"
-            )));
+            return Err((
+                start,
+                format!("sample {i}: class out of range or non-finite values"),
+            ));
+        }
+        if scene as usize >= header.scenes.len().max(1) {
+            return Err((
+                start,
+                format!(
+                    "sample {i}: scene {scene}, but the header lists {}",
+                    header.scenes.len()
+                ),
+            ));
         }
         samples.push(Sample {
             scene,
             run,
             time,
             nodes,
-            interactive: two[0] != 0,
-            event_kind: two[1],
+            interactive,
+            event_kind,
             class,
             y,
             features,
             mask,
         });
     }
+    if c.at != bytes.len() {
+        return Err((
+            c.at,
+            format!("{} bytes after the last sample", bytes.len() - c.at),
+        ));
+    }
     Ok((header, samples))
-}
-
-fn read_u32(r: &mut impl Read) -> std::io::Result<u32> {
-    let mut b = [0u8; 4];
-    r.read_exact(&mut b)?;
-    Ok(u32::from_le_bytes(b))
-}
-
-fn read_u16(r: &mut impl Read) -> std::io::Result<u16> {
-    let mut b = [0u8; 2];
-    r.read_exact(&mut b)?;
-    Ok(u16::from_le_bytes(b))
 }
 
 #[cfg(test)]

@@ -135,11 +135,17 @@ impl Suite {
     /// set's overrides, and derives each set's seed from the suite seed and set name.
     pub fn load(path: &Path) -> Result<Self, GenError> {
         let text = std::fs::read_to_string(path).map_err(|e| GenError::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// [`Suite::load`] of a suite's text; `path` names it in errors and anchors the
+    /// relative spec paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, GenError> {
         let err = |message: String| GenError::Spec {
             path: path.to_path_buf(),
             message,
         };
-        let file: SuiteFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
+        let file: SuiteFile = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mut sets = Vec::new();
         for set in file.set {

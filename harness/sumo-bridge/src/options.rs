@@ -141,62 +141,31 @@ fn config_inputs(cfg: &Path) -> Result<Vec<(String, &'static str)>, BridgeError>
         message,
     };
     let text = std::fs::read_to_string(cfg).map_err(|e| bad(e.to_string()))?;
-    let mut inputs = Vec::new();
-    for (tag, what) in [
-        ("net-file", "the network file named by the configuration"),
-        ("route-files", "a route file named by the configuration"),
-        (
-            "additional-files",
-            "an additional file named by the configuration",
-        ),
-    ] {
-        if let Some(value) = attribute_of(&text, tag) {
-            inputs.extend(
-                value
-                    .split(',')
-                    .map(str::trim)
-                    .filter(|f| !f.is_empty())
-                    .map(|f| (f.to_owned(), what)),
-            );
-        }
-    }
-    // SUMO takes any root element name: netconvert-era files say <configuration>, the
-    // ones shipped with SUMO (tools/game/*.sumocfg) <sumoConfiguration>.
-    if !text.contains("<configuration") && !text.contains("<sumoConfiguration") {
-        return Err(bad(
-            "no <configuration> or <sumoConfiguration> element".into()
-        ));
-    }
+    let config = sumo_net::SumoConfig::parse(&text).map_err(bad)?;
+    let mut inputs: Vec<(String, &'static str)> = Vec::new();
+    inputs.extend(
+        config
+            .net_file
+            .map(|f| (f, "the network file named by the configuration")),
+    );
+    inputs.extend(
+        config
+            .route_files
+            .into_iter()
+            .map(|f| (f, "a route file named by the configuration")),
+    );
+    inputs.extend(
+        config
+            .additional_files
+            .into_iter()
+            .map(|f| (f, "an additional file named by the configuration")),
+    );
     Ok(inputs)
-}
-
-/// The `value` of the first `<tag value="…"/>`: a .sumocfg is flat enough for this.
-fn attribute_of(text: &str, tag: &str) -> Option<String> {
-    let start = text.find(&format!("<{tag} "))?;
-    let rest = &text[start..];
-    let end = rest.find('>')?;
-    let element = &rest[..end];
-    let value_at = element.find("value=")? + "value=".len();
-    let quote = element[value_at..].chars().next()?;
-    let value = &element[value_at + 1..];
-    Some(value[..value.find(quote)?].to_owned())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn config_values_are_found() {
-        let cfg = r#"<configuration><input><net-file value="a.net.xml"/>
-            <route-files value='r1.rou.xml, r2.rou.xml'/></input></configuration>"#;
-        assert_eq!(attribute_of(cfg, "net-file").as_deref(), Some("a.net.xml"));
-        assert_eq!(
-            attribute_of(cfg, "route-files").as_deref(),
-            Some("r1.rou.xml, r2.rou.xml")
-        );
-        assert_eq!(attribute_of(cfg, "additional-files"), None);
-    }
 
     #[test]
     fn sumo_configuration_roots_are_accepted() {

@@ -1,4 +1,5 @@
-//! sumo-net: a pure-Rust reader for SUMO `.net.xml` and `.net.xml.gz` networks.
+//! sumo-net: a pure-Rust reader for SUMO `.net.xml` and `.net.xml.gz` networks (and the
+//! inputs a `.sumocfg` names).
 //!
 //! It keeps what the harness needs for reference paths and regulation: lanes with their
 //! shapes and lengths, internal lanes, connections with their `via` chains and link index
@@ -12,11 +13,13 @@
 //! - **via chain**: the internal lanes a link drives through (`from → via → via … → to`).
 //! - **foes / response**: link i conflicts with / must yield to link j.
 
+mod config;
 mod error;
 mod model;
 mod parse;
 mod summary;
 
+pub use config::SumoConfig;
 pub use error::NetError;
 pub use model::{
     Connection, Edge, EdgeFunction, Junction, Lane, Location, Net, Phase, Point2, Request,

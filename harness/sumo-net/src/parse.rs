@@ -19,19 +19,23 @@ impl Net {
             path: path.to_path_buf(),
             source,
         })?;
-        let bytes = if raw.starts_with(&[0x1f, 0x8b]) {
-            let mut out = Vec::with_capacity(raw.len() * 8);
-            flate2::read::MultiGzDecoder::new(raw.as_slice())
+        Net::from_file_bytes(&raw, path)
+    }
+
+    /// A file's bytes, plain or gzip-compressed (detected by content); `path` names it.
+    pub fn from_file_bytes(raw: &[u8], path: &Path) -> Result<Net, NetError> {
+        if raw.starts_with(&[0x1f, 0x8b]) {
+            let mut out = Vec::with_capacity(raw.len().saturating_mul(8).min(1 << 28));
+            flate2::read::MultiGzDecoder::new(raw)
                 .read_to_end(&mut out)
                 .map_err(|source| NetError::Io {
                     path: path.to_path_buf(),
                     source,
                 })?;
-            out
+            Net::from_bytes(&out, path)
         } else {
-            raw
-        };
-        Net::from_bytes(&bytes, path)
+            Net::from_bytes(raw, path)
+        }
     }
 
     /// Parses network XML held in memory; `origin` names it in errors.

@@ -91,8 +91,30 @@ pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)>
     let mut examples = Vec::new();
     let mut history = 0;
     let mut run_base = 0u32;
+    let mut first: Option<(&PathBuf, Vec<String>, usize)> = None;
     for file in files {
         let (header, samples) = samples::read(file)?;
+        // A model reads features by position: every file must lay them out the same way.
+        match &first {
+            None => first = Some((file, header.feature_names.clone(), header.history)),
+            Some((f0, names, h)) => anyhow::ensure!(
+                *names == header.feature_names && *h == header.history,
+                "{}: features {:?} with history {}, but {} has {:?} with history {}; extract all data with the same diabench",
+                file.display(),
+                header.feature_names,
+                header.history,
+                f0.display(),
+                names,
+                h
+            ),
+        }
+        anyhow::ensure!(
+            header.feature_names == predict_api_names(),
+            "{}: features {:?}, but the models read {:?}",
+            file.display(),
+            header.feature_names,
+            predict_api_names()
+        );
         history = header.history;
         let f = header.feature_names.len();
         let mut max_run = 0;
@@ -133,6 +155,14 @@ pub fn select(
         .map(|(_, e)| e)
         .collect();
     thin(examples, max)
+}
+
+/// The feature layout every model reads (Table I, in order).
+fn predict_api_names() -> Vec<String> {
+    extract::FEATURE_NAMES
+        .iter()
+        .map(|s| (*s).to_owned())
+        .collect()
 }
 
 /// Keeps every k-th example, k the smallest that leaves at most `max` (all if no max).
