@@ -295,7 +295,9 @@ impl Oracle {
                     " [leader's lane id is the one the ego left: partly on the target lane]",
                 );
             } else if lanes::is_internal(self.lanes.name(lane)) {
-                note.push_str(" [leader inside the junction: SUMO also counts link leaders]");
+                note.push_str(
+                    " [leader inside a junction: SUMO counts link leaders, also off the ego's route]",
+                );
             }
         }
         note
