@@ -379,11 +379,14 @@ impl Extractor {
         out
     }
 
-    /// Vehicles ahead of the ego within the observation range, nearest first, along its
-    /// route: on its lane, then across internal lanes into the next edges (the chain). A
-    /// vehicle on a branch the route does not take is on no lane of the chain.
+    /// Vehicles ahead of the ego, nearest first, along its route: on its lane, then
+    /// across internal lanes into the next edges (the chain). A vehicle on a branch the
+    /// route does not take is on no lane of the chain. The window is the target path's
+    /// DIA window: the lane-change point lies d_uo ahead and its first gap reaches the
+    /// observation range past it, so a vehicle whose rear is within range + d_uo of the
+    /// ego's front counts.
     fn vehicles_ahead_on_route(&self, v: VehIx, lane: LaneIx) -> Vec<VehIx> {
-        let range = self.config.observation_range;
+        let window = self.config.observation_range + self.config.d_uo;
         let veh = self.world.vehicle(v);
         let own_lane = [(lane, 0.0)];
         let (lanes, s_ego): (&[(LaneIx, f64)], f64) = match self.chains.get(&v) {
@@ -399,7 +402,8 @@ impl Extractor {
             };
             for &(pos, u) in list {
                 let d = start + pos - s_ego;
-                if u != v && d > 0.0 && d <= range && !ahead.contains(&u) {
+                let rear_gap = d - self.world.vehicle(u).length;
+                if u != v && d > 0.0 && rear_gap <= window && !ahead.contains(&u) {
                     ahead.push(u);
                 }
             }
@@ -407,22 +411,24 @@ impl Extractor {
         ahead
     }
 
-    /// The vehicle directly behind the ego on `lane` within the observation range, else
-    /// the nearest one on the lanes upstream of it whose route continues onto it.
+    /// The vehicle directly behind the ego on `lane` whose front is within the observation
+    /// range of the ego's rear, else the nearest one on the lanes upstream of it whose
+    /// route continues onto it.
     fn follower_on_lane(&self, v: VehIx, lane: LaneIx) -> Option<VehIx> {
         let range = self.config.observation_range;
-        let pos = self.world.vehicle(v).lane_pos;
+        let ego = self.world.vehicle(v);
+        let (pos, rear) = (ego.lane_pos, ego.lane_pos - ego.length);
         if let Some(&(p, u)) = self
             .world
             .lane_occupancy
             .get(&lane)
             .and_then(|list| list.iter().rev().find(|(p, u)| *u != v && *p < pos))
         {
-            return (pos - p <= range).then_some(u);
+            return (rear - p <= range).then_some(u);
         }
         let mut best: Option<(f64, VehIx)> = None;
         for &(path, lane_start) in &self.index.lane(lane).on_paths {
-            let s_ego = lane_start + pos;
+            let s_ego = lane_start + rear;
             for &(s, u) in &self.path_occupancy[path.0 as usize] {
                 let d = s_ego - s;
                 if u != v && s < lane_start && d <= range && best.is_none_or(|(bd, _)| d < bd) {
