@@ -126,9 +126,9 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 fn seed_for(base: u64, key: &str) -> u64 {
-    key.bytes().fold(base ^ 0x9e37_79b9_7f4a_7c15, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
+    sim_api::Fnv1a::from_state(base ^ 0x9e37_79b9_7f4a_7c15)
+        .write(key.as_bytes())
+        .finish()
 }
 
 fn total(runs: &[Sums], picks: impl Iterator<Item = usize>) -> Sums {

@@ -130,7 +130,7 @@ fn mutate(rng: &mut ChaCha8Rng, input: &mut Vec<u8>, tokens: &[&str], other: &[u
 
 /// Runs `cases` mutated inputs through a target (plus every corpus entry unchanged).
 pub fn run(target: &Target, cases: u64, seed: u64) -> Outcome {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ fnv(target.name));
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ sim_api::Fnv1a::hash(target.name.as_bytes()));
     let mut out = Outcome::default();
     let previous = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
@@ -168,11 +168,6 @@ pub fn run(target: &Target, cases: u64, seed: u64) -> Outcome {
     out
 }
 
-fn fnv(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
-}
 
 fn read_all(paths: &[PathBuf]) -> Vec<Vec<u8>> {
     paths.iter().filter_map(|p| std::fs::read(p).ok()).collect()

@@ -11,18 +11,15 @@ use crate::spec::Range;
 /// The seed of one scene: a pure function of the spec seed, family, regulation and index,
 /// so scenes can be generated in any order or in parallel with the same result.
 pub fn scene_seed(spec_seed: u64, family: &str, regulation: &str, index: u32) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ spec_seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    for byte in family
-        .bytes()
-        .chain([0])
-        .chain(regulation.bytes())
-        .chain([0])
-        .chain(index.to_le_bytes())
-    {
-        h ^= u64::from(byte);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
+    let mut h = sim_api::Fnv1a::from_state(
+        sim_api::fnv::OFFSET ^ spec_seed.wrapping_mul(0x9e37_79b9_7f4a_7c15),
+    );
+    h.write(family.as_bytes())
+        .write(&[0])
+        .write(regulation.as_bytes())
+        .write(&[0])
+        .write(&index.to_le_bytes());
+    h.finish()
 }
 
 /// Draws parameters and remembers them by name.

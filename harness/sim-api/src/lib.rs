@@ -11,11 +11,13 @@
 //! - **ego**: the vehicle a prediction is made for.
 //! - **fingerprint**: a 64-bit hash of a snapshot sequence; equal seeds must give equal hashes.
 
+pub mod fnv;
 pub mod install;
 pub mod queries;
 pub mod state;
 pub mod trace;
 
+pub use fnv::Fnv1a;
 pub use queries::{LaneLink, SimQueries};
 pub use state::{
     DepartedVehicle, Fingerprint, JunctionFoe, LaneId, NextSignal, SignalState, StepSnapshot,

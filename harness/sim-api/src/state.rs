@@ -131,21 +131,12 @@ pub struct StepSnapshot {
 }
 
 /// FNV-1a over the bits of a snapshot sequence: equal runs give equal fingerprints.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Fingerprint(u64);
-
-impl Default for Fingerprint {
-    fn default() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-}
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Fingerprint(crate::Fnv1a);
 
 impl Fingerprint {
     fn mix_bytes(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 ^= u64::from(*b);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
+        self.0.write(bytes);
     }
 
     /// Mixes time, every vehicle's id, position and speed, and every signal state.
@@ -163,13 +154,13 @@ impl Fingerprint {
     }
 
     pub fn value(self) -> u64 {
-        self.0
+        self.0.finish()
     }
 }
 
 impl std::fmt::Display for Fingerprint {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{:016x}", self.0)
+        write!(f, "{:016x}", self.0.finish())
     }
 }
 

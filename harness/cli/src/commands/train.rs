@@ -78,12 +78,7 @@ pub fn device(name: &str) -> anyhow::Result<Device> {
 /// FNV-1a of a file's bytes, for the model card.
 pub fn file_hash(path: &Path) -> anyhow::Result<String> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    Ok(format!("{h:016x}"))
+    Ok(format!("{:016x}", sim_api::Fnv1a::hash(&bytes)))
 }
 
 /// Reads sample files into examples; runs are numbered across files.
