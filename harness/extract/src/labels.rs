@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::config::ExtractConfig;
 use crate::dia::{BoundaryKind, Dia, Relation};
-use crate::extractor::{ActiveKind, DropReason, Frame, StepOutput};
+use crate::frame::{ActiveKind, DropReason, Frame};
 use crate::index::MapIndex;
 use crate::world::{VehIx, World};
 
@@ -98,6 +98,17 @@ struct PendingEvent {
     /// Distance to the point at the event time of every vehicle on a path through it.
     distances: HashMap<VehIx, f64>,
     frames: Vec<Arc<Frame>>,
+}
+
+/// What one step produced.
+#[derive(Debug, Default)]
+pub struct StepOutput {
+    /// This step's frames, to ask predictors about (before the outcome exists).
+    pub frames: Vec<Arc<Frame>>,
+    /// Earlier frames that an event of this step labelled.
+    pub labelled: Vec<LabelledFrame>,
+    /// Events resolved in this step.
+    pub events: Vec<InsertionEvent>,
 }
 
 /// A lane change seen this step (the lane id switched to a neighbour lane), with the
@@ -215,7 +226,7 @@ impl Detector {
                 frames,
             });
         }
-        self.resolve_ready(world, index, now, false, out);
+        self.resolve_ready(world, now, out);
     }
 
     /// Stage-one and lane-change events, buffering of this step's frames, expiry.
@@ -282,7 +293,7 @@ impl Detector {
             }
         }
         self.drop_frames(DropReason::NoEventWithinTMax, expired);
-        self.resolve_ready(world, index, now, false, out);
+        self.resolve_ready(world, now, out);
     }
 
     pub fn finish(&mut self, world: &World, out: &mut StepOutput) {
@@ -296,18 +307,13 @@ impl Detector {
         }
     }
 
-    fn resolve_ready(
-        &mut self,
-        world: &World,
-        _index: &MapIndex,
-        now: f64,
-        all: bool,
-        out: &mut StepOutput,
-    ) {
+    /// Resolves the pending events that can be: a foe-path follower passed, or T_max
+    /// went by without one.
+    fn resolve_ready(&mut self, world: &World, now: f64, out: &mut StepOutput) {
         let t_max = self.config.t_max;
         let (ready, waiting): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
             .into_iter()
-            .partition(|e| all || e.foe_follower_path.is_some() || now - e.time > t_max);
+            .partition(|e| e.foe_follower_path.is_some() || now - e.time > t_max);
         self.pending = waiting;
         for event in ready {
             self.resolve(event, world, out);

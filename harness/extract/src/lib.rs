@@ -22,6 +22,7 @@ pub mod config;
 pub mod dia;
 mod extractor;
 pub mod fixtures;
+mod frame;
 pub mod index;
 pub mod labels;
 #[cfg(test)]
