@@ -7,7 +7,7 @@ use std::time::Instant;
 use bench::metrics::{AttentionMap, ExampleEvent};
 use bench::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
 use extract::{Extractor, LabelledFrame, StepOutput};
-use predict_api::{Graph, Prediction, Predictor};
+use predict_api::{Batch, FrameInfo, Graph, Prediction, Predictor};
 
 use crate::graph::graph_of;
 use crate::store::PredictionStore;
@@ -92,7 +92,7 @@ impl<'p> Scorer<'p> {
     /// One step: predict this step's frames, then score the frames this step labelled.
     pub fn on_step(&mut self, ex: &Extractor, out: &StepOutput) -> anyhow::Result<()> {
         let t0 = Instant::now();
-        self.predict(out);
+        self.predict(ex, out)?;
         self.predict_s += t0.elapsed().as_secs_f64();
         self.events += out.events.len() as u64;
         let by_event = self.score_labelled(out)?;
@@ -105,23 +105,39 @@ impl<'p> Scorer<'p> {
         Ok(())
     }
 
-    /// Every predictor, once per step, on all of the step's frames as one batch.
-    fn predict(&mut self, out: &StepOutput) {
+    /// Every predictor, once per step, on all of the step's frames as one batch. A
+    /// predictor that cannot answer fails the scene: its error names it and the time.
+    fn predict(&mut self, ex: &Extractor, out: &StepOutput) -> anyhow::Result<()> {
         if out.frames.is_empty() {
-            return;
+            return Ok(());
         }
         let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
-        let mut per_predictor: Vec<std::vec::IntoIter<Prediction>> = self
+        let infos: Option<Vec<FrameInfo>> = self
+            .predictors
+            .iter()
+            .any(|p| p.wants_frame_info())
+            .then(|| frame_infos(ex, out));
+        let batch = Batch {
+            graphs: &graphs,
+            frames: infos.as_deref(),
+        };
+        let time = out.frames[0].time;
+        let mut per_predictor: Vec<std::vec::IntoIter<Prediction>> =
+            Vec::with_capacity(self.predictors.len());
+        for ((p, seconds), name) in self
             .predictors
             .iter()
             .zip(self.predictor_s.iter_mut())
-            .map(|(p, seconds)| {
-                let t = Instant::now();
-                let predictions = p.predict(&graphs);
-                *seconds += t.elapsed().as_secs_f64();
-                predictions.into_iter()
-            })
-            .collect();
+            .zip(&self.names)
+        {
+            let t = Instant::now();
+            let predictions = p
+                .predict_batch(&batch)
+                .map_err(|e| anyhow::anyhow!("predictor `{name}` at t = {time:.1} s: {e}"))?;
+            *seconds += t.elapsed().as_secs_f64();
+            check_sizes(name, &graphs, &predictions)?;
+            per_predictor.push(predictions.into_iter());
+        }
         let per_frame: Vec<Vec<Prediction>> = out
             .frames
             .iter()
@@ -133,6 +149,7 @@ impl<'p> Scorer<'p> {
             })
             .collect();
         self.store.insert_step(&out.frames, per_frame);
+        Ok(())
     }
 
     /// Scores each labelled frame against its stored predictions; groups them by event.
@@ -291,6 +308,42 @@ impl Scored {
             examples: self.examples,
         }
     }
+}
+
+/// Who and when each frame of the step is about, for predictors that ask.
+fn frame_infos(ex: &Extractor, out: &StepOutput) -> Vec<FrameInfo> {
+    out.frames
+        .iter()
+        .map(|f| FrameInfo {
+            ego: ex.vehicle_name(f.vehicle).to_owned(),
+            time: f.time,
+            dia_ids: f.dias.iter().map(|d| dia_label(ex, d)).collect(),
+        })
+        .collect()
+}
+
+/// One prediction per graph and one probability per node: a short answer would shift
+/// every later frame's predictions onto the wrong frame.
+fn check_sizes(name: &str, graphs: &[Graph], predictions: &[Prediction]) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        predictions.len() == graphs.len(),
+        "predictor `{name}` returned {} predictions for {} graphs",
+        predictions.len(),
+        graphs.len()
+    );
+    if let Some((g, (graph, p))) = graphs
+        .iter()
+        .zip(predictions)
+        .enumerate()
+        .find(|(_, (graph, p))| p.probs.len() != graph.nodes)
+    {
+        anyhow::bail!(
+            "predictor `{name}` returned {} probabilities for graph {g} of {} nodes",
+            p.probs.len(),
+            graph.nodes
+        );
+    }
+    Ok(())
 }
 
 /// A DIA's label in plots: its stable id, as in events.jsonl (`p<path>|<front>|<rear>`).

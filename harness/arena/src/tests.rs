@@ -3,38 +3,13 @@
 
 use std::sync::Mutex;
 
-use extract::fixtures::{Mover, line, trace};
+use extract::fixtures::{Mover, crossing_map, trace};
 use extract::{ExtractConfig, Extractor};
 use predict_api::{Gaussian3, Graph, Prediction, Predictor};
-use scene::fixtures::NetBuilder;
-use scene::{Map, MapConfig};
 use sim_api::StepSnapshot;
 use sim_api::trace::RecordedTrace;
 
 use crate::{Scorer, drive};
-
-/// West→east (major) crossing south→north (minor), as in extract's trace tests.
-fn crossing_map() -> Map {
-    let mut b = NetBuilder::new("priority");
-    b.edge("in_we", &[line((-100.0, -1.6), (-5.0, -1.6))], 13.89)
-        .edge("out_we", &[line((5.0, -1.6), (100.0, -1.6))], 13.89)
-        .edge("in_sn", &[line((1.6, -100.0), (1.6, -5.0))], 13.89)
-        .edge("out_sn", &[line((1.6, 5.0), (1.6, 100.0))], 13.89);
-    let we = b.link(
-        ("in_we", 0),
-        ("out_we", 0),
-        line((-5.0, -1.6), (5.0, -1.6)),
-        "M",
-    );
-    let sn = b.link(
-        ("in_sn", 0),
-        ("out_sn", 0),
-        line((1.6, -5.0), (1.6, 5.0)),
-        "M",
-    );
-    b.conflict(we, sn, Some(sn));
-    Map::build(&b.build(), MapConfig::default())
-}
 
 fn mover(id: &'static str, we: bool, s0: f64, v: f64) -> Mover {
     let (route, lanes) = if we {

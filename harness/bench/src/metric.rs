@@ -57,26 +57,16 @@ impl Metric {
         Metric::FlipRate,
     ];
 
-    /// Every metric a report row carries.
-    pub const ALL: [Metric; 17] = [
-        Metric::Accuracy,
-        Metric::Top2Accuracy,
-        Metric::NllClass,
-        Metric::Brier,
-        Metric::Ece,
-        Metric::RmseT,
-        Metric::StdT,
-        Metric::RmseS1,
-        Metric::StdS1,
-        Metric::RmseS2,
-        Metric::StdS2,
-        Metric::NllGmm,
-        Metric::Coverage50,
-        Metric::Coverage90,
-        Metric::AnticipationS,
-        Metric::FlipRate,
-        Metric::AccuracyAllFrames,
-    ];
+    /// Every metric a report row carries: the cell metrics, then the all-frames accuracy.
+    pub const ALL: [Metric; 17] = {
+        let mut all = [Metric::AccuracyAllFrames; 17];
+        let mut k = 0;
+        while k < Metric::PER_CELL.len() {
+            all[k] = Metric::PER_CELL[k];
+            k += 1;
+        }
+        all
+    };
 
     /// Metrics of the transfer table (zero-shot against in-domain).
     pub const TRANSFER: [Metric; 3] = [Metric::Accuracy, Metric::NllClass, Metric::NllGmm];

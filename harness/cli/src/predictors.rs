@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use sgn::Predictor;
 use sgn::baselines::{ConstantVelocity, NearestGap};
+use sumo_bridge::PySource;
 
 /// The zero-shot model shipped in the repository (models/sgn-roundabout).
 pub const SHIPPED_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/sgn-roundabout");
@@ -29,6 +30,12 @@ pub enum Kind {
     },
     ConstantVelocity,
     Nearest,
+    /// A Python class (`py:PATH.py:CLASS` or `py:MODULE:CLASS`), run in the embedded
+    /// interpreter (sumo-bridge's `PyPredictor`).
+    Python {
+        source: PySource,
+        class: String,
+    },
 }
 
 /// One entry of a `--predictors` list: `[LABEL=]KIND[:MODEL_DIR]`.
@@ -38,7 +45,7 @@ pub struct PredictorSpec {
     pub kind: Kind,
 }
 
-pub const HELP: &str = "sgn, mlp3, cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR; LABEL=sgn:MODEL_DIR renames a model";
+pub const HELP: &str = "sgn, mlp3, cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR, py:PATH.py:CLASS, py:MODULE:CLASS; LABEL=sgn:MODEL_DIR renames a model";
 
 impl PredictorSpec {
     /// Parses one entry.
@@ -64,6 +71,12 @@ impl PredictorSpec {
             );
             Ok(PathBuf::from(d))
         };
+        if let Some(rest) = spec.strip_prefix("py:") {
+            return Ok(Self {
+                label: label.map(str::to_owned),
+                kind: python_kind(entry, rest)?,
+            });
+        }
         let kind = match spec.split_once(':') {
             None => match spec {
                 "sgn" => Kind::Sgn {
@@ -123,6 +136,7 @@ impl PredictorSpec {
             Kind::Mlp3 { .. } => "mlp3",
             Kind::ConstantVelocity => "cv",
             Kind::Nearest => "nearest",
+            Kind::Python { class, .. } => class,
         }
     }
 
@@ -153,8 +167,12 @@ impl PredictorSpec {
                 let dir = dir.clone().unwrap_or_else(|| PathBuf::from(SHIPPED_MLP3));
                 let trained = sgn::training::load_mlp3(&dir, &device)
                     .context("predictor mlp3: cannot load the model")?;
-                Box::new(sgn::mlp3::Mlp3Predictor::new(self.name(), &trained))
+                Box::new(trained.predictor(self.name()))
             }
+            Kind::Python { source, class } => Box::new(
+                sumo_bridge::PyPredictor::load(self.name(), source, class)
+                    .with_context(|| format!("predictor `{}`", self.name()))?,
+            ),
         })
     }
 }
@@ -175,8 +193,41 @@ impl fmt::Display for PredictorSpec {
             Kind::Mlp3 { dir: Some(d) } => write!(f, "mlp3:{}", d.display()),
             Kind::ConstantVelocity => write!(f, "cv"),
             Kind::Nearest => write!(f, "nearest"),
+            Kind::Python { source, class } => write!(f, "py:{source}:{class}"),
         }
     }
+}
+
+/// `PATH.py:CLASS` or `MODULE:CLASS` (what follows `py:`): a path ending in `.py` is a
+/// file, anything else a dotted module name importable from the venv.
+fn python_kind(entry: &str, rest: &str) -> anyhow::Result<Kind> {
+    let usage = "expected py:PATH.py:CLASS or py:MODULE:CLASS";
+    let Some((source, class)) = rest.rsplit_once(':') else {
+        anyhow::bail!("predictor `{entry}`: no class named ({usage})");
+    };
+    let identifier = |s: &str| {
+        s.chars()
+            .next()
+            .is_some_and(|c| c.is_alphabetic() || c == '_')
+            && s.chars().all(|c| c.is_alphanumeric() || c == '_')
+    };
+    anyhow::ensure!(
+        identifier(class),
+        "predictor `{entry}`: `{class}` is not a Python class name ({usage})"
+    );
+    let source = if source.ends_with(".py") {
+        PySource::File(PathBuf::from(source))
+    } else {
+        anyhow::ensure!(
+            !source.is_empty() && source.split('.').all(identifier),
+            "predictor `{entry}`: `{source}` is neither a .py file nor a module name ({usage})"
+        );
+        PySource::Module(source.to_owned())
+    };
+    Ok(Kind::Python {
+        source,
+        class: class.to_owned(),
+    })
 }
 
 /// Loads every predictor of a list (an unknown name or a missing model fails here,
@@ -205,9 +256,44 @@ mod tests {
             "sgn-nc:/m",
             "x=sgn:/m",
             "mlp3:/d",
+            "py:examples/python/baselines.py:ConstantVelocity",
+            "pycv=py:/a/b c/m.py:Model_2",
+            "py:diabench.baselines:NearestGap",
         ] {
             let spec = PredictorSpec::parse(entry).expect(entry);
             assert_eq!(spec.to_string(), entry);
+        }
+    }
+
+    #[test]
+    fn a_python_entry_names_its_file_or_module_and_class() {
+        let spec = PredictorSpec::parse("mine=py:my/model.py:Net").expect("parse");
+        assert_eq!(spec.name(), "mine");
+        assert_eq!(
+            spec.kind,
+            Kind::Python {
+                source: PySource::File(PathBuf::from("my/model.py")),
+                class: "Net".into()
+            }
+        );
+        let bare = PredictorSpec::parse("py:pkg.models:Net").expect("parse");
+        assert_eq!(bare.name(), "Net");
+        assert!(matches!(
+            bare.kind,
+            Kind::Python {
+                source: PySource::Module(_),
+                ..
+            }
+        ));
+        for bad in [
+            "py:model.py",
+            "py:model.py:",
+            "py:model.py:1Net",
+            "py::Net",
+            "py:a-b:Net",
+        ] {
+            let e = PredictorSpec::parse(bad).expect_err(bad).to_string();
+            assert!(e.contains("py:PATH.py:CLASS"), "{bad}: {e}");
         }
     }
 

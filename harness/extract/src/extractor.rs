@@ -9,8 +9,8 @@ use sim_api::StepSnapshot;
 
 use crate::config::ExtractConfig;
 use crate::dia::{Boundary, BoundaryKind, Dia, DiaKey, Features, Relation, state_of};
-use crate::index::{LaneIx, MapIndex};
 pub use crate::frame::{ActiveKind, ActivePoint, DropReason, Frame};
+use crate::index::{LaneIx, MapIndex};
 pub use crate::labels::StepOutput;
 use crate::labels::{Detector, LaneChange, Passage};
 use crate::world::{VehIx, World, follows_route};

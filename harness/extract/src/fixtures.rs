@@ -1,7 +1,9 @@
 //! Hand-built vehicle traces with known answers, for tests here and downstream: movers
 //! driven along fixed lane sequences with SUMO's Euler update, as snapshots.
 
+use scene::fixtures::NetBuilder;
 use scene::math::{Point, point};
+use scene::{Map, MapConfig};
 use sim_api::{DepartedVehicle, LaneId, SignalState, StepSnapshot, VehicleId, VehicleState};
 
 pub const DT: f64 = 0.1;
@@ -149,4 +151,28 @@ pub fn trace(
         out.push(snap);
     }
     out
+}
+
+/// West→east (major, `M`) crossing south→north (minor, `m`) at (1.6, −1.6); approach
+/// lanes are 95 m long, so the crossing lies 101.6 m along WE and 98.4 m along SN.
+pub fn crossing_map() -> Map {
+    let mut b = NetBuilder::new("priority");
+    b.edge("in_we", &[line((-100.0, -1.6), (-5.0, -1.6))], 13.89)
+        .edge("out_we", &[line((5.0, -1.6), (100.0, -1.6))], 13.89)
+        .edge("in_sn", &[line((1.6, -100.0), (1.6, -5.0))], 13.89)
+        .edge("out_sn", &[line((1.6, 5.0), (1.6, 100.0))], 13.89);
+    let we = b.link(
+        ("in_we", 0),
+        ("out_we", 0),
+        line((-5.0, -1.6), (5.0, -1.6)),
+        "M",
+    );
+    let sn = b.link(
+        ("in_sn", 0),
+        ("out_sn", 0),
+        line((1.6, -5.0), (1.6, 5.0)),
+        "M",
+    );
+    b.conflict(we, sn, Some(sn));
+    Map::build(&b.build(), MapConfig::default())
 }

@@ -83,4 +83,3 @@ pub enum DropReason {
     /// A lane change onto a lane the frame had no DIAs for.
     TargetLaneNotInGraph,
 }
-

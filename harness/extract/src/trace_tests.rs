@@ -7,7 +7,7 @@ use scene::fixtures::NetBuilder;
 use scene::{Map, MapConfig};
 use sim_api::StepSnapshot;
 
-use crate::fixtures::{DT, Mover, line, trace};
+use crate::fixtures::{DT, Mover, crossing_map, line, trace};
 use crate::{
     ActiveKind, DropReason, EventKind, ExtractConfig, Extractor, InsertionEvent, LabelledFrame,
 };
@@ -57,30 +57,6 @@ fn labels_of<'a>(r: &'a Run, vehicle: &str) -> Vec<&'a LabelledFrame> {
         .iter()
         .filter(|l| r.names[l.frame.vehicle as usize] == vehicle)
         .collect()
-}
-
-/// West→east (major, `M`) crossing south→north (minor, `m`) at (1.6, −1.6); approach
-/// lanes are 95 m long, so the crossing lies 101.6 m along WE and 98.4 m along SN.
-fn crossing_map() -> Map {
-    let mut b = NetBuilder::new("priority");
-    b.edge("in_we", &[line((-100.0, -1.6), (-5.0, -1.6))], 13.89)
-        .edge("out_we", &[line((5.0, -1.6), (100.0, -1.6))], 13.89)
-        .edge("in_sn", &[line((1.6, -100.0), (1.6, -5.0))], 13.89)
-        .edge("out_sn", &[line((1.6, 5.0), (1.6, 100.0))], 13.89);
-    let we = b.link(
-        ("in_we", 0),
-        ("out_we", 0),
-        line((-5.0, -1.6), (5.0, -1.6)),
-        "M",
-    );
-    let sn = b.link(
-        ("in_sn", 0),
-        ("out_sn", 0),
-        line((1.6, -5.0), (1.6, 5.0)),
-        "M",
-    );
-    b.conflict(we, sn, Some(sn));
-    Map::build(&b.build(), MapConfig::default())
 }
 
 fn we(id: &'static str, s0: f64, v: f64) -> Mover {
@@ -398,8 +374,9 @@ fn a_stop_sign_is_two_stage_with_the_virtual_stop_line() {
     );
 }
 
-/// A two-lane road whose left lane alone continues: the right lane must change over.
-fn lane_change_map() -> Map {
+/// A two-lane road whose left lane alone continues to `out` (the right lane must change
+/// over); with `side`, the left lane also turns off to `side`.
+fn two_lane_road(side: bool) -> Map {
     let mut b = NetBuilder::new("priority");
     b.edge(
         "road",
@@ -416,7 +393,20 @@ fn lane_change_map() -> Map {
         line((-5.0, -1.6), (5.0, -1.6)),
         "M",
     );
+    if side {
+        b.edge("side", &[line((5.0, 3.0), (100.0, 60.0))], 13.89);
+        b.link(
+            ("road", 1),
+            ("side", 0),
+            line((-5.0, -1.6), (5.0, 3.0)),
+            "M",
+        );
+    }
     Map::build(&b.build(), MapConfig::default())
+}
+
+fn lane_change_map() -> Map {
+    two_lane_road(false)
 }
 
 #[test]
@@ -516,34 +506,6 @@ fn a_lane_change_at_the_lane_end_finds_its_leader_on_the_next_lane() {
     }
 }
 
-/// A two-lane road whose left lane continues to `out` and also turns off to `side`.
-fn diverge_lane_change_map() -> Map {
-    let mut b = NetBuilder::new("priority");
-    b.edge(
-        "road",
-        &[
-            line((-200.0, -4.8), (-5.0, -4.8)),
-            line((-200.0, -1.6), (-5.0, -1.6)),
-        ],
-        13.89,
-    )
-    .edge("out", &[line((5.0, -1.6), (100.0, -1.6))], 13.89)
-    .edge("side", &[line((5.0, 3.0), (100.0, 60.0))], 13.89);
-    b.link(
-        ("road", 1),
-        ("out", 0),
-        line((-5.0, -1.6), (5.0, -1.6)),
-        "M",
-    );
-    b.link(
-        ("road", 1),
-        ("side", 0),
-        line((-5.0, -1.6), (5.0, 3.0)),
-        "M",
-    );
-    Map::build(&b.build(), MapConfig::default())
-}
-
 #[test]
 fn a_vehicle_turning_off_ahead_is_not_the_leader_of_a_lane_change() {
     // At E's change (3.0 s, 189 m) S is 5 m into the internal lane to `side` (200 m)
@@ -571,7 +533,7 @@ fn a_vehicle_turning_off_ahead_is_not_the_leader_of_a_lane_change() {
         10.0,
     );
     e.switch = Some((3.0, "road_0", "road_1"));
-    let r = run(diverge_lane_change_map(), &trace(&[s, c, e], 3.5, None));
+    let r = run(two_lane_road(true), &trace(&[s, c, e], 3.5, None));
     let ev = event(&r, "E");
     assert_eq!(ev.kind, EventKind::LaneChange);
     assert_eq!(ev.leader.as_deref(), Some("C"), "{ev:?}");

@@ -15,6 +15,7 @@
 pub mod demand;
 pub mod error;
 pub mod families;
+pub mod kinds;
 pub mod netconvert;
 pub mod plain;
 #[cfg(test)]

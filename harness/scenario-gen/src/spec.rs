@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::GenError;
-use crate::families::{Family, Regulation};
+use crate::kinds::{Family, Regulation};
 
 /// A closed interval to sample from; one number means a fixed value.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

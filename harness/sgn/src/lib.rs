@@ -15,6 +15,7 @@ pub mod baselines;
 pub mod data;
 pub mod fast;
 mod head_loss;
+mod heads;
 pub mod inference;
 pub mod loss;
 pub mod mlp3;

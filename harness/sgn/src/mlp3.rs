@@ -133,14 +133,22 @@ pub struct Mlp3Predictor {
 }
 
 impl Mlp3Predictor {
-    pub fn new(name: impl Into<String>, trained: &crate::training::TrainedMlp3) -> Self {
+    /// The f32 inference form of a trained MLP3: its layers, the history its input
+    /// holds, the standardisation, and the head sizes of `config`.
+    pub fn new(
+        name: impl Into<String>,
+        model: &Mlp3,
+        history: usize,
+        normalizer: &Normalizer,
+        config: &SgnConfig,
+    ) -> Self {
         Self {
             name: name.into(),
-            layers: trained.model.layers().map(Dense::from_linear),
-            history: trained.card.history,
-            normalizer: trained.card.normalizer.clone(),
-            mixtures: trained.card.model.mixtures,
-            covariance_floor: trained.card.model.covariance_floor,
+            layers: model.layers().map(Dense::from_linear),
+            history,
+            normalizer: normalizer.clone(),
+            mixtures: config.mixtures,
+            covariance_floor: config.covariance_floor,
         }
     }
 
@@ -228,7 +236,7 @@ impl Mlp3Predictor {
     fn prediction(&self, g: &Graph, slots: &[usize], out: &[f32]) -> Prediction {
         let width = 1 + self.mixtures * 10;
         let scores: Vec<f32> = (0..slots.len()).map(|s| out[s * width]).collect();
-        let in_slots = crate::inference::insertion_probabilities(&scores);
+        let in_slots = crate::heads::insertion_probabilities(&scores);
         let outside = g.nodes - slots.len();
         let keep = if outside > 0 {
             1.0 - OUTSIDE_SLOTS_MASS
@@ -240,7 +248,7 @@ impl Mlp3Predictor {
         let mut mixtures = vec![Vec::new(); g.nodes];
         for (s, &j) in slots.iter().enumerate() {
             probs[j] = in_slots[s] * keep;
-            mixtures[j] = crate::inference::mixture(
+            mixtures[j] = crate::heads::mixture(
                 &out[s * width + 1..(s + 1) * width],
                 self.covariance_floor,
                 &self.normalizer,

@@ -136,6 +136,19 @@ pub struct TrainedMlp3 {
     pub card: ModelCard,
 }
 
+impl TrainedMlp3 {
+    /// The model as a predictor named `name` (its f32 inference path).
+    pub fn predictor(&self, name: impl Into<String>) -> crate::mlp3::Mlp3Predictor {
+        crate::mlp3::Mlp3Predictor::new(
+            name,
+            &self.model,
+            self.card.history,
+            &self.card.normalizer,
+            &self.card.model,
+        )
+    }
+}
+
 impl std::fmt::Debug for TrainedMlp3 {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("TrainedMlp3")

@@ -88,7 +88,7 @@ fn model_backend() -> Result<String, String> {
             "{e} — fix: restore models/mlp3-roundabout (git checkout) or retrain it (see its README)"
         )
     })?;
-    let p3 = sgn::Predictor::predict(&sgn::mlp3::Mlp3Predictor::new("mlp3", &mlp3), &[graph]);
+    let p3 = sgn::Predictor::predict(&mlp3.predictor("mlp3"), &[graph]);
     let sum3: f64 = p3.first().map_or(0.0, |p| p.probs.iter().sum());
     if (sum - 1.0).abs() < 1e-4 && (sum3 - 1.0).abs() < 1e-4 {
         Ok(format!(
