@@ -496,11 +496,11 @@ fn extract_sets(
     Ok(())
 }
 
-/// How many samples the recipe keeps from these files (what `train` will train on).
+/// How many samples the recipe keeps from these files before any cap (interactive only,
+/// every `stride`-th): what a model could train on.
 fn kept_samples(files: &[PathBuf], plan: &TrainingPlan) -> anyhow::Result<usize> {
     let (all, _) = super::train::load_examples(files)?;
-    let max = (plan.max_samples > 0).then_some(plan.max_samples);
-    Ok(super::train::select(all, plan.interactive_only, plan.stride, max).len())
+    Ok(super::train::select(all, plan.interactive_only, plan.stride, None).len())
 }
 
 /// The number of samples the zero-shot SGN saw: the shipped model's card, or what the
@@ -525,7 +525,9 @@ fn zero_shot_samples(
                 .filter(|s| s.role == Role::Train)
                 .flat_map(|s| data.get(&s.name).into_iter().flatten().cloned())
                 .collect();
-            kept_samples(&files, &suite.training)
+            let kept = kept_samples(&files, &suite.training)?;
+            let cap = suite.training.max_samples;
+            Ok(if cap > 0 { kept.min(cap) } else { kept })
         }
     }
 }

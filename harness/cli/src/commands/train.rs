@@ -160,13 +160,29 @@ fn predict_api_names() -> Vec<String> {
         .collect()
 }
 
-/// Keeps every k-th example, k the smallest that leaves at most `max` (all if no max).
+/// Keeps exactly `max` examples spread evenly over the set (all when there are no more):
+/// example ⌊i·n/max⌋ for i < max, so runs stay represented in proportion. (Keeping every
+/// k-th, k = ⌈n/max⌉, could leave little more than half of `max`.)
 fn thin(examples: Vec<Example>, max: Option<usize>) -> Vec<Example> {
     let Some(max) = max.filter(|&m| m > 0 && examples.len() > m) else {
         return examples;
     };
-    let k = examples.len().div_ceil(max);
-    examples.into_iter().step_by(k).collect()
+    let n = examples.len();
+    let mut next = 0;
+    let mut kept = 0;
+    examples
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| {
+            let keep = *i == next && kept < max;
+            if keep {
+                kept += 1;
+                next = kept * n / max;
+            }
+            keep
+        })
+        .map(|(_, e)| e)
+        .collect()
 }
 
 /// What `train` produced.
@@ -475,4 +491,50 @@ fn loss_png(epochs: &[sgn::training::EpochStats]) -> anyhow::Result<Vec<u8>> {
         c.text(pad as i64 + 160 * i as i64, 16, name, *colour, 2);
     }
     c.png()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn examples(n: usize) -> Vec<Example> {
+        (0..n)
+            .map(|i| Example {
+                graph: Graph {
+                    nodes: 1,
+                    history: 1,
+                    features_per_step: 1,
+                    features: vec![i as f32],
+                },
+                class: 0,
+                y: [0.0; 3],
+                run: 0,
+            })
+            .collect()
+    }
+
+    fn kept(e: &[Example]) -> Vec<f32> {
+        e.iter().map(|x| x.graph.features[0]).collect()
+    }
+
+    #[test]
+    fn thinning_keeps_exactly_max_spread_evenly() {
+        assert_eq!(kept(&thin(examples(10), Some(4))), [0.0, 2.0, 5.0, 7.0]);
+        // Just over the cap: every k-th with k = ⌈n/max⌉ would keep 5 of max 9.
+        assert_eq!(thin(examples(10), Some(9)).len(), 9);
+        assert_eq!(thin(examples(10), Some(10)).len(), 10);
+        assert_eq!(thin(examples(10), None).len(), 10);
+        assert_eq!(thin(examples(10_001), Some(5_000)).len(), 5_000);
+    }
+
+    #[test]
+    fn selection_takes_interactive_frames_then_every_stride_th() {
+        let mut e = examples(8);
+        for (i, x) in e.iter_mut().enumerate() {
+            x.graph.nodes = if i % 2 == 0 { 2 } else { 1 };
+            x.graph.features = vec![i as f32; x.graph.nodes];
+        }
+        let s = select(e, true, 2, None);
+        assert_eq!(kept(&s), [0.0, 4.0]);
+    }
 }
