@@ -515,6 +515,35 @@ fn verdict(d: &MetricValue, a: &str, b: &str) -> String {
 }
 
 impl Report {
+    /// results.csv: one metric of one row a line, quoted where a field needs it (a
+    /// predictor label or family name may hold a comma).
+    pub fn to_csv(&self) -> Result<Vec<u8>, csv::Error> {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record([
+            "predictor", "family", "regulation", "horizon", "runs", "events", "frames", "metric",
+            "value", "ci_lo", "ci_hi",
+        ])?;
+        for r in &self.results {
+            for (name, m) in &r.metrics {
+                let c = &r.counts;
+                w.write_record([
+                    r.predictor.clone(),
+                    r.family.clone(),
+                    r.regulation.clone(),
+                    r.horizon.clone(),
+                    c.runs.to_string(),
+                    c.events.to_string(),
+                    c.frames.to_string(),
+                    name.clone(),
+                    m.value.to_string(),
+                    m.ci[0].to_string(),
+                    m.ci[1].to_string(),
+                ])?;
+            }
+        }
+        w.into_inner().map_err(|e| csv::Error::from(e.into_error()))
+    }
+
     /// The transfer table (paper Table tab:transfer): zero-shot vs in-domain per family.
     fn transfer_markdown(&self, out: &mut String) {
         if self.transfer.is_empty() {
@@ -764,5 +793,72 @@ impl Report {
             );
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metrics::{Cell, FrameInput, FrameScore};
+
+    /// One run of one predictor with two scored frames.
+    fn run(predictor: &str, family: &str) -> RunResult {
+        let mut sums = Sums::default();
+        for class in [0, 1] {
+            sums.add(&FrameScore::of(&FrameInput {
+                probs: &[0.7, 0.3],
+                mixture: &[],
+                class,
+                y: [1.0, 2.0, 3.0],
+            }));
+        }
+        RunResult {
+            scene: "s".into(),
+            family: family.into(),
+            regulation: "yield".into(),
+            cells: vec![(
+                Cell {
+                    predictor: predictor.into(),
+                    regulation: "yield".into(),
+                    horizon: "0-1".into(),
+                    interactive: true,
+                },
+                sums,
+            )],
+            events: 1,
+            frames: 2,
+            dropped_frames: 0,
+            collisions: 0,
+            teleports: 0,
+            timing: BTreeMap::new(),
+            examples: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn csv_quotes_fields_that_hold_commas() {
+        let report = build_report(
+            ReportContext {
+                suite: "t",
+                seed: 1,
+                versions: BTreeMap::new(),
+                config: serde_json::json!({}),
+                failed: Vec::new(),
+                transfer: None,
+            },
+            &[run("mine,v2", "fam")],
+            &["mine,v2".to_owned()],
+        );
+        let text = String::from_utf8(report.to_csv().expect("csv")).expect("utf-8");
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next(),
+            Some("predictor,family,regulation,horizon,runs,events,frames,metric,value,ci_lo,ci_hi")
+        );
+        let accuracy = text
+            .lines()
+            .find(|l| l.starts_with("\"mine,v2\",fam,all,all,") && l.contains(",accuracy,"))
+            .unwrap_or_else(|| panic!("{text}"));
+        assert!(accuracy.contains(",accuracy,0.5,"), "{accuracy}");
     }
 }

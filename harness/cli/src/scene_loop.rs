@@ -27,17 +27,12 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
     let net = input.net_file()?;
     let record = dir.join("scenario.json");
     let (id, family, regulation) = if record.is_file() {
-        let text = std::fs::read_to_string(&record)
-            .with_context(|| format!("{}: cannot read", record.display()))?;
-        let json: serde_json::Value = serde_json::from_str(&text)
-            .with_context(|| format!("{}: not JSON", record.display()))?;
-        let field = |k: &str| {
-            json[k]
-                .as_str()
-                .map(str::to_owned)
-                .with_context(|| format!("{}: no `{k}`", record.display()))
-        };
-        (field("id")?, field("family")?, field("regulation")?)
+        let scene = scenario_gen::SceneIdentity::read(&record)?;
+        (
+            scene.id,
+            scene.family.name().to_owned(),
+            scene.regulation.name().to_owned(),
+        )
     } else {
         let name = dir
             .file_name()

@@ -42,6 +42,26 @@ pub struct SceneRecord {
     pub validation: Validation,
 }
 
+/// What a reader of `scenario.json` needs of a scene: its id, family and regulation
+/// (the rest of the record documents how it was made).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Deserialize)]
+pub struct SceneIdentity {
+    pub id: String,
+    pub family: Family,
+    pub regulation: Regulation,
+}
+
+impl SceneIdentity {
+    /// Reads a scene folder's `scenario.json`; errors name the file and what is wrong.
+    pub fn read(path: &Path) -> Result<Self, GenError> {
+        let text = std::fs::read_to_string(path).map_err(|e| GenError::io(path, e))?;
+        serde_json::from_str(&text).map_err(|e| GenError::Spec {
+            path: path.to_path_buf(),
+            message: format!("not a scene record: {e}"),
+        })
+    }
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Validation {
     pub netconvert_warnings: Vec<String>,

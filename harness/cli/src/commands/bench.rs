@@ -213,7 +213,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         serde_json::to_string_pretty(&report)?.as_bytes(),
     )?;
     write_atomic(&args.out.join("report.md"), report.markdown().as_bytes())?;
-    write_atomic(&args.out.join("results.csv"), csv(&report).as_bytes())?;
+    write_atomic(&args.out.join("results.csv"), &report.to_csv()?)?;
     for (name, svg) in bench::plots::plots(&report)
         .into_iter()
         .chain(bench::plots::example_plots(&runs))
@@ -680,26 +680,3 @@ fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
     Ok((child.wait()?, kept))
 }
 
-fn csv(report: &bench::Report) -> String {
-    let mut out = String::from(
-        "predictor,family,regulation,horizon,runs,events,frames,metric,value,ci_lo,ci_hi\n",
-    );
-    for r in &report.results {
-        for (name, m) in &r.metrics {
-            out.push_str(&format!(
-                "{},{},{},{},{},{},{},{name},{},{},{}\n",
-                r.predictor,
-                r.family,
-                r.regulation,
-                r.horizon,
-                r.counts.runs,
-                r.counts.events,
-                r.counts.frames,
-                m.value,
-                m.ci[0],
-                m.ci[1]
-            ));
-        }
-    }
-    out
-}
