@@ -46,6 +46,9 @@ pub struct FrameScore {
     pub cover50: f64,
     pub cover90: f64,
     pub top1_class: usize,
+    /// The predictor gave a mixture for the true DIA (a Python predictor may give
+    /// probabilities only: its mixture metrics are then not available, never 0).
+    pub has_mixture: bool,
     /// The true DIA is node 0, the ego's own front gap (the reference DIA).
     pub truth_is_own_gap: bool,
 }
@@ -94,6 +97,7 @@ impl FrameScore {
             cover50,
             cover90,
             top1_class,
+            has_mixture: !input.mixture.is_empty(),
             truth_is_own_gap: input.class == 0,
         }
     }
@@ -127,6 +131,10 @@ pub struct Sums {
     pub top1_own_gap: f64,
     #[serde(default)]
     pub truth_own_gap: f64,
+    /// Frames scored with a mixture (the denominator of the mixture metrics); `None` in
+    /// results written before it existed, when every frame had one.
+    #[serde(default)]
+    pub mixture_frames: Option<u64>,
 }
 
 impl Sums {
@@ -139,11 +147,15 @@ impl Sums {
         self.top2 += f64::from(u8::from(s.top2));
         self.nll_class += s.nll_class;
         self.brier += s.brier;
-        self.nll_gmm += s.nll_gmm;
-        self.cover50 += s.cover50;
-        self.cover90 += s.cover90;
+        self.mixture_frames =
+            Some(self.mixture_frames.unwrap_or(self.frames - 1) + u64::from(s.has_mixture));
+        if s.has_mixture {
+            self.nll_gmm += s.nll_gmm;
+            self.cover50 += s.cover50;
+            self.cover90 += s.cover90;
+        }
         for d in 0..3 {
-            if s.error[d].is_finite() {
+            if s.has_mixture && s.error[d].is_finite() {
                 self.err[d] += s.error[d];
                 self.err2[d] += s.error[d] * s.error[d];
             }
@@ -160,6 +172,7 @@ impl Sums {
         if self.ece.is_empty() {
             self.ece = vec![(0.0, 0.0, 0.0); ECE_BINS];
         }
+        self.mixture_frames = Some(self.mixture_count() + other.mixture_count());
         self.frames += other.frames;
         self.top1 += other.top1;
         self.top2 += other.top2;
@@ -208,16 +221,28 @@ impl Sums {
         }
     }
 
-    /// The metric's value, NaN when it is undefined here (no frames, no events). The
+    /// Frames scored with a mixture.
+    pub fn mixture_count(&self) -> u64 {
+        self.mixture_frames.unwrap_or(self.frames)
+    }
+
+    /// The metric's value, NaN when it is undefined here (no frames, no events, no
+    /// mixtures for a mixture metric: "n/a" in report.md, null in report.json). The
     /// all-frames accuracy is the accuracy of a cell built over every frame.
     pub fn metric(&self, metric: Metric) -> f64 {
         let n = self.frames as f64;
         let mean = |x: f64| if n > 0.0 { x / n } else { f64::NAN };
-        let rmse = |d: usize| mean(self.err2[d]).sqrt();
+        let m = self.mixture_count() as f64;
+        let mixture_mean = |x: f64| if m > 0.0 { x / m } else { f64::NAN };
+        let rmse = |d: usize| mixture_mean(self.err2[d]).sqrt();
+        // (`max` would turn NaN into 0: no mixture must stay undefined.)
         let std = |d: usize| {
-            (mean(self.err2[d]) - mean(self.err[d]).powi(2))
-                .max(0.0)
-                .sqrt()
+            let var = mixture_mean(self.err2[d]) - mixture_mean(self.err[d]).powi(2);
+            if var.is_nan() {
+                var
+            } else {
+                var.max(0.0).sqrt()
+            }
         };
         match metric {
             Metric::Accuracy | Metric::AccuracyAllFrames => mean(self.top1),
@@ -240,9 +265,9 @@ impl Sums {
             Metric::StdS1 => std(0),
             Metric::StdS2 => std(1),
             Metric::StdT => std(2),
-            Metric::NllGmm => mean(self.nll_gmm),
-            Metric::Coverage50 => mean(self.cover50),
-            Metric::Coverage90 => mean(self.cover90),
+            Metric::NllGmm => mixture_mean(self.nll_gmm),
+            Metric::Coverage50 => mixture_mean(self.cover50),
+            Metric::Coverage90 => mixture_mean(self.cover90),
             Metric::AnticipationS => {
                 if self.anticipation_events > 0.0 {
                     self.anticipation_s / self.anticipation_events
@@ -342,6 +367,45 @@ mod tests {
         assert!((s.cover50 - 1.0).abs() < 1e-12, "0.5 < 0.674 σ");
         let expected = 0.5 * 0.25 + 1.5 * (2.0 * std::f64::consts::PI).ln();
         assert!((s.nll_gmm - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn without_mixtures_the_mixture_metrics_are_undefined_not_zero() {
+        let mix = [Gaussian3 {
+            weight: 1.0,
+            mean: [0.0; 3],
+            cov: unit(),
+        }];
+        let mut none = Sums::default();
+        let mut some = Sums::default();
+        for (sums, mixture) in [(&mut none, &[][..]), (&mut some, &mix[..])] {
+            sums.add(&FrameScore::of(&FrameInput {
+                probs: &[0.6, 0.4],
+                mixture,
+                class: 0,
+                y: [1.0, 0.0, 0.0],
+            }));
+        }
+        for m in [
+            Metric::NllGmm,
+            Metric::RmseS1,
+            Metric::Coverage50,
+            Metric::StdT,
+        ] {
+            assert!(none.metric(m).is_nan(), "{m}");
+            assert!(some.metric(m).is_finite(), "{m}");
+        }
+        assert_eq!(none.metric(Metric::Accuracy), 1.0);
+        // Merged, the mixture metrics average over the frames that had one.
+        let mut both = none.clone();
+        both.merge(&some);
+        assert_eq!(both.frames, 2);
+        assert_eq!(both.mixture_count(), 1);
+        assert_eq!(both.metric(Metric::RmseS1), some.metric(Metric::RmseS1));
+        // Results written before the count existed: every frame had a mixture.
+        let mut legacy = some.clone();
+        legacy.mixture_frames = None;
+        assert_eq!(legacy.metric(Metric::NllGmm), some.metric(Metric::NllGmm));
     }
 
     #[test]

@@ -494,12 +494,14 @@ fn transfer_rows(
     rows
 }
 
+/// A value with its interval; "n/a" where the metric is undefined (no frames, or a
+/// mixture metric of a predictor that gives no mixtures).
 fn fmt(m: Option<&MetricValue>) -> String {
     match m {
         Some(m) if m.value.is_finite() => {
             format!("{:.3} [{:.3}, {:.3}]", m.value, m.ci[0], m.ci[1])
         }
-        _ => "–".into(),
+        _ => "n/a".into(),
     }
 }
 
@@ -520,8 +522,17 @@ impl Report {
     pub fn to_csv(&self) -> Result<Vec<u8>, csv::Error> {
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record([
-            "predictor", "family", "regulation", "horizon", "runs", "events", "frames", "metric",
-            "value", "ci_lo", "ci_hi",
+            "predictor",
+            "family",
+            "regulation",
+            "horizon",
+            "runs",
+            "events",
+            "frames",
+            "metric",
+            "value",
+            "ci_lo",
+            "ci_hi",
         ])?;
         for r in &self.results {
             for (name, m) in &r.metrics {
