@@ -1,8 +1,8 @@
 //! The extractor's insertion events against the oracle that asks SUMO itself (passing
-//! orders from SUMO's conflict zones and lane entries, leaders and followers from
-//! getLeader/getFollower), on every generated family × regulation and on SUMO's own
-//! example networks of three kinds: a motorway ramp, a signalised city grid, an OSM
-//! import.
+//! orders from SUMO's conflict zones and lane entries, lane-change leaders along SUMO's
+//! best lanes with getLeader beside them, followers from getFollower), on every generated
+//! family × regulation and on SUMO's own example networks of three kinds: a motorway
+//! ramp, a signalised city grid, an OSM import.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -56,6 +56,8 @@ fn row(name: &str, v: &Validation, seconds: f64) -> String {
             t.events, t.found, t.leader_agree, t.follower_agree
         ));
     }
+    let g = &v.oracle.get_leader;
+    line.push_str(&format!("  {:>5}/{:>5}", g.agree, g.lane_changes));
     line
 }
 
@@ -78,8 +80,13 @@ fn insertion_events_agree_with_sumo_itself() {
     let started = Instant::now();
     let mut all = Validation::default();
     let mut rows = vec![format!(
-        "{:<42} {:>6}  {:>23}  {:>23}  {:>23}",
-        "scene (events/found/leader/follower)", "run", "crossing", "merge", "lane_change"
+        "{:<42} {:>6}  {:>23}  {:>23}  {:>23}  {:>11}",
+        "scene (events/found/leader/follower)",
+        "run",
+        "crossing",
+        "merge",
+        "lane_change",
+        "getLeader=",
     )];
     let mut runs: Vec<(String, SimInput, PathBuf, f64)> = scenes
         .iter()

@@ -7,8 +7,8 @@ use extract::{EventKind, InsertionEvent};
 
 use crate::lanes;
 use crate::names::Name;
-use crate::observe::{LaneChange, Neighbour, Oracle, PointLanes};
-use crate::validation::{Disagreement, Issue, Validation};
+use crate::observe::{LaneChange, Neighbour, Oracle, PointLanes, SumoLeader};
+use crate::validation::{Disagreement, FollowerReason, Issue, Validation};
 
 /// An event and the oracle's passage or lane change match when their times differ by at
 /// most this, s (one step, plus rounding).
@@ -24,6 +24,8 @@ struct Verdict {
     leader: Option<String>,
     follower: Option<String>,
     note: String,
+    /// For a lane change: why SUMO's follower differs from the harness's, if it does.
+    follower_reason: Option<FollowerReason>,
 }
 
 impl Oracle {
@@ -178,6 +180,7 @@ impl Oracle {
             leader,
             follower,
             note: self.order_context(&order, k, e.leader.as_deref()),
+            follower_reason: None,
         }
     }
 
@@ -258,6 +261,12 @@ impl Oracle {
             n.filter(|x| x.within)
                 .map(|x| self.vehicles.name(x.vehicle).to_owned())
         };
+        let follower = name(&change.follower);
+        let (reason, why) = self.follower_reason(change, e.follower.as_deref());
+        let mut note = self.neighbour_note(change);
+        if follower != e.follower {
+            note.push_str(&format!("; follower: {why}"));
+        }
         Verdict {
             lanes: vec![
                 self.lanes.name(change.from).to_owned(),
@@ -265,15 +274,14 @@ impl Oracle {
             ],
             found: true,
             leader: name(&change.leader),
-            follower: name(&change.follower),
-            note: self.neighbour_note(change),
+            follower,
+            note,
+            follower_reason: Some(reason),
         }
     }
 
-    /// SUMO's raw answers, with lanes and distances, including those beyond the ranges,
-    /// and what SUMO's notion of a leader includes beyond the harness's.
-    fn neighbour_note(&self, c: &LaneChange) -> String {
-        let show = |n: &Option<Neighbour>| match n {
+    fn show(&self, n: &Option<Neighbour>) -> String {
+        match n {
             Some(x) => format!(
                 "{} on {} at {:.1} m{}",
                 self.vehicles.name(x.vehicle),
@@ -282,25 +290,97 @@ impl Oracle {
                 if x.within { "" } else { " (beyond range)" }
             ),
             None => "none".into(),
-        };
+        }
+    }
+
+    /// The route leader and SUMO's raw answers, with lanes and distances (also those
+    /// beyond the ranges), how getLeader relates to the route leader, and the route.
+    fn neighbour_note(&self, c: &LaneChange) -> String {
         let mut note = format!(
-            "SUMO leader {}, follower {}",
-            show(&c.leader),
-            show(&c.follower)
+            "route leader {}; SUMO getLeader {}",
+            self.show(&c.leader),
+            self.show(&c.sumo_leader)
         );
-        if let Some(lane) = c.leader.and_then(|l| l.lane) {
-            if lane == c.from {
-                // SUMO keeps a vehicle changing lanes on both lanes until it is across.
-                note.push_str(
-                    " [leader's lane id is the one the ego left: partly on the target lane]",
-                );
-            } else if lanes::is_internal(self.lanes.name(lane)) {
-                note.push_str(
-                    " [leader inside a junction: SUMO counts link leaders, also off the ego's route]",
-                );
+        note.push_str(match c.sumo_leader_reason(&self.lanes) {
+            SumoLeader::Agree => "",
+            SumoLeader::OffRoute => {
+                " [a link leader off the ego's route: SUMO also names vehicles on links it \
+                 does not take]"
             }
+            SumoLeader::PartWay => {
+                " [on a lane beside the route's: part-way through a lane change, SUMO counts \
+                 it on both lanes]"
+            }
+            SumoLeader::Other => " [differs]",
+        });
+        note.push_str(&format!(", getFollower {}", self.show(&c.follower)));
+        let route: Vec<&str> = c.route.iter().map(|&(l, _)| self.lanes.name(l)).collect();
+        note.push_str(&format!("; route {}", route.join(" ")));
+        if c.via_best_lane {
+            note.push_str(" (next lanes from the best lane)");
         }
         note
+    }
+
+    /// Why SUMO's `getFollower` and the harness's follower differ, as a class and a text.
+    fn follower_reason(&self, c: &LaneChange, harness: Option<&str>) -> (FollowerReason, String) {
+        let sumo = c.follower.filter(|n| n.within);
+        if let Some(n) = sumo.filter(|n| n.lane == Some(c.from)) {
+            return (
+                FollowerReason::OnLaneLeft,
+                format!(
+                    "getFollower's {} is on the lane the ego left (the ego is part-way across; \
+                     SUMO keeps it on both lanes)",
+                    self.vehicles.name(n.vehicle)
+                ),
+            );
+        }
+        if let Some(h) = harness {
+            let at = self
+                .vehicles
+                .get(h)
+                .and_then(|hv| c.around.iter().find(|a| a.0 == hv));
+            let Some(&(_, lane, pos)) = at else {
+                return (
+                    FollowerReason::Other,
+                    format!("harness follower {h} not on a lane then"),
+                );
+            };
+            let lane_name = self.lanes.name(lane);
+            if lane == c.to {
+                let rear = c.pos - self.lengths.get(&c.vehicle).copied().unwrap_or(0.0);
+                return (
+                    FollowerReason::HarnessOnTargetLane,
+                    format!(
+                        "harness follower {h} is behind on the target lane, {:.1} m from the \
+                         ego's rear",
+                        rear - pos
+                    ),
+                );
+            }
+            let same_edge = !lanes::is_internal(lane_name)
+                && lanes::edge_of(lane_name) == lanes::edge_of(self.lanes.name(c.to));
+            if same_edge {
+                return (
+                    FollowerReason::Other,
+                    format!("harness follower {h} is on {lane_name} at {pos:.1}"),
+                );
+            }
+            return (
+                FollowerReason::HarnessUpstream,
+                format!(
+                    "harness follower {h} is upstream of the target lane, on {lane_name} at \
+                     {pos:.1}"
+                ),
+            );
+        }
+        if sumo.is_some() {
+            return (
+                FollowerReason::HarnessNone,
+                "the harness has no follower within range".into(),
+            );
+        }
+        (FollowerReason::Other, "-".into())
     }
 
     /// How far the map's crossing points are from SUMO's zone centres, m.
@@ -327,6 +407,7 @@ impl Verdict {
             leader: None,
             follower: None,
             note: note.to_owned(),
+            follower_reason: None,
         }
     }
 }
@@ -335,6 +416,12 @@ impl Verdict {
 fn record(out: &mut Validation, e: &InsertionEvent, v: Verdict) {
     let leader_ok = v.leader == e.leader;
     let follower_ok = v.follower == e.follower;
+    if v.found
+        && !follower_ok
+        && let Some(reason) = v.follower_reason
+    {
+        out.lane_change_followers.record(reason);
+    }
     let tally = out.row_mut(e.kind);
     tally.events += 1;
     let issue = if !v.found {

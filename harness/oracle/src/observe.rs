@@ -1,13 +1,14 @@
 //! The oracle's per-step recording: moves through junctions, entries onto exit lanes,
-//! lane changes with SUMO's leader and follower, and zone centres.
+//! lane changes with the leader along SUMO's best lanes and SUMO's own leader and
+//! follower, and zone centres.
 
 use std::collections::{HashMap, HashSet};
 
 use extract::ExtractConfig;
 use scene::{Map, PointKind};
-use sim_api::{SimQueries, StepSnapshot, VehicleId};
+use sim_api::{BestLanes, LaneId, SimQueries, StepSnapshot, VehicleId};
 
-use crate::lanes::{ChainId, LaneBook, is_internal, is_lane_change};
+use crate::lanes::{ChainId, LaneBook, edge_of, is_internal, is_lane_change};
 use crate::names::{Name, Names};
 use crate::validation::OracleCounts;
 use crate::zones::ZoneBook;
@@ -60,8 +61,8 @@ impl Move {
     }
 }
 
-/// A vehicle SUMO names beside an event, with its distance (ego front to leader back, or
-/// follower front to ego back) and whether it lies within the range the harness observes.
+/// A vehicle beside an event, with its distance (ego front to leader back, or follower
+/// front to ego back) and whether it lies within the range the harness observes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Neighbour {
     pub(crate) vehicle: Name,
@@ -71,15 +72,77 @@ pub(crate) struct Neighbour {
     pub(crate) lane: Option<Name>,
 }
 
+/// Lanes ahead of a vehicle, each with its start from the start of the first (SUMO
+/// length units).
+pub(crate) type Route = Vec<(Name, f64)>;
+
 /// A lane change as SUMO reports it: the step its lane id switched.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) struct LaneChange {
     pub(crate) vehicle: Name,
     pub(crate) time: f64,
     pub(crate) from: Name,
     pub(crate) to: Name,
+    /// The nearest vehicle ahead on [`LaneChange::route`] whose rear is within
+    /// observation range + d_uo of the ego's front (the oracle's leader).
     pub(crate) leader: Option<Neighbour>,
+    /// SUMO's `getLeader` (reported beside the route leader, not compared).
+    pub(crate) sumo_leader: Option<Neighbour>,
+    /// SUMO's `getFollower`.
     pub(crate) follower: Option<Neighbour>,
+    /// The ego's lanes ahead as SUMO's best lanes give them: its lane, then the internal
+    /// lanes and normal lanes of its route, each with its start from the start of the
+    /// ego's lane (SUMO length units), as far as the leader window reaches.
+    pub(crate) route: Route,
+    /// The ego reached its next edges from a neighbour's continuation: its own lane does
+    /// not lead on along its route ([`BestLanes::allows_continuation`]).
+    pub(crate) via_best_lane: bool,
+    /// Every vehicle then: (vehicle, lane, position), to explain follower disagreements.
+    pub(crate) around: Vec<(Name, Name, f64)>,
+    /// Ego's position on its lane then.
+    pub(crate) pos: f64,
+}
+
+/// How SUMO's `getLeader` at a lane change relates to the oracle's route leader.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum SumoLeader {
+    /// The same vehicle within the window, or none within it on both sides.
+    Agree,
+    /// A vehicle on none of the route's lanes nor beside them: a link leader in the
+    /// junction ahead (a diverging link from the same lane, or a crossing link).
+    OffRoute,
+    /// A vehicle on a lane beside the route's (its lane id is the neighbour lane): one of
+    /// the two is part-way through a lane change, and SUMO counts it on both lanes.
+    PartWay,
+    /// Anything else (a different vehicle on the route, or none where the route has one).
+    Other,
+}
+
+impl LaneChange {
+    /// Compares SUMO's `getLeader` with the route leader; `lanes` names the lanes.
+    pub(crate) fn sumo_leader_reason(&self, lanes: &Names) -> SumoLeader {
+        let sumo = self.sumo_leader.filter(|n| n.within);
+        if sumo.map(|n| n.vehicle) == self.leader.map(|n| n.vehicle) {
+            return SumoLeader::Agree;
+        }
+        let Some(lane) = sumo.and_then(|n| n.lane) else {
+            return SumoLeader::Other;
+        };
+        if self.route.iter().any(|&(l, _)| l == lane) {
+            return SumoLeader::Other;
+        }
+        let edge = edge_of(lanes.name(lane));
+        let beside = !is_internal(lanes.name(lane))
+            && self
+                .route
+                .iter()
+                .any(|&(l, _)| !is_internal(lanes.name(l)) && edge_of(lanes.name(l)) == edge);
+        if beside {
+            SumoLeader::PartWay
+        } else {
+            SumoLeader::OffRoute
+        }
+    }
 }
 
 /// One vehicle between two consecutive snapshots.
@@ -114,6 +177,9 @@ pub struct Oracle {
     /// Seconds between the last two snapshots.
     pub(crate) step_length: f64,
     min_gaps: HashMap<Name, f64>,
+    /// Vehicle lengths, from the snapshots' departures (SUMO asked for any missed).
+    pub(crate) lengths: HashMap<Name, f64>,
+    longest: f64,
     pub(crate) moves: Vec<Move>,
     /// Per normal lane, (time, vehicle) of every arrival from a junction.
     pub(crate) entries: HashMap<Name, Vec<(f64, Name)>>,
@@ -168,6 +234,8 @@ impl Oracle {
             last_time: None,
             step_length: 0.1,
             min_gaps: HashMap::new(),
+            lengths: HashMap::new(),
+            longest: 0.0,
             moves: Vec::new(),
             entries: HashMap::new(),
             lane_changes: Vec::new(),
@@ -186,6 +254,10 @@ impl Oracle {
     ) -> Result<(), Q::Error> {
         let now = snapshot.time;
         let changes_before = self.lane_changes.len();
+        for d in &snapshot.departed {
+            let name = self.vehicles.intern(d.id.as_str());
+            self.note_length(name, d.length);
+        }
         let mut current = HashMap::with_capacity(snapshot.vehicles.len());
         for v in &snapshot.vehicles {
             if v.lane.as_str().is_empty() {
@@ -210,13 +282,8 @@ impl Oracle {
             }
             current.insert(vehicle, (lane, v.lane_pos));
         }
-        for change in &mut self.lane_changes[changes_before..] {
-            for n in [&mut change.leader, &mut change.follower]
-                .into_iter()
-                .flatten()
-            {
-                n.lane = current.get(&n.vehicle).map(|&(lane, _)| lane);
-            }
+        if self.lane_changes.len() > changes_before {
+            self.settle_lane_changes(sim, snapshot, &current, changes_before)?;
         }
         if !self.unlearned.is_empty() {
             self.learn_zones(sim, snapshot, &current)?;
@@ -234,7 +301,8 @@ impl Oracle {
         let (from, to) = (self.lanes.name(s.prev_lane), self.lanes.name(s.lane));
         let (from_internal, to_internal) = (is_internal(from), is_internal(to));
         if is_lane_change(from, to) {
-            return self.lane_change(sim, s, id);
+            self.lane_change(s);
+            return Ok(());
         }
         if s.prev_lane == s.lane && !to_internal {
             return Ok(()); // along a normal lane: nothing to pass there
@@ -294,50 +362,211 @@ impl Oracle {
         Ok(())
     }
 
-    /// SUMO's leader and follower at the step the lane id switched, kept only within the
-    /// harness's ranges: a leader up to observation range + d_uo ahead (the lane-change
-    /// point lies d_uo ahead), a follower up to the observation range behind.
-    fn lane_change<Q: SimQueries>(
-        &mut self,
-        sim: &Q,
-        s: &Step,
-        id: &VehicleId,
-    ) -> Result<(), Q::Error> {
-        let ahead = self.config.observation_range + self.config.d_uo;
-        let behind = self.config.observation_range;
-        let leader = match sim.leader(id, ahead)? {
-            Some((u, gap)) => {
-                let distance = gap + self.min_gap(sim, id)?;
-                Some(Neighbour {
-                    vehicle: self.vehicles.intern(u.as_str()),
-                    distance,
-                    within: distance <= ahead,
-                    lane: None,
-                })
-            }
-            None => None,
-        };
-        let follower = match sim.follower(id, behind)? {
-            Some((u, gap)) => {
-                let distance = gap + self.min_gap(sim, &u)?;
-                Some(Neighbour {
-                    vehicle: self.vehicles.intern(u.as_str()),
-                    distance,
-                    within: distance <= behind,
-                    lane: None,
-                })
-            }
-            None => None,
-        };
+    /// Records a lane change at the step its lane id switched; its neighbours are read
+    /// once the whole snapshot is (see [`Oracle::settle_lane_changes`]).
+    fn lane_change(&mut self, s: &Step) {
         self.lane_changes.push(LaneChange {
             vehicle: s.vehicle,
             time: s.t1,
             from: s.prev_lane,
             to: s.lane,
-            leader,
-            follower,
+            leader: None,
+            sumo_leader: None,
+            follower: None,
+            route: Vec::new(),
+            via_best_lane: false,
+            around: Vec::new(),
+            pos: s.pos,
         });
+    }
+
+    fn note_length(&mut self, vehicle: Name, length: f64) {
+        if length.is_finite() {
+            self.lengths.insert(vehicle, length);
+            self.longest = self.longest.max(length);
+        }
+    }
+
+    /// The neighbours of this step's lane changes, within the harness's ranges: the
+    /// leader window reaches observation range + d_uo ahead of the ego's front (the
+    /// lane-change point lies d_uo ahead, its first gap the range past it), the follower
+    /// window the observation range behind its rear.
+    ///
+    /// The leader is the nearest vehicle, by the snapshot's lane ids and positions, on the
+    /// lanes SUMO says the ego drives next (`getBestLanes` from its new lane, the links'
+    /// internal lanes between them) whose front is ahead of the ego's front and whose rear
+    /// is within the window: it respects the route, so a vehicle on a branch the ego does
+    /// not take is no leader. SUMO's `getLeader` is kept beside it: it also names link
+    /// leaders inside the junction ahead off the ego's route, and vehicles part-way
+    /// through a lane change on the lane they are leaving. `getFollower` is the follower.
+    fn settle_lane_changes<Q: SimQueries>(
+        &mut self,
+        sim: &Q,
+        snapshot: &StepSnapshot,
+        current: &HashMap<Name, (Name, f64)>,
+        first: usize,
+    ) -> Result<(), Q::Error> {
+        for v in &snapshot.vehicles {
+            let Some(name) = self.vehicles.get(v.id.as_str()) else {
+                continue;
+            };
+            if current.contains_key(&name) && !self.lengths.contains_key(&name) {
+                let length = sim.vehicle_length(&v.id)?;
+                self.note_length(name, length);
+            }
+        }
+        let mut around: Vec<(Name, Name, f64)> =
+            current.iter().map(|(&v, &(l, p))| (v, l, p)).collect();
+        around.sort_by(|a, b| a.1.cmp(&b.1).then(a.2.total_cmp(&b.2)).then(a.0.cmp(&b.0)));
+        let window = self.config.observation_range + self.config.d_uo;
+        let behind = self.config.observation_range;
+        for k in first..self.lane_changes.len() {
+            let (vehicle, lane, pos) = {
+                let c = &self.lane_changes[k];
+                (c.vehicle, c.to, c.pos)
+            };
+            let id = VehicleId::new(self.vehicles.name(vehicle));
+            let best = sim.best_lanes(&id)?;
+            let reach = pos + window + self.longest;
+            let (route, via_best_lane) = self.route_ahead(sim, &best, lane, reach)?;
+            let leader = self.route_leader(vehicle, pos, &route, &around, window);
+            let sumo_leader = match sim.leader(&id, window)? {
+                Some((u, gap)) => {
+                    let distance = gap + self.min_gap(sim, &id)?;
+                    Some(self.neighbour(&u, distance, window, current))
+                }
+                None => None,
+            };
+            let follower = match sim.follower(&id, behind)? {
+                Some((u, gap)) => {
+                    let distance = gap + self.min_gap(sim, &u)?;
+                    Some(self.neighbour(&u, distance, behind, current))
+                }
+                None => None,
+            };
+            let c = &mut self.lane_changes[k];
+            c.leader = leader;
+            c.sumo_leader = sumo_leader;
+            c.follower = follower;
+            c.route = route;
+            c.via_best_lane = via_best_lane;
+            c.around.clone_from(&around);
+            let reason = c.sumo_leader_reason(&self.lanes);
+            self.counts.get_leader.record(reason);
+            self.counts.get_leader.via_best_lane += u64::from(via_best_lane);
+        }
         Ok(())
+    }
+
+    fn neighbour(
+        &mut self,
+        u: &VehicleId,
+        distance: f64,
+        range: f64,
+        current: &HashMap<Name, (Name, f64)>,
+    ) -> Neighbour {
+        let vehicle = self.vehicles.intern(u.as_str());
+        Neighbour {
+            vehicle,
+            distance,
+            within: distance <= range,
+            lane: current.get(&vehicle).map(|&(lane, _)| lane),
+        }
+    }
+
+    /// The ego's lane, then the lanes of its route as far as `reach` (a position on its
+    /// lane), each with its start from the start of the ego's lane: the continuation
+    /// SUMO gives for the ego's lane, with the internal lanes of the link between each
+    /// two of its lanes. Where the ego's lane does not lead on along the route (it must
+    /// change lanes again), the lanes after it are those of the best lane SUMO points to,
+    /// as the harness reads them from the neighbour's path. Second: whether it did so.
+    fn route_ahead<Q: SimQueries>(
+        &mut self,
+        sim: &Q,
+        best: &[BestLanes],
+        lane: Name,
+        reach: f64,
+    ) -> Result<(Route, bool), Q::Error> {
+        let mut route = vec![(lane, 0.0)];
+        let own_id = LaneId::new(self.lanes.name(lane));
+        let Some(k) = best.iter().position(|b| b.lane == own_id) else {
+            return Ok((route, false));
+        };
+        let after_first = |b: &BestLanes| -> Vec<LaneId> {
+            match b.continuation.split_first() {
+                Some((first, rest)) if *first == b.lane => rest.to_vec(),
+                _ => b.continuation.clone(),
+            }
+        };
+        let own = &best[k];
+        let mut from = lane;
+        let mut next = after_first(own);
+        let mut via_best_lane = false;
+        if next.is_empty() && !own.allows_continuation {
+            let target = isize::try_from(own.offset)
+                .ok()
+                .and_then(|o| k.checked_add_signed(o))
+                .filter(|&j| j != k)
+                .and_then(|j| best.get(j));
+            if let Some(b) = target.filter(|b| b.continuation.len() > 1) {
+                from = self.lanes.intern(b.lane.as_str());
+                next = after_first(b);
+                via_best_lane = true;
+            }
+        }
+        let mut start = 0.0;
+        for to in next {
+            if start + self.book.length(sim, &self.lanes, from)? > reach {
+                break; // nothing on the next lanes can have its rear within the window
+            }
+            let to = self.lanes.intern(to.as_str());
+            let Some(c) = self.book.chain(sim, &mut self.lanes, from, to)? else {
+                break;
+            };
+            let chain = &self.book.chains[c as usize];
+            if chain.beside || chain.lanes.last() != Some(&to) {
+                break;
+            }
+            for (&l, &s) in chain.lanes.iter().zip(&chain.starts).skip(1) {
+                route.push((l, start + s));
+            }
+            start += chain.starts.last().copied().unwrap_or(0.0);
+            from = to;
+        }
+        Ok((route, via_best_lane))
+    }
+
+    /// The nearest vehicle on `route` whose front is ahead of the ego's (at `pos` on the
+    /// route's first lane) and whose rear is within `window` of it; `around` holds
+    /// (vehicle, lane, position), sorted by lane, then position.
+    fn route_leader(
+        &self,
+        ego: Name,
+        pos: f64,
+        route: &[(Name, f64)],
+        around: &[(Name, Name, f64)],
+        window: f64,
+    ) -> Option<Neighbour> {
+        let mut best: Option<(f64, Neighbour)> = None;
+        for &(lane, start) in route {
+            let from = around.partition_point(|a| a.1 < lane);
+            for &(u, _, p) in around[from..].iter().take_while(|a| a.1 == lane) {
+                let d = start + p - pos;
+                let rear_gap = d - self.lengths.get(&u).copied().unwrap_or(0.0);
+                if u != ego && d > 0.0 && rear_gap <= window && best.is_none_or(|(bd, _)| d < bd) {
+                    best = Some((
+                        d,
+                        Neighbour {
+                            vehicle: u,
+                            distance: rear_gap,
+                            within: true,
+                            lane: Some(lane),
+                        },
+                    ));
+                }
+            }
+        }
+        best.map(|(_, n)| n)
     }
 
     fn min_gap<Q: SimQueries>(&mut self, sim: &Q, id: &VehicleId) -> Result<f64, Q::Error> {

@@ -7,10 +7,13 @@ use extract::{EventKind, ExtractConfig, InsertionEvent};
 use scene::fixtures::NetBuilder;
 use scene::math::point;
 use scene::{Map, MapConfig, PointKind};
-use sim_api::{JunctionFoe, LaneId, LaneLink, SimQueries, StepSnapshot, VehicleId, VehicleState};
+use sim_api::{
+    BestLanes, JunctionFoe, LaneId, LaneLink, SimQueries, StepSnapshot, VehicleId, VehicleState,
+};
 
 use crate::lanes::{edge_of, is_lane_change};
-use crate::observe::Move;
+use crate::names::Names;
+use crate::observe::{LaneChange, Move, Neighbour, SumoLeader};
 use crate::{Issue, Oracle, Validation};
 
 #[derive(Debug)]
@@ -36,7 +39,7 @@ const HALF_ZONE: f64 = 1.6;
 
 /// A SUMO stand-in: static lanes and links, zones answered from where vehicles are now
 /// (as `getJunctionFoes` does, for vehicles on a zone's lane or on the lane before it),
-/// fixed leaders, followers and min gaps.
+/// fixed leaders, followers, best lanes, lengths and min gaps.
 #[derive(Default)]
 struct FakeSim {
     lengths: HashMap<String, f64>,
@@ -47,6 +50,8 @@ struct FakeSim {
     now: RefCell<HashMap<String, (String, f64)>>,
     leaders: HashMap<String, (String, f64)>,
     followers: HashMap<String, (String, f64)>,
+    best: HashMap<String, Vec<BestLanes>>,
+    lengths_of: HashMap<String, f64>,
     min_gaps: HashMap<String, f64>,
 }
 
@@ -120,6 +125,20 @@ impl SimQueries for FakeSim {
             .map(|(id, gap)| (VehicleId::new(id.clone()), *gap)))
     }
 
+    fn best_lanes(&self, v: &VehicleId) -> Result<Vec<BestLanes>, Unknown> {
+        if let Some(best) = self.best.get(v.as_str()) {
+            return Ok(best.clone());
+        }
+        // Unless told otherwise: the vehicle's lane, leading nowhere further.
+        let now = self.now.borrow();
+        let (lane, _) = now.get(v.as_str()).ok_or_else(|| Unknown(v.to_string()))?;
+        Ok(vec![best_lane(lane, 0, &[lane])])
+    }
+
+    fn vehicle_length(&self, v: &VehicleId) -> Result<f64, Unknown> {
+        Ok(self.lengths_of.get(v.as_str()).copied().unwrap_or(5.0))
+    }
+
     fn min_gap(&self, v: &VehicleId) -> Result<f64, Unknown> {
         Ok(self.min_gaps.get(v.as_str()).copied().unwrap_or(2.5))
     }
@@ -136,6 +155,18 @@ impl SimQueries for FakeSim {
             .get(lane.as_str())
             .copied()
             .ok_or_else(|| Unknown(lane.to_string()))
+    }
+}
+
+/// A best-lanes entry: `continuation` after `lane` leads on when it has more than one lane.
+fn best_lane(lane: &str, offset: i32, continuation: &[&str]) -> BestLanes {
+    BestLanes {
+        lane: LaneId::new(lane),
+        length: 100.0,
+        occupation: 0.0,
+        offset,
+        allows_continuation: continuation.len() > 1,
+        continuation: continuation.iter().map(|l| LaneId::new(*l)).collect(),
     }
 }
 
@@ -517,46 +548,200 @@ fn an_entry_beside_the_links_exit_lane_counts_on_the_lane_it_is_put_onto() {
     );
 }
 
-#[test]
-fn lane_changes_get_sumos_neighbours_within_the_harness_ranges() {
+/// Edge `h` (lanes `h_0`, `h_1`, 100 m) ends at junction K: `h_0` goes straight on
+/// through `:K_0_0` to `x_0` (the route) or turns off through `:K_1_0` to `y_0`; `h_1`
+/// leads nowhere on the route. v changes `h_1 → h_0` at 60 m, w `h_0 → h_1` at 10 m.
+fn diverging_lanes() -> FakeSim {
     let mut sim = FakeSim::default();
-    sim.lane("h_0", 300.0, &[]);
-    sim.lane("h_1", 300.0, &[]);
-    // v: leader 100 + 2.5 = 102.5 m ahead (≤ 80 + 30), follower 79 + 2 = 81 m (> 80).
-    sim.leaders.insert("v".into(), ("L".into(), 100.0));
-    sim.followers.insert("v".into(), ("F".into(), 79.0));
-    sim.min_gaps.insert("F".into(), 2.0);
-    // w: leader 108 + 2.5 = 110.5 m ahead, beyond range.
-    sim.leaders.insert("w".into(), ("M".into(), 108.0));
+    sim.lane(
+        "h_0",
+        100.0,
+        &[("x_0", Some(":K_0_0")), ("y_0", Some(":K_1_0"))],
+    );
+    sim.lane("h_1", 100.0, &[]);
+    sim.lane(":K_0_0", 10.0, &[("x_0", None)]);
+    sim.lane(":K_1_0", 10.0, &[("y_0", None)]);
+    sim.lane("x_0", 200.0, &[]);
+    sim.lane("y_0", 200.0, &[]);
+    let best = vec![
+        best_lane("h_0", 0, &["h_0", "x_0"]),
+        best_lane("h_1", -1, &["h_1"]),
+    ];
+    sim.best.insert("v".into(), best.clone());
+    sim.best.insert("w".into(), best);
+    sim
+}
+
+/// Two steps: v and w change lanes at t = 0.2 s, with everyone else placed around them.
+fn drive_diverging(sim: &FakeSim) -> Oracle {
     let mut oracle = Oracle::new(&Map::default(), ExtractConfig::default());
-    for (time, lanes) in [(0.1, ["h_0", "h_1"]), (0.2, ["h_1", "h_0"])] {
+    let second = [
+        ("v", "h_0", 60.0),
+        ("w", "h_1", 10.0),
+        // On the link v does not take: nearest by distance, but off its route.
+        ("off", ":K_1_0", 5.0),
+        // 110 + 20 - 60 = 70 m ahead of v's front, its rear 65 m: v's leader.
+        ("lead", "x_0", 20.0),
+        // On h_1 by its lane id: w's leader (rear 55 m ahead), none of v's.
+        ("side", "h_1", 70.0),
+        // Rear 195 m ahead of v: beyond observation range + d_uo.
+        ("far", "x_0", 150.0),
+        // Behind v on the target lane, its front 15 m from v's rear.
+        ("back", "h_0", 40.0),
+    ];
+    let steps: [&[(&str, &str, f64)]; 2] = [&[("v", "h_1", 59.0), ("w", "h_0", 9.0)], &second];
+    for (i, vehicles) in steps.iter().enumerate() {
         let snapshot = StepSnapshot {
-            time,
-            vehicles: vec![
-                state("v", lanes[0], 10.0 + time * 10.0, 10.0),
-                state("w", lanes[1], 50.0 + time * 10.0, 10.0),
-            ],
+            time: (i + 1) as f64 * 0.1,
+            vehicles: vehicles
+                .iter()
+                .map(|&(id, lane, pos)| state(id, lane, pos, 10.0))
+                .collect(),
             ..StepSnapshot::default()
         };
-        oracle.observe(&snapshot, &sim).expect("fake answers");
+        *sim.now.borrow_mut() = vehicles
+            .iter()
+            .map(|&(id, lane, pos)| (id.to_owned(), (lane.to_owned(), pos)))
+            .collect();
+        oracle.observe(&snapshot, sim).expect("fake answers");
     }
+    oracle
+}
+
+#[test]
+fn the_lane_change_leader_is_the_nearest_along_sumos_best_lanes() {
+    let mut sim = diverging_lanes();
+    // SUMO's getLeader names the link leader on :K_1_0 for v (40 + 2.5 m), side for w.
+    sim.leaders.insert("v".into(), ("off".into(), 40.0));
+    sim.leaders.insert("w".into(), ("side".into(), 52.5));
+    let oracle = drive_diverging(&sim);
     assert_eq!(oracle.lane_changes.len(), 2);
+    let name = |n: Option<Neighbour>| n.map(|n| oracle.vehicles.name(n.vehicle).to_owned());
+    let lanes = |c: &LaneChange| -> Vec<String> {
+        c.route
+            .iter()
+            .map(|&(l, s)| format!("{}@{s}", oracle.lanes.name(l)))
+            .collect()
+    };
+    let v = &oracle.lane_changes[0];
+    assert_eq!(lanes(v), ["h_0@0", ":K_0_0@100", "x_0@110"]);
+    assert!(!v.via_best_lane);
+    assert_eq!(name(v.leader).as_deref(), Some("lead"));
+    assert!((v.leader.expect("a leader").distance - 65.0).abs() < 1e-9);
+    assert_eq!(name(v.sumo_leader).as_deref(), Some("off"));
+    assert_eq!(v.sumo_leader_reason(&oracle.lanes), SumoLeader::OffRoute);
+    // w's lane h_1 leads nowhere: the lanes after it are those of the best lane, h_0.
+    let w = &oracle.lane_changes[1];
+    assert_eq!(lanes(w), ["h_1@0", ":K_0_0@100", "x_0@110"]);
+    assert!(w.via_best_lane);
+    assert_eq!(name(w.leader).as_deref(), Some("side"));
+    assert_eq!(w.sumo_leader_reason(&oracle.lanes), SumoLeader::Agree);
+    let g = oracle.counts.get_leader;
+    assert_eq!(
+        (
+            g.lane_changes,
+            g.agree,
+            g.link_leader_off_route,
+            g.via_best_lane
+        ),
+        (2, 1, 1, 1)
+    );
+}
+
+#[test]
+fn lane_change_events_are_judged_by_the_route_leader_and_sumos_follower() {
+    let mut sim = diverging_lanes();
+    sim.leaders.insert("v".into(), ("off".into(), 40.0));
+    // v's follower: 79 + 2 = 81 m behind, beyond the observation range (80 m).
+    sim.followers.insert("v".into(), ("back".into(), 79.0));
+    sim.min_gaps.insert("back".into(), 2.0);
+    let oracle = drive_diverging(&sim);
     let events = [
-        event(EventKind::LaneChange, "v", 0.2, None, Some("L"), None),
-        event(EventKind::LaneChange, "w", 0.2, None, Some("M"), None),
+        // The harness's follower is behind on the target lane; getFollower's is beyond.
+        event(
+            EventKind::LaneChange,
+            "v",
+            0.2,
+            None,
+            Some("lead"),
+            Some("back"),
+        ),
+        // Taking the link leader is wrong: it is not on w's route.
+        event(EventKind::LaneChange, "w", 0.2, None, Some("off"), None),
         event(EventKind::LaneChange, "w", 5.0, None, None, None),
     ];
     let v = oracle.compare(&events);
     let row = v.row(EventKind::LaneChange);
     assert_eq!(
         (row.events, row.found, row.leader_agree, row.follower_agree),
-        (3, 2, 1, 2)
+        (3, 2, 1, 1)
     );
-    let wrong = &v.disagreements[0];
-    assert_eq!((wrong.issue, wrong.vehicle.as_str()), (Issue::Leader, "w"));
-    assert_eq!(wrong.lanes, ["h_1", "h_0"]);
-    assert!(wrong.note.contains("beyond range"), "{}", wrong.note);
-    assert_eq!(v.disagreements[1].issue, Issue::NotFound);
+    let follower = &v.disagreements[0];
+    assert_eq!(
+        (follower.issue, follower.vehicle.as_str()),
+        (Issue::Follower, "v")
+    );
+    assert_eq!(follower.lanes, ["h_1", "h_0"]);
+    assert!(follower.note.contains("beyond range"), "{}", follower.note);
+    assert!(
+        follower.note.contains("link leader off"),
+        "{}",
+        follower.note
+    );
+    assert!(
+        follower.note.contains("15.0 m from the ego's rear"),
+        "{}",
+        follower.note
+    );
+    assert_eq!(v.lane_change_followers.harness_on_target_lane, 1);
+    let leader = &v.disagreements[1];
+    assert_eq!(
+        (leader.issue, leader.vehicle.as_str()),
+        (Issue::Leader, "w")
+    );
+    assert_eq!(leader.oracle_leader.as_deref(), Some("side"));
+    assert_eq!(v.disagreements[2].issue, Issue::NotFound);
+    let table = v.to_table();
+    assert!(table.contains("getLeader agrees in 0 of 2"), "{table}");
+}
+
+#[test]
+fn sumos_leader_beside_the_route_is_a_part_way_lane_change() {
+    let mut names = Names::default();
+    let [h0, h1, k, x0] = ["h_0", "h_1", ":K_0_0", "x_0"].map(|l| names.intern(l));
+    let at = |vehicle, lane| {
+        Some(Neighbour {
+            vehicle,
+            distance: 10.0,
+            within: true,
+            lane: Some(lane),
+        })
+    };
+    let change = LaneChange {
+        vehicle: 0,
+        time: 1.0,
+        from: h1,
+        to: h0,
+        leader: at(1, x0),
+        sumo_leader: at(2, h1),
+        follower: None,
+        route: vec![(h0, 0.0), (k, 100.0), (x0, 110.0)],
+        via_best_lane: false,
+        around: Vec::new(),
+        pos: 50.0,
+    };
+    assert_eq!(change.sumo_leader_reason(&names), SumoLeader::PartWay);
+    let on_route = LaneChange {
+        sumo_leader: at(2, x0),
+        ..change.clone()
+    };
+    assert_eq!(on_route.sumo_leader_reason(&names), SumoLeader::Other);
+    let beyond = LaneChange {
+        sumo_leader: None,
+        leader: None,
+        ..change
+    };
+    assert_eq!(beyond.sumo_leader_reason(&names), SumoLeader::Agree);
 }
 
 #[test]

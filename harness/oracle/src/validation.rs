@@ -6,6 +6,8 @@ use std::fmt::Write;
 use extract::EventKind;
 use serde::Serialize;
 
+use crate::observe::SumoLeader;
+
 /// Follower-only disagreements printed by [`Validation::to_table`]; the rest are counted
 /// (all of them are in the JSON).
 const FOLLOWER_ROWS_SHOWN: usize = 20;
@@ -94,6 +96,95 @@ pub struct Disagreement {
     pub note: String,
 }
 
+/// SUMO's own `getLeader` at every lane change the oracle saw, against the oracle's
+/// leader along the route (SUMO's best lanes): reported so a reader sees both, not a
+/// target.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct GetLeaderCheck {
+    pub lane_changes: u64,
+    /// The same vehicle within the window (or none within it on both sides).
+    pub agree: u64,
+    /// `getLeader` names a vehicle on no lane of the ego's route nor beside one: a link
+    /// leader inside the junction ahead, on a diverging or a crossing link.
+    pub link_leader_off_route: u64,
+    /// `getLeader` names a vehicle on a lane beside the route's: it or the ego is part-way
+    /// through a lane change (SUMO counts a vehicle on both lanes until it is across).
+    pub part_way_lane_change: u64,
+    /// Any other difference (each is in the event's note when the harness has the event).
+    pub other: u64,
+    /// Lane changes onto a lane that does not lead on along the route: the route's next
+    /// lanes are those of the best lane SUMO points to.
+    pub via_best_lane: u64,
+}
+
+impl GetLeaderCheck {
+    pub(crate) fn record(&mut self, reason: SumoLeader) {
+        self.lane_changes += 1;
+        match reason {
+            SumoLeader::Agree => self.agree += 1,
+            SumoLeader::OffRoute => self.link_leader_off_route += 1,
+            SumoLeader::PartWay => self.part_way_lane_change += 1,
+            SumoLeader::Other => self.other += 1,
+        }
+    }
+
+    fn add(&mut self, o: &GetLeaderCheck) {
+        self.lane_changes += o.lane_changes;
+        self.agree += o.agree;
+        self.link_leader_off_route += o.link_leader_off_route;
+        self.part_way_lane_change += o.part_way_lane_change;
+        self.other += o.other;
+        self.via_best_lane += o.via_best_lane;
+    }
+}
+
+/// Why the harness's lane-change follower and SUMO's `getFollower` differ (the follower is
+/// reported, not a target), one count per found lane-change event whose followers differ.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct FollowerReasons {
+    /// `getFollower` names a vehicle on the lane the ego left: the ego is part-way across
+    /// and SUMO keeps it on both lanes.
+    pub on_lane_left: u64,
+    /// The harness's follower is behind the ego on the target lane (by lane id).
+    pub harness_on_target_lane: u64,
+    /// The harness's follower is upstream of the target lane: on an internal lane or the
+    /// lane before it, whose route continues onto it.
+    pub harness_upstream: u64,
+    /// `getFollower` names a vehicle within range, the harness none.
+    pub harness_none: u64,
+    pub other: u64,
+}
+
+impl FollowerReasons {
+    pub(crate) fn record(&mut self, reason: FollowerReason) {
+        match reason {
+            FollowerReason::OnLaneLeft => self.on_lane_left += 1,
+            FollowerReason::HarnessOnTargetLane => self.harness_on_target_lane += 1,
+            FollowerReason::HarnessUpstream => self.harness_upstream += 1,
+            FollowerReason::HarnessNone => self.harness_none += 1,
+            FollowerReason::Other => self.other += 1,
+        }
+    }
+
+    fn add(&mut self, o: &FollowerReasons) {
+        self.on_lane_left += o.on_lane_left;
+        self.harness_on_target_lane += o.harness_on_target_lane;
+        self.harness_upstream += o.harness_upstream;
+        self.harness_none += o.harness_none;
+        self.other += o.other;
+    }
+}
+
+/// A follower disagreement's reason (see [`FollowerReasons`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum FollowerReason {
+    OnLaneLeft,
+    HarnessOnTargetLane,
+    HarnessUpstream,
+    HarnessNone,
+    Other,
+}
+
 /// What the oracle recorded, to judge the oracle itself.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct OracleCounts {
@@ -121,6 +212,7 @@ pub struct OracleCounts {
     pub junction_lane_switches: u64,
     /// Steps between normal lanes that no chain of links explains (should stay 0).
     pub unresolved_moves: u64,
+    pub get_leader: GetLeaderCheck,
 }
 
 impl OracleCounts {
@@ -138,6 +230,7 @@ impl OracleCounts {
         self.lane_changes += o.lane_changes;
         self.junction_lane_switches += o.junction_lane_switches;
         self.unresolved_moves += o.unresolved_moves;
+        self.get_leader.add(&o.get_leader);
     }
 }
 
@@ -149,6 +242,8 @@ pub struct Validation {
     /// The compared kinds together.
     pub all: Tally,
     pub disagreements: Vec<Disagreement>,
+    /// Why lane-change followers differ.
+    pub lane_change_followers: FollowerReasons,
     pub oracle: OracleCounts,
     /// Examples of steps no chain of SUMO's links explains (`oracle.unresolved_moves`).
     pub unresolved: Vec<String>,
@@ -175,6 +270,7 @@ impl Default for Validation {
                 .collect(),
             all: Tally::default(),
             disagreements: Vec::new(),
+            lane_change_followers: FollowerReasons::default(),
             oracle: OracleCounts::default(),
             unresolved: Vec::new(),
         }
@@ -216,6 +312,7 @@ impl Validation {
                 d
             }));
         self.oracle.add(&other.oracle);
+        self.lane_change_followers.add(&other.lane_change_followers);
         self.unresolved
             .extend(other.unresolved.iter().map(|u| format!("{scene}: {u}")));
         self.total();
@@ -244,6 +341,7 @@ impl Validation {
         }
         table_row(&mut out, "all compared", &self.all);
         self.oracle_line(&mut out);
+        self.lane_change_lines(&mut out);
         for u in &self.unresolved {
             let _ = writeln!(out, "unresolved step: {u}");
         }
@@ -271,6 +369,32 @@ impl Validation {
             o.lane_changes,
             o.junction_lane_switches,
             o.unresolved_moves
+        );
+    }
+
+    fn lane_change_lines(&self, out: &mut String) {
+        let g = &self.oracle.get_leader;
+        let _ = writeln!(
+            out,
+            "lane changes: leader = nearest along SUMO's best lanes (route-aware); SUMO's \
+             getLeader agrees in {} of {} ({:.2} %); differs: link leader off the route {}, \
+             part-way lane change {}, other {}; {} onto a lane that does not lead on (next \
+             lanes from the best lane)",
+            g.agree,
+            g.lane_changes,
+            100.0 * ratio(g.agree, g.lane_changes),
+            g.link_leader_off_route,
+            g.part_way_lane_change,
+            g.other,
+            g.via_best_lane
+        );
+        let f = &self.lane_change_followers;
+        let _ = writeln!(
+            out,
+            "lane-change follower disagreements (getFollower, not a target): on the lane the \
+             ego left {}, harness follower on the target lane {}, upstream of it {}, harness \
+             none {}, other {}",
+            f.on_lane_left, f.harness_on_target_lane, f.harness_upstream, f.harness_none, f.other
         );
     }
 

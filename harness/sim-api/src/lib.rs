@@ -4,7 +4,7 @@
 //! [`Simulation`] trait, so a live SUMO session (crate `sumo-bridge`) and a recorded
 //! [`trace::RecordedTrace`] are interchangeable. Between steps, [`SimQueries`] asks the
 //! live simulation for what a snapshot does not hold (SUMO's leaders, followers, conflict
-//! zones, lane links). This crate knows nothing of Python.
+//! zones, the lanes a route takes next, lane links). This crate knows nothing of Python.
 //!
 //! Glossary:
 //! - **snapshot**: the whole dynamic state after one simulation step (all vehicles, all signals).
@@ -18,7 +18,7 @@ pub mod state;
 pub mod trace;
 
 pub use fnv::Fnv1a;
-pub use queries::{LaneLink, SimQueries};
+pub use queries::{BestLanes, LaneLink, SimQueries};
 pub use state::{
     DepartedVehicle, Fingerprint, JunctionFoe, LaneId, NextSignal, SignalState, StepSnapshot,
     VehicleId, VehicleState,

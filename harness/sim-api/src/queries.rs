@@ -1,5 +1,6 @@
 //! Questions a caller may ask the running simulation between steps, beyond the snapshot:
-//! SUMO's own leaders, followers and conflict zones, and the lane links it drives along.
+//! SUMO's own leaders, followers and conflict zones, the lanes a vehicle's route takes
+//! next, and the lane links it drives along.
 //!
 //! The insertion-event oracle (crate `oracle`) asks these so that its answers come from
 //! SUMO rather than from the harness's map; as a trait, a hand-built fake can answer them
@@ -24,6 +25,30 @@ impl LaneLink {
     pub fn next_lane(&self) -> &LaneId {
         self.via.as_ref().unwrap_or(&self.to)
     }
+}
+
+/// One entry of libsumo `vehicle.getBestLanes`: a lane of the vehicle's current edge and
+/// the normal lanes it would drive from there along its route without changing lanes.
+///
+/// As SUMO 1.28 answers it (checked on a generated roundabout): one entry per lane of the
+/// current edge, right to left (lane index order); `continuation` starts with `lane`
+/// itself and holds normal lanes only — the internal lanes between two of them are those
+/// of the link joining them. A lane whose links do not follow the route has
+/// `continuation == [lane]` and `allows_continuation == false`; a lane that follows the
+/// route for a while ends its `continuation` where a lane change becomes necessary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BestLanes {
+    pub lane: LaneId,
+    /// How far the vehicle can drive along `continuation` from the start of `lane`, m.
+    pub length: f64,
+    /// Summed length of the vehicles on `continuation`, m.
+    pub occupation: f64,
+    /// Lane changes to the best lane: negative to the right, positive to the left.
+    pub offset: i32,
+    /// Whether `lane` leads on along the route.
+    pub allows_continuation: bool,
+    /// The normal lanes along the route from `lane` on (`lane` first).
+    pub continuation: Vec<LaneId>,
 }
 
 /// Queries on the current simulation state. Every distance is in SUMO lane-length metres.
@@ -54,6 +79,13 @@ pub trait SimQueries {
         vehicle: &VehicleId,
         distance: f64,
     ) -> Result<Option<(VehicleId, f64)>, Self::Error>;
+
+    /// The vehicle's best lanes (libsumo `vehicle.getBestLanes`): one entry per lane of
+    /// its current edge (inside a junction: of the edge after it, as SUMO 1.28 answers).
+    fn best_lanes(&self, vehicle: &VehicleId) -> Result<Vec<BestLanes>, Self::Error>;
+
+    /// The vehicle's length, m (a vType attribute).
+    fn vehicle_length(&self, vehicle: &VehicleId) -> Result<f64, Self::Error>;
 
     /// The vehicle's minimum gap to its leader, m (a vType attribute).
     fn min_gap(&self, vehicle: &VehicleId) -> Result<f64, Self::Error>;

@@ -112,6 +112,19 @@ def follower(vehicle, dist):
     return (found[0], found[1])
 
 
+def best_lanes(vehicle):
+    """getBestLanes: (laneID, length, occupation, offset, allowsContinuation,
+    continuationLanes) per lane of the current edge (inside a junction: of the next edge)."""
+    return [
+        (b[0], b[1], b[2], b[3], bool(b[4]), list(b[5]))
+        for b in libsumo.vehicle.getBestLanes(vehicle)
+    ]
+
+
+def vehicle_length(vehicle):
+    return libsumo.vehicle.getLength(vehicle)
+
+
 def min_gap(vehicle):
     return libsumo.vehicle.getMinGap(vehicle)
 

@@ -6,7 +6,7 @@ use std::time::Instant;
 use pyo3::prelude::*;
 use pyo3::types::{PyModule, PyTuple};
 use sim_api::{
-    DepartedVehicle, JunctionFoe, LaneId, LaneLink, NextSignal, SignalState, SimQueries,
+    BestLanes, DepartedVehicle, JunctionFoe, LaneId, LaneLink, NextSignal, SignalState, SimQueries,
     Simulation, StepSnapshot, StepTiming, VehicleId, VehicleState,
 };
 
@@ -149,6 +149,34 @@ impl SumoSession {
         Ok(found.map(|(id, gap)| (VehicleId::new(id), gap)))
     }
 
+    /// The vehicle's best lanes (`vehicle.getBestLanes`): per lane of its current edge (in
+    /// a junction: of the next edge), the normal lanes it would drive along its route.
+    pub fn best_lanes(&self, vehicle: &VehicleId) -> Result<Vec<BestLanes>, BridgeError> {
+        type Raw = (String, f64, f64, i32, bool, Vec<String>);
+        let raw: Vec<Raw> = self.query("vehicle.getBestLanes", |m| {
+            m.call_method1("best_lanes", (vehicle.as_str(),))?.extract()
+        })?;
+        Ok(raw
+            .into_iter()
+            .map(|b| BestLanes {
+                lane: LaneId::new(b.0),
+                length: b.1,
+                occupation: b.2,
+                offset: b.3,
+                allows_continuation: b.4,
+                continuation: b.5.into_iter().map(LaneId::new).collect(),
+            })
+            .collect())
+    }
+
+    /// The vehicle's length, m.
+    pub fn vehicle_length(&self, vehicle: &VehicleId) -> Result<f64, BridgeError> {
+        self.query("vehicle.getLength", |m| {
+            m.call_method1("vehicle_length", (vehicle.as_str(),))?
+                .extract()
+        })
+    }
+
     /// The vehicle's minGap, m.
     pub fn min_gap(&self, vehicle: &VehicleId) -> Result<f64, BridgeError> {
         self.query("vehicle.getMinGap", |m| {
@@ -264,6 +292,14 @@ impl SimQueries for SumoSession {
         distance: f64,
     ) -> Result<Option<(VehicleId, f64)>, BridgeError> {
         SumoSession::follower(self, vehicle, distance)
+    }
+
+    fn best_lanes(&self, vehicle: &VehicleId) -> Result<Vec<BestLanes>, BridgeError> {
+        SumoSession::best_lanes(self, vehicle)
+    }
+
+    fn vehicle_length(&self, vehicle: &VehicleId) -> Result<f64, BridgeError> {
+        SumoSession::vehicle_length(self, vehicle)
     }
 
     fn min_gap(&self, vehicle: &VehicleId) -> Result<f64, BridgeError> {

@@ -1,6 +1,6 @@
 //! `diabench validate --scenario DIR`: the scene in the loop with the extractor and the
 //! SUMO oracle side by side; prints how far the insertion events agree with SUMO's own
-//! passing orders, leaders and followers, and optionally writes it as JSON.
+//! passing orders, route leaders and followers, and optionally writes it as JSON.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -18,9 +18,11 @@ use crate::scene_loop;
     long_about = "Runs one scene with SUMO in the loop, the extractor and an independent \
 oracle side by side. The oracle derives passing orders at crossings (from SUMO's own \
 conflict zones, getJunctionFoes), at merges (the order vehicles enter the shared lane) and \
-the neighbours at lane changes (getLeader/getFollower), then checks every insertion event: \
-found by the oracle, same leader, same follower. Prints a table per event kind and every \
-disagreement; stop-line events are counted, not compared. Exits 0 whatever the agreement."
+the neighbours at lane changes (the leader: the nearest vehicle along the lanes SUMO's \
+getBestLanes gives for the ego's route; getLeader reported beside it; the follower: \
+getFollower), then checks every insertion event: found by the oracle, same leader, same \
+follower. Prints a table per event kind and every disagreement; stop-line events are \
+counted, not compared. Exits 0 whatever the agreement."
 )]
 pub struct Args {
     /// Scenario folder (generated, or any folder with a .sumocfg).
