@@ -610,9 +610,17 @@ impl Report {
         }) {
             let Some(g) = r.own_gap else { continue };
             if g.top1_share - g.truth_share >= 0.15 {
+                // Where the own gap is never the answer, every insertion is a lane change
+                // onto another path (ARCHITECTURE.md, "Decisions"): those frames are lost
+                // to treating the scene as car-following.
+                let why = if g.truth_share < 0.005 {
+                    " — every insertion there is a lane change onto the target lane, so each of those frames treats the merge as car-following and is wrong"
+                } else {
+                    ""
+                };
                 let _ = writeln!(
                     out,
-                    "- {} / {}: {} puts its top choice on the ego's own front gap in {:.0} % of interactive frames; that gap is the true DIA in {:.0} %.",
+                    "- {} / {}: {} puts its top choice on the ego's own front gap in {:.0} % of interactive frames; that gap is the true DIA in {:.0} %{why}.",
                     r.family,
                     r.regulation,
                     r.predictor,
