@@ -4,11 +4,14 @@
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 VENV_STAMP := $(VENV)/.requirements-installed
+# The pure-Python `diabench` package (python/): the protocol types Python predictors use.
+PY_PACKAGE_STAMP := $(VENV)/.diabench-package-installed
+PY_PACKAGE_SRC := python/pyproject.toml $(wildcard python/diabench/*.py)
 CARGO ?= cargo
 
 .PHONY: build bench test demo lint clean ci-baseline fuzz
 
-build: $(VENV_STAMP)
+build: $(VENV_STAMP) $(PY_PACKAGE_STAMP)
 	$(CARGO) build --release --locked --bin diabench
 
 # The venv holds the pinned SUMO wheels; pyo3 builds against its interpreter
@@ -17,6 +20,14 @@ $(VENV_STAMP): requirements.txt
 	@test -n "$(PYTHON)" || { echo "error: no python3.11 or python3 on PATH (install Python 3.11 with pip)"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	touch $@
+
+# Reinstalled whenever its sources change (a copy, not an editable install: the venv
+# then holds exactly what the harness was tested with). No build isolation: setuptools
+# comes pinned from requirements.txt, so this needs no network.
+$(PY_PACKAGE_STAMP): $(VENV_STAMP) $(PY_PACKAGE_SRC)
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall ./python
+	rm -rf python/build python/diabench.egg-info
 	touch $@
 
 bench: build

@@ -227,14 +227,88 @@ pub fn mixture_log_density(mixture: &[Gaussian3], y: [f64; 3]) -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Prediction {
     pub probs: Vec<f64>,
+    /// Per node, the mixture over (y_s1, y_s2, y_t); **empty when the predictor gives no
+    /// mixtures** (a Python predictor may return probabilities only). Scorers must then
+    /// report the mixture metrics as not available, never score an empty mixture.
     pub mixtures: Vec<Vec<Gaussian3>>,
+}
+
+impl Prediction {
+    /// Whether the predictor gave a mixture for this graph (see [`Prediction::mixtures`]).
+    pub fn has_mixtures(&self) -> bool {
+        !self.mixtures.is_empty()
+    }
+}
+
+/// Who and when a graph is about: what the harness knows beyond the features. Only
+/// predictors that ask for it ([`Predictor::wants_frame_info`]) get it, since building
+/// the DIA ids costs a string per node.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameInfo {
+    /// The ego vehicle's SUMO id.
+    pub ego: String,
+    /// Simulation time of the frame, s.
+    pub time: f64,
+    /// Per node, the DIA's stable id `p<path>|<front>|<rear>` (as in events.jsonl).
+    pub dia_ids: Vec<String>,
+}
+
+/// One call's graphs (in the loop: all frames of one step) and, when the caller has
+/// them, who and when each is about.
+#[derive(Debug, Clone, Copy)]
+pub struct Batch<'a> {
+    pub graphs: &'a [Graph],
+    /// One per graph, in order; `None` where the caller has no frame identity (scoring
+    /// sample files offline) or no predictor of the call asked for it.
+    pub frames: Option<&'a [FrameInfo]>,
+}
+
+impl<'a> Batch<'a> {
+    /// Graphs without frame identity.
+    pub fn of(graphs: &'a [Graph]) -> Self {
+        Self {
+            graphs,
+            frames: None,
+        }
+    }
+}
+
+/// A predictor that could not answer (user code raised, or its answer broke the
+/// contract); the message says what was expected and what came back.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct PredictError {
+    pub message: String,
+}
+
+impl PredictError {
+    pub fn new(message: impl Into<String>) -> Self {
+        Self {
+            message: message.into(),
+        }
+    }
 }
 
 /// Anything that predicts insertions for a batch of graphs. Users add their own by
 /// implementing this; `predict` must return one prediction per graph, in order.
+///
+/// The harness calls [`Predictor::predict_batch`]; its default is `predict`, so an
+/// infallible predictor implements `predict` alone. A predictor that can fail (Python
+/// code) or wants the frames' identity overrides `predict_batch` (and
+/// `wants_frame_info`).
 pub trait Predictor: Send + Sync {
     fn name(&self) -> &str;
     fn predict(&self, graphs: &[Graph]) -> Vec<Prediction>;
+
+    /// Whether [`Batch::frames`] should be filled for this predictor.
+    fn wants_frame_info(&self) -> bool {
+        false
+    }
+
+    /// One prediction per graph of the batch, in order, or why there is none.
+    fn predict_batch(&self, batch: &Batch<'_>) -> Result<Vec<Prediction>, PredictError> {
+        Ok(self.predict(batch.graphs))
+    }
 
     /// Per graph, the attention coefficients α_jk (rows j over columns k) — for models
     /// that have them (the SGN's heatmaps); `None` otherwise.

@@ -4,6 +4,7 @@ use std::ffi::CString;
 use std::sync::OnceLock;
 
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::PyModule;
 use sim_api::install::SumoInstall;
 
@@ -12,8 +13,36 @@ use crate::{BRIDGE_PY, BridgeError};
 /// The loaded `diabench_bridge` module (or why it failed to load), shared by all sessions.
 static MODULE: OnceLock<Result<Py<PyModule>, String>> = OnceLock::new();
 
-/// Makes the venv visible (site.addsitedir processes .pth files too) and loads the bridge
-/// module. The embedded interpreter does not know the venv by itself (notes §3).
+/// Whether the venv's site-packages is on `sys.path` (or why it could not be put there).
+/// A `PyOnceLock`: a thread waiting on a plain `OnceLock` would hold the GIL that the
+/// initialising thread needs back (Python predictors load from any thread).
+static VENV: PyOnceLock<Result<(), String>> = PyOnceLock::new();
+
+/// Makes the venv visible to the embedded interpreter, once per process: site.addsitedir
+/// processes .pth files too. The interpreter does not know the venv by itself (notes §3);
+/// the SUMO bridge and Python predictors both need it.
+pub(crate) fn venv_on_path(py: Python<'_>) -> Result<(), BridgeError> {
+    let done = VENV.get_or_init(py, || add_venv(py).map_err(|e| e.to_string()));
+    done.clone()
+        .map_err(|message| BridgeError::Python { message })
+}
+
+fn add_venv(py: Python<'_>) -> Result<(), BridgeError> {
+    let install = SumoInstall::locate()?;
+    let site = py.import("site").map_err(|e| BridgeError::Python {
+        message: describe(py, &e).1,
+    })?;
+    site.call_method1(
+        "addsitedir",
+        (install.site_packages().to_string_lossy().as_ref(),),
+    )
+    .map_err(|e| BridgeError::Python {
+        message: describe(py, &e).1,
+    })?;
+    Ok(())
+}
+
+/// Makes the venv visible ([`venv_on_path`]) and loads the bridge module.
 pub(crate) fn bridge_module(py: Python<'_>) -> Result<Bound<'_, PyModule>, BridgeError> {
     let loaded = MODULE.get_or_init(|| load(py).map_err(|e| e.to_string()));
     match loaded {
@@ -25,16 +54,10 @@ pub(crate) fn bridge_module(py: Python<'_>) -> Result<Bound<'_, PyModule>, Bridg
 }
 
 fn load(py: Python<'_>) -> Result<Py<PyModule>, BridgeError> {
-    let install = SumoInstall::locate()?;
+    venv_on_path(py)?;
     let python_err = |e: PyErr| BridgeError::Python {
         message: describe(py, &e).1,
     };
-    let site = py.import("site").map_err(python_err)?;
-    site.call_method1(
-        "addsitedir",
-        (install.site_packages().to_string_lossy().as_ref(),),
-    )
-    .map_err(python_err)?;
     let code = CString::new(BRIDGE_PY).map_err(|e| BridgeError::Python {
         message: e.to_string(),
     })?;

@@ -14,7 +14,7 @@ pub struct Args {
     /// Sample files (binary form).
     #[arg(long, required = true, num_args = 1..)]
     data: Vec<PathBuf>,
-    /// Comma-separated: `sgn` and `mlp3` (the shipped models), `sgn:MODEL_DIR`, `sgn-nc:DIR`, `sgn-ua:DIR`, `mlp3:DIR`, `cv`, `nearest`; `LABEL=sgn:DIR` names a model in reports.
+    /// Comma-separated: `sgn` and `mlp3` (the shipped models), `sgn:MODEL_DIR`, `sgn-nc:DIR`, `sgn-ua:DIR`, `mlp3:DIR`, `cv`, `nearest`, `py:PATH.py:CLASS` (a Python class); `LABEL=sgn:DIR` names a model in reports.
     #[arg(long, default_value = "cv,nearest")]
     predictors: String,
 }
@@ -30,7 +30,16 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     println!("| predictor | frames | top-1 | top-2 | NLL class | Brier | mixture NLL (true DIA) |");
     println!("|---|---|---|---|---|---|---|");
     for p in crate::predictors::load_list(&args.predictors)? {
-        let preds = p.predict(&graphs);
+        let preds = p
+            .predict_batch(&predict_api::Batch::of(&graphs))
+            .map_err(|e| anyhow::anyhow!("predictor `{}`: {e}", p.name()))?;
+        anyhow::ensure!(
+            preds.len() == graphs.len(),
+            "predictor `{}` returned {} predictions for {} samples",
+            p.name(),
+            preds.len(),
+            graphs.len()
+        );
         for (label, interactive_only) in [("interactive", true), ("all", false)] {
             // The same per-frame scores as the in-loop scorer (bench::FrameScore), so a
             // metric means the same number offline and in the loop.
