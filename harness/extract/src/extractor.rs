@@ -309,7 +309,11 @@ impl Extractor {
             _ => (&own_lane, veh.lane_pos),
         };
         let mut ahead = Vec::new();
-        for &(l, start) in lanes {
+        for &(l, start) in on_route_prefix(
+            lanes,
+            &self.index,
+            self.route_from(v, &self.index.lane(lane).edge),
+        ) {
             let Some(list) = self.world.lane_occupancy.get(&l) else {
                 continue;
             };
@@ -867,6 +871,34 @@ impl Extractor {
             })
             .collect()
     }
+}
+
+/// The chain's lanes up to the last normal lane on the route: a path is extended past its
+/// junction along unique successor lanes, which can leave the route where the ego must
+/// change lanes again before its exit; the lanes from there (and the internal lanes
+/// leading to them) are cut.
+fn on_route_prefix<'a>(
+    lanes: &'a [(LaneIx, f64)],
+    index: &MapIndex,
+    route: &[String],
+) -> &'a [(LaneIx, f64)] {
+    let mut next = 0; // index in `route` of the edge the next normal lane must be on
+    let mut end = lanes.len();
+    let mut last_on_route = 0;
+    for (k, &(l, _)) in lanes.iter().enumerate() {
+        let info = index.lane(l);
+        if info.internal {
+            continue;
+        }
+        if route.get(next).is_some_and(|e| *e == info.edge) {
+            next += 1;
+        } else if next == 0 || route.get(next - 1) != Some(&info.edge) {
+            end = last_on_route + 1;
+            break;
+        }
+        last_on_route = k;
+    }
+    &lanes[..end.min(lanes.len())]
 }
 
 /// Keeps the first DIA of each key (a path seen both through the point and beside the ego).
