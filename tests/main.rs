@@ -20,6 +20,11 @@
 //!   leaders; `diabench validate` prints the table and writes JSON.
 //! - `generate`   — scenario-gen: every family × regulation validates in SUMO, runs like
 //!   plain `sumo`, is byte-reproducible; sampled nets over many seeds; specs and suites.
+//! - `py_predictor` — Python predictors in the loop: the numpy `cv` and `nearest` of the
+//!   `diabench` package give the Rust rows exactly (random graphs in process; the CI
+//!   suite through `bench`); raising, wrong-shape, NaN and wrong-dtype answers fail their
+//!   scene naming what was expected (bench exits 3); an unimportable class exits 1
+//!   before any scene.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
 //!   positions on every family × regulation; every shipped net builds a map.
 
@@ -32,3 +37,4 @@ mod map;
 mod model;
 mod net_parser;
 mod oracle;
+mod py_predictor;
