@@ -272,26 +272,29 @@ fn check_factor(
 ) -> Result<(), ContractError> {
     let l = factor(m, node, k, component);
     let (graph, _) = layout.locate(node);
-    for row in 0..3 {
-        for col in row + 1..3 {
-            if l[row][col] != 0.0 {
-                return Err(ContractError::NotLower {
-                    graph,
-                    node,
-                    component,
-                    row,
-                    col,
-                    value: l[row][col],
-                });
-            }
+    for (row, entries) in l.iter().enumerate() {
+        if let Some((col, &value)) = entries
+            .iter()
+            .enumerate()
+            .skip(row + 1)
+            .find(|(_, v)| **v != 0.0)
+        {
+            return Err(ContractError::NotLower {
+                graph,
+                node,
+                component,
+                row,
+                col,
+                value,
+            });
         }
-        if l[row][row] <= 0.0 {
+        if entries[row] <= 0.0 {
             return Err(ContractError::Diagonal {
                 graph,
                 node,
                 component,
                 d: row,
-                value: l[row][row],
+                value: entries[row],
             });
         }
     }
