@@ -236,3 +236,61 @@ fn predictors_are_asked_about_every_frame_once_and_before_its_label_exists() {
     assert_eq!(asked, frames, "each frame asked once");
     assert_eq!(scored.frames_predicted as usize, frames);
 }
+
+/// Refuses every batch with an error, or (`short`) answers with one prediction too few;
+/// asks for the frames' identity and checks it came.
+struct Failing {
+    short: bool,
+}
+
+impl Predictor for Failing {
+    fn name(&self) -> &str {
+        "failing"
+    }
+
+    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+        Uniform::default().predict(graphs)
+    }
+
+    fn wants_frame_info(&self) -> bool {
+        true
+    }
+
+    fn predict_batch(
+        &self,
+        batch: &predict_api::Batch<'_>,
+    ) -> Result<Vec<Prediction>, predict_api::PredictError> {
+        let frames = batch.frames.unwrap_or_default();
+        assert_eq!(frames.len(), batch.graphs.len(), "one identity per graph");
+        assert_eq!(frames[0].dia_ids.len(), batch.graphs[0].nodes);
+        if self.short {
+            let mut p = self.predict(batch.graphs);
+            p.pop();
+            return Ok(p);
+        }
+        Err(predict_api::PredictError::new(format!(
+            "refused {}'s frame",
+            frames[0].ego
+        )))
+    }
+}
+
+#[test]
+fn a_predictor_that_cannot_answer_fails_the_step_naming_it_and_the_time() {
+    for (short, says) in [
+        (false, "predictor `failing` at t = "),
+        (true, "predictor `failing` returned "),
+    ] {
+        let predictors: Vec<Box<dyn Predictor>> =
+            vec![Box::new(Uniform::default()), Box::new(Failing { short })];
+        let err = score(busy_trace(), &predictors, 21.0).expect_err("fails");
+        let text = format!("{err:#}");
+        assert!(text.contains(says), "{text}");
+        if !short {
+            assert!(
+                text.contains("refused "),
+                "the predictor's own words: {text}"
+            );
+        }
+    }
+}
