@@ -168,7 +168,6 @@ pub fn run(target: &Target, cases: u64, seed: u64) -> Outcome {
     out
 }
 
-
 fn read_all(paths: &[PathBuf]) -> Vec<Vec<u8>> {
     paths.iter().filter_map(|p| std::fs::read(p).ok()).collect()
 }

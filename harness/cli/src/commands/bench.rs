@@ -679,4 +679,3 @@ fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
     }
     Ok((child.wait()?, kept))
 }
-
