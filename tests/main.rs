@@ -24,7 +24,8 @@
 //!   `diabench` package give the Rust rows exactly (random graphs in process; the CI
 //!   suite through `bench`); raising, wrong-shape, NaN and wrong-dtype answers fail their
 //!   scene naming what was expected (bench exits 3); an unimportable class exits 1
-//!   before any scene.
+//!   before any scene; a suite's `[[predictor]]` table reaches every worker with its
+//!   keyword arguments.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
 //!   positions on every family × regulation; every shipped net builds a map.
 

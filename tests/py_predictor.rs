@@ -108,7 +108,7 @@ fn the_numpy_baselines_answer_exactly_like_the_rust_ones_on_random_graphs() {
         ),
         ("NearestGap", &sgn::baselines::NearestGap),
     ] {
-        let python = PyPredictor::load(class, &module, class).expect("load");
+        let python = PyPredictor::load(class, &module, class, None).expect("load");
         // One batch as in the loop, and graph by graph (offsets of one graph).
         let batch = python
             .predict_batch(&predict_api::Batch::of(&graphs))
@@ -310,4 +310,44 @@ fn a_class_that_cannot_be_imported_fails_before_any_scene_runs() {
         );
         assert!(!out.join("report.json").exists(), "{predictors}: no report");
     }
+}
+
+#[test]
+fn a_suite_predictor_table_passes_its_keyword_arguments_to_every_worker() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let ci = std::fs::read_to_string(ci_suite()).expect("ci suite");
+    let scenarios = repo("scenarios");
+    let suite = format!(
+        "{}\n[[predictor]]\nlabel = \"own\"\nfile = \"{}\"\nclass = \"OwnGap\"\nkwargs = {{ p = 1.0 }}\n",
+        ci.replace("spec = \"..", &format!("spec = \"{scenarios}")),
+        repo("tests/py_predictors/with_kwargs.py")
+    );
+    let suite_file = dir.path().join("suite.toml");
+    std::fs::write(&suite_file, suite).expect("write");
+    let out = dir.path().join("r");
+    let o = diabench(&[
+        "bench",
+        "--suite",
+        &suite_file.to_string_lossy(),
+        "--out",
+        &out.to_string_lossy(),
+        "--jobs",
+        "2",
+        "--predictors",
+        "cv",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = json(&out.join("report.json"));
+    let own = rows_of(&report, "own");
+    assert!(!own.is_empty(), "the table's predictor was scored");
+    let with_shares = own.iter().filter(|(_, row)| !row["own_gap"].is_null());
+    assert!(with_shares.clone().count() >= 2, "{own:?}");
+    for (key, row) in with_shares {
+        // p = 1.0 reached the constructor: node 0 is always the top-1.
+        assert_eq!(row["own_gap"]["top1_share"], 1.0, "{key}: {row}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("predictors/own.kwargs.json")).expect("kwargs"),
+        r#"{"p":1.0}"#
+    );
 }

@@ -30,11 +30,13 @@ pub enum Kind {
     },
     ConstantVelocity,
     Nearest,
-    /// A Python class (`py:PATH.py:CLASS` or `py:MODULE:CLASS`), run in the embedded
-    /// interpreter (sumo-bridge's `PyPredictor`).
+    /// A Python class (`py:PATH.py:CLASS` or `py:MODULE:CLASS`, optionally
+    /// `:KWARGS.json` — a JSON object of keyword arguments for the class), run in the
+    /// embedded interpreter (sumo-bridge's `PyPredictor`).
     Python {
         source: PySource,
         class: String,
+        kwargs: Option<PathBuf>,
     },
 }
 
@@ -45,7 +47,7 @@ pub struct PredictorSpec {
     pub kind: Kind,
 }
 
-pub const HELP: &str = "sgn, mlp3, cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR, py:PATH.py:CLASS, py:MODULE:CLASS; LABEL=sgn:MODEL_DIR renames a model";
+pub const HELP: &str = "sgn, mlp3, cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR, py:PATH.py:CLASS, py:MODULE:CLASS (either with :KWARGS.json); LABEL=sgn:MODEL_DIR renames a model";
 
 impl PredictorSpec {
     /// Parses one entry.
@@ -169,10 +171,28 @@ impl PredictorSpec {
                     .context("predictor mlp3: cannot load the model")?;
                 Box::new(trained.predictor(self.name()))
             }
-            Kind::Python { source, class } => Box::new(
-                sumo_bridge::PyPredictor::load(self.name(), source, class)
-                    .with_context(|| format!("predictor `{}`", self.name()))?,
-            ),
+            Kind::Python {
+                source,
+                class,
+                kwargs,
+            } => {
+                let kwargs = kwargs
+                    .as_ref()
+                    .map(|path| {
+                        std::fs::read_to_string(path).with_context(|| {
+                            format!(
+                                "predictor `{}`: cannot read its keyword arguments {}",
+                                self.name(),
+                                path.display()
+                            )
+                        })
+                    })
+                    .transpose()?;
+                Box::new(
+                    sumo_bridge::PyPredictor::load(self.name(), source, class, kwargs.as_deref())
+                        .with_context(|| format!("predictor `{}`", self.name()))?,
+                )
+            }
         })
     }
 }
@@ -193,15 +213,30 @@ impl fmt::Display for PredictorSpec {
             Kind::Mlp3 { dir: Some(d) } => write!(f, "mlp3:{}", d.display()),
             Kind::ConstantVelocity => write!(f, "cv"),
             Kind::Nearest => write!(f, "nearest"),
-            Kind::Python { source, class } => write!(f, "py:{source}:{class}"),
+            Kind::Python {
+                source,
+                class,
+                kwargs,
+            } => {
+                write!(f, "py:{source}:{class}")?;
+                match kwargs {
+                    Some(k) => write!(f, ":{}", k.display()),
+                    None => Ok(()),
+                }
+            }
         }
     }
 }
 
-/// `PATH.py:CLASS` or `MODULE:CLASS` (what follows `py:`): a path ending in `.py` is a
-/// file, anything else a dotted module name importable from the venv.
+/// `PATH.py:CLASS` or `MODULE:CLASS` (what follows `py:`), optionally `:KWARGS.json`: a
+/// path ending in `.py` is a file, anything else a dotted module name importable from
+/// the venv (class names have no `.`, so a last part ending in `.json` is the kwargs).
 fn python_kind(entry: &str, rest: &str) -> anyhow::Result<Kind> {
-    let usage = "expected py:PATH.py:CLASS or py:MODULE:CLASS";
+    let usage = "expected py:PATH.py:CLASS or py:MODULE:CLASS, optionally :KWARGS.json";
+    let (rest, kwargs) = match rest.rsplit_once(':') {
+        Some((head, json)) if json.ends_with(".json") => (head, Some(PathBuf::from(json))),
+        _ => (rest, None),
+    };
     let Some((source, class)) = rest.rsplit_once(':') else {
         anyhow::bail!("predictor `{entry}`: no class named ({usage})");
     };
@@ -227,6 +262,7 @@ fn python_kind(entry: &str, rest: &str) -> anyhow::Result<Kind> {
     Ok(Kind::Python {
         source,
         class: class.to_owned(),
+        kwargs,
     })
 }
 
@@ -259,6 +295,7 @@ mod tests {
             "py:examples/python/baselines.py:ConstantVelocity",
             "pycv=py:/a/b c/m.py:Model_2",
             "py:diabench.baselines:NearestGap",
+            "x=py:m.py:Net:/runs/x.kwargs.json",
         ] {
             let spec = PredictorSpec::parse(entry).expect(entry);
             assert_eq!(spec.to_string(), entry);
@@ -273,9 +310,15 @@ mod tests {
             spec.kind,
             Kind::Python {
                 source: PySource::File(PathBuf::from("my/model.py")),
-                class: "Net".into()
+                class: "Net".into(),
+                kwargs: None,
             }
         );
+        let with = PredictorSpec::parse("py:pkg.models:Net:args.json").expect("parse");
+        assert!(matches!(
+            with.kind,
+            Kind::Python { kwargs: Some(ref k), .. } if k == Path::new("args.json")
+        ));
         let bare = PredictorSpec::parse("py:pkg.models:Net").expect("parse");
         assert_eq!(bare.name(), "Net");
         assert!(matches!(

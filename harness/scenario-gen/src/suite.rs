@@ -21,6 +21,12 @@
 //! max_samples = 18000           # a larger set is thinned evenly (0: no limit)
 //! match_zero_shot = true        # grow in-domain sets to the zero-shot model's sample count
 //! max_growth = 8                # … up to this many times their count
+//!
+//! [[predictor]]                 # optional, any number: Python predictors scored
+//! label = "mine"                #   besides --predictors (report name)
+//! file = "../../my_model.py"    #   relative to the suite file
+//! class = "MyPredictor"
+//! kwargs = { hidden = 64 }      #   keyword arguments for the class (optional)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -63,6 +69,30 @@ struct SuiteFile {
     training: TrainingPlan,
     #[serde(default)]
     set: Vec<SetFile>,
+    #[serde(default)]
+    predictor: Vec<PredictorFile>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PredictorFile {
+    label: String,
+    file: PathBuf,
+    class: String,
+    #[serde(default)]
+    kwargs: toml::Table,
+}
+
+/// A Python predictor the suite scores besides `--predictors` (`[[predictor]]`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SuitePredictor {
+    /// Its name in the report.
+    pub label: String,
+    /// The `.py` file, resolved against the suite file's folder.
+    pub file: PathBuf,
+    pub class: String,
+    /// Keyword arguments for the class's constructor.
+    pub kwargs: toml::Table,
 }
 
 /// Where the zero-shot SGN comes from.
@@ -128,6 +158,7 @@ pub struct Suite {
     pub seed: u64,
     pub training: TrainingPlan,
     pub sets: Vec<SuiteSet>,
+    pub predictors: Vec<SuitePredictor>,
 }
 
 impl Suite {
@@ -195,11 +226,31 @@ impl Suite {
                 "training.epochs and training.stride must be at least 1".into(),
             ));
         }
+        let predictors = file
+            .predictor
+            .into_iter()
+            .map(|p| {
+                if !p.file.to_string_lossy().ends_with(".py") {
+                    return Err(err(format!(
+                        "predictor `{}`: file `{}` is not a .py file",
+                        p.label,
+                        p.file.display()
+                    )));
+                }
+                Ok(SuitePredictor {
+                    label: p.label,
+                    file: base.join(p.file),
+                    class: p.class,
+                    kwargs: p.kwargs,
+                })
+            })
+            .collect::<Result<_, _>>()?;
         Ok(Self {
             name: file.name,
             seed: file.seed,
             training: file.training,
             sets,
+            predictors,
         })
     }
 }
@@ -237,5 +288,36 @@ mod tests {
         assert_eq!(base["count"].as_integer(), Some(5));
         assert_eq!(base["geometry"]["leg_length"].as_float(), Some(200.0));
         assert_eq!(base["geometry"]["legs"].as_array().map(Vec::len), Some(2));
+    }
+
+    #[test]
+    fn predictor_tables_resolve_their_file_and_keep_their_arguments() {
+        let spec = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/t-intersection.toml"
+        );
+        let suite = |predictor: &str| {
+            let text = format!(
+                "name = \"s\"\nseed = 1\n[[set]]\nrole = \"test\"\nname = \"t\"\nspec = \"{spec}\"\n{predictor}"
+            );
+            Suite::parse(&text, Path::new("/suites/s.toml"))
+        };
+        let parsed = suite(
+            "[[predictor]]\nlabel = \"mine\"\nfile = \"../m.py\"\nclass = \"Net\"\nkwargs = { hidden = 64, name = \"a\" }\n",
+        )
+        .expect("parses");
+        let p = &parsed.predictors[0];
+        assert_eq!(p.file, Path::new("/suites/../m.py"));
+        assert_eq!((p.label.as_str(), p.class.as_str()), ("mine", "Net"));
+        assert_eq!(p.kwargs["hidden"].as_integer(), Some(64));
+        assert!(suite("").expect("parses").predictors.is_empty());
+        let e = suite("[[predictor]]\nlabel = \"x\"\nfile = \"m.txt\"\nclass = \"N\"\n")
+            .expect_err("not .py")
+            .to_string();
+        assert!(e.contains("is not a .py file"), "{e}");
+        let e = suite("[[predictor]]\nlabel = \"x\"\nfile = \"m.py\"\nklass = \"N\"\n")
+            .expect_err("unknown key")
+            .to_string();
+        assert!(e.contains("klass"), "{e}");
     }
 }

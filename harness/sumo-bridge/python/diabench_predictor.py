@@ -6,6 +6,7 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
+import json
 import os
 import sys
 import traceback
@@ -41,8 +42,12 @@ def _load_file(path):
     return module
 
 
-def load(source, is_file, class_name):
-    """(instance, its bound predict) for CLASS in a file or an importable module."""
+def load(source, is_file, class_name, kwargs_json=None):
+    """(instance, its bound predict) for CLASS in a file or an importable module, made
+    with the keyword arguments of a JSON object (none when `kwargs_json` is None)."""
+    kwargs = json.loads(kwargs_json) if kwargs_json is not None else {}
+    if not isinstance(kwargs, dict):
+        raise TypeError(f"keyword arguments must be a JSON object, got {type(kwargs).__name__}")
     module = _load_file(source) if is_file else importlib.import_module(source)
     cls = getattr(module, class_name, None)
     if cls is None:
@@ -52,7 +57,7 @@ def load(source, is_file, class_name):
         raise AttributeError(
             f"{source} has no class {class_name!r} (its classes: {', '.join(classes) or 'none'})"
         )
-    instance = cls()
+    instance = cls(**kwargs)
     predict = getattr(instance, "predict", None)
     if not callable(predict):
         raise TypeError(f"{class_name} has no method predict(batch)")

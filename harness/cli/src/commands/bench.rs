@@ -98,7 +98,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let suite = Suite::load(&args.suite)?;
     // Fail early on unknown predictors or a missing model, before any scene runs (a
     // suite that trains its zero-shot models still needs the names to be valid).
-    let specs = PredictorSpec::parse_list(&args.predictors)?;
+    let specs = PredictorSpec::parse_list(&predictor_list(args, &suite)?)?;
     crate::predictors::load_all(&specs)?;
     let mut predictor_names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
     anyhow::ensure!(
@@ -231,6 +231,33 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::from(3)
     })
+}
+
+/// `--predictors` with the suite's `[[predictor]]` tables appended, each as
+/// `LABEL=py:FILE:CLASS`; a table's keyword arguments go to
+/// OUT/predictors/LABEL.kwargs.json, named by the entry, so the workers get the same
+/// spec string (`:KWARGS.json`).
+fn predictor_list(args: &Args, suite: &Suite) -> anyhow::Result<String> {
+    let mut list = vec![args.predictors.clone()];
+    for p in &suite.predictors {
+        let file = std::path::absolute(&p.file).unwrap_or_else(|_| p.file.clone());
+        let mut entry = format!("{}=py:{}:{}", p.label, file.display(), p.class);
+        let kwargs_file = args
+            .out
+            .join("predictors")
+            .join(format!("{}.kwargs.json", p.label));
+        if !p.kwargs.is_empty() {
+            entry = format!("{entry}:{}", kwargs_file.display());
+        }
+        // Checks the label before it names a file.
+        PredictorSpec::parse(&entry)
+            .with_context(|| format!("{}: [[predictor]] `{}`", args.suite.display(), p.label))?;
+        if !p.kwargs.is_empty() {
+            write_atomic(&kwargs_file, serde_json::to_string(&p.kwargs)?.as_bytes())?;
+        }
+        list.push(entry);
+    }
+    Ok(list.join(","))
 }
 
 /// The number of samples a model directory's card says it was trained on (None if

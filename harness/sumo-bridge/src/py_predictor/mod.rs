@@ -107,9 +107,15 @@ pub struct PyPredictor {
 }
 
 impl PyPredictor {
-    /// Imports `source`, makes `class()` (no arguments) and checks it has `predict`.
-    /// `name` is the predictor's label in reports.
-    pub fn load(name: &str, source: &PySource, class: &str) -> Result<Self, PyPredictorError> {
+    /// Imports `source`, makes `class(**kwargs)` and checks it has `predict`. `name` is
+    /// the predictor's label in reports; `kwargs` the text of a JSON object (`None`: no
+    /// arguments).
+    pub fn load(
+        name: &str,
+        source: &PySource,
+        class: &str,
+        kwargs: Option<&str>,
+    ) -> Result<Self, PyPredictorError> {
         let origin = format!("py:{source}:{class}");
         let (text, is_file) = match source {
             PySource::File(path) => {
@@ -136,7 +142,7 @@ impl PyPredictor {
                         message: trace(py, &loader, &e).summary,
                     })?;
             let (_instance, predict): (Py<PyAny>, Py<PyAny>) = loader
-                .call_method1("load", (text, is_file, class))
+                .call_method1("load", (text, is_file, class, kwargs))
                 .and_then(|r| r.extract())
                 .map_err(|e| PyPredictorError::Load {
                     origin: origin.clone(),

@@ -15,7 +15,7 @@ fn predictor_file(code: &str) -> (tempfile::TempDir, PathBuf) {
 
 fn load(code: &str, class: &str) -> (tempfile::TempDir, Result<PyPredictor, PyPredictorError>) {
     let (dir, path) = predictor_file(code);
-    let loaded = PyPredictor::load("user", &PySource::File(path), class);
+    let loaded = PyPredictor::load("user", &PySource::File(path), class, None);
     (dir, loaded)
 }
 
@@ -258,7 +258,7 @@ fn load_failures_name_the_import_error_the_class_or_the_file() {
     );
 
     let missing = PySource::File(PathBuf::from("/nonexistent/model.py"));
-    let e = PyPredictor::load("x", &missing, "M")
+    let e = PyPredictor::load("x", &missing, "M", None)
         .expect_err("file")
         .to_string();
     assert_eq!(
@@ -273,6 +273,7 @@ fn a_module_from_the_venv_loads_by_name() {
         "pycv",
         &PySource::Module("diabench.baselines".into()),
         "ConstantVelocity",
+        None,
     )
     .expect("the package's baseline");
     let out = p.predict(&graphs(&[3, 1]));
@@ -288,6 +289,7 @@ fn mixed_layouts_in_one_batch_are_refused() {
         "pycv",
         &PySource::Module("diabench.baselines".into()),
         "NearestGap",
+        None,
     )
     .expect("load");
     let mut g = graphs(&[1]);
@@ -295,6 +297,45 @@ fn mixed_layouts_in_one_batch_are_refused() {
     let e = p.predict_batch(&Batch::of(&g)).expect_err("mixed").message;
     assert!(
         e.contains("graph 1 has 1 history steps × 10 features, graph 0 2 × 10"),
+        "{e}"
+    );
+}
+
+#[test]
+fn keyword_arguments_reach_the_constructor() {
+    let code = "
+class Scaled:
+    def __init__(self, p0, name='x'):
+        self.p0, self.name = p0, name
+
+    def predict(self, batch):
+        assert self.name == 'given'
+        probs = np.full(batch.nodes, (1.0 - self.p0) / max(batch.nodes - 1, 1))
+        probs[0] = self.p0
+        return probs
+";
+    let (_dir, path) = predictor_file(code);
+    let source = PySource::File(path);
+    let p = PyPredictor::load(
+        "s",
+        &source,
+        "Scaled",
+        Some(r#"{"p0": 0.75, "name": "given"}"#),
+    )
+    .expect("load");
+    assert_eq!(p.predict(&graphs(&[2]))[0].probs, vec![0.75, 0.25]);
+    let e = PyPredictor::load("s", &source, "Scaled", Some("[1]"))
+        .expect_err("not an object")
+        .to_string();
+    assert!(
+        e.contains("keyword arguments must be a JSON object, got list"),
+        "{e}"
+    );
+    let e = PyPredictor::load("s", &source, "Scaled", None)
+        .expect_err("p0 missing")
+        .to_string();
+    assert!(
+        e.contains("missing 1 required positional argument: 'p0'"),
         "{e}"
     );
 }
