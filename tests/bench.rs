@@ -218,6 +218,17 @@ fn workers_of(out: &Path) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// User + system CPU time of a process, in clock ticks (1/100 s on Linux).
+fn cpu_ticks(pid: &str) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (which may hold spaces) start after its ')'.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let utime: u64 = fields.get(11)?.parse().ok()?;
+    let stime: u64 = fields.get(12)?.parse().ok()?;
+    Some(utime + stime)
+}
+
 #[test]
 fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -230,15 +241,19 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn bench");
-    // The first worker spends ~0.2 s starting Python and libsumo: catch it there.
+    // Kill the first worker in the middle of its simulation: once it has spent 0.4 s of
+    // CPU (starting Python and libsumo takes ~0.2 s; a CI scene takes over a second).
     let started = std::time::Instant::now();
     let victim = loop {
-        if let Some(pid) = workers_of(&out).into_iter().next() {
+        if let Some(pid) = workers_of(&out)
+            .into_iter()
+            .find(|pid| cpu_ticks(pid).is_some_and(|t| t >= 40))
+        {
             break pid;
         }
         assert!(
             started.elapsed().as_secs() < 120,
-            "no worker appeared within 120 s"
+            "no worker got under way within 120 s"
         );
         std::thread::sleep(std::time::Duration::from_millis(2));
     };
