@@ -168,6 +168,21 @@ pub fn run(target: &Target, cases: u64, seed: u64) -> Outcome {
     out
 }
 
+/// The input `run` fed a target at `index` (same seed): to replay a panic.
+pub fn input_at(target: &Target, seed: u64, index: u64) -> Vec<u8> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ sim_api::Fnv1a::hash(target.name.as_bytes()));
+    let n = target.corpus.len().max(1);
+    let empty = Vec::new();
+    let mut input = Vec::new();
+    for _ in 0..=index {
+        let base = target.corpus.get(rng.random_range(0..n)).unwrap_or(&empty);
+        let other = target.corpus.get(rng.random_range(0..n)).unwrap_or(&empty);
+        input = base.clone();
+        mutate(&mut rng, &mut input, target.tokens, other);
+    }
+    input
+}
+
 fn read_all(paths: &[PathBuf]) -> Vec<Vec<u8>> {
     paths.iter().filter_map(|p| std::fs::read(p).ok()).collect()
 }
@@ -430,6 +445,25 @@ mod tests {
             }
         }
         assert!(failures.is_empty(), "panics: {failures:#?}");
+    }
+
+    #[test]
+    fn a_huge_finite_coordinate_is_an_error_not_a_nan_length() {
+        // Found by `make fuzz`: 0.1e309 parses as a finite 1e308, whose square overflows,
+        // and the map's Frenet lines came out NaN (a panic in clamp).
+        let net =
+            std::fs::read_to_string(repo_root().join("sumo_nets/t_priority_stop/scene.net.xml"))
+                .expect("net");
+        let shape = "shape=\"3.20,0.96 0.60,-0.60";
+        assert!(net.contains(shape));
+        let bad = net.replacen(shape, "shape=\"3.20,0.96 0.1e309,-0.60", 1);
+        let err = sumo_net::Net::from_bytes(bad.as_bytes(), Path::new("bad.net.xml"))
+            .expect_err("refused")
+            .to_string();
+        assert!(
+            err.contains("bad.net.xml") && err.contains("bad point"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! `diabench-fuzz [--cases N] [--seed S] [--target NAME]`: the parser fuzzer at any
 //! size (`make fuzz` runs 10⁶ inputs per parser). Exit 1 when any input panicked.
+//! `--replay INDEX --target NAME --out FILE` writes the input a panic was reported for.
 
 use std::process::ExitCode;
 
@@ -16,6 +17,27 @@ fn main() -> ExitCode {
         .unwrap_or(1_000_000);
     let seed: u64 = value("--seed").and_then(|v| v.parse().ok()).unwrap_or(2026);
     let only = value("--target");
+    // `--replay INDEX --target NAME --out FILE`: write the input of a reported panic.
+    if let (Some(index), Some(name), Some(out)) = (
+        value("--replay").and_then(|v| v.parse::<u64>().ok()),
+        only.as_deref(),
+        value("--out"),
+    ) {
+        let Some(t) = fuzz::targets(&fuzz::repo_root())
+            .into_iter()
+            .find(|t| t.name == name)
+        else {
+            eprintln!("error: no parser `{name}`");
+            return ExitCode::FAILURE;
+        };
+        return match std::fs::write(&out, fuzz::input_at(&t, seed, index)) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {out}: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let mut panicked = false;
     println!("| parser | inputs | accepted | rejected | panics | seconds |");
     println!("|---|---|---|---|---|---|");

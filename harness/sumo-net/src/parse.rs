@@ -44,6 +44,10 @@ impl Net {
     }
 }
 
+/// The largest coordinate, length or speed a network may hold, in metres (or m/s): far
+/// beyond any real network (the Earth's circumference is 4·10⁷ m).
+const MAX_MAGNITUDE: f64 = 1e9;
+
 /// The attributes of one element, decoded.
 struct Attrs {
     pairs: Vec<(String, String)>,
@@ -132,11 +136,15 @@ impl<'a> Parser<'a> {
             .map_err(|_| self.invalid(format!("attribute `{name}`: `{raw}` is not a valid number")))
     }
 
+    /// A coordinate, length or speed: finite and below `MAX_MAGNITUDE` (a larger value,
+    /// though finite, overflows once squared in the geometry and turns lengths into NaN).
     fn finite(&self, name: &str, value: f64) -> Result<f64, NetError> {
-        if value.is_finite() {
+        if value.is_finite() && value.abs() <= MAX_MAGNITUDE {
             Ok(value)
         } else {
-            Err(self.invalid(format!("attribute `{name}` is not finite ({value})")))
+            Err(self.invalid(format!(
+                "attribute `{name}` is not a finite number below {MAX_MAGNITUDE:e} ({value})"
+            )))
         }
     }
 
@@ -151,7 +159,7 @@ impl<'a> Parser<'a> {
                     let value = coords
                         .next()
                         .and_then(|c| c.parse::<f64>().ok())
-                        .filter(|v| v.is_finite())
+                        .filter(|v| v.is_finite() && v.abs() <= MAX_MAGNITUDE)
                         .ok_or_else(|| {
                             self.invalid(format!("attribute `{name}`: bad point `{pair}`"))
                         })?;
