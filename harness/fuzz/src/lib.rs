@@ -464,6 +464,14 @@ mod tests {
             err.contains("bad.net.xml") && err.contains("bad point"),
             "{err}"
         );
+        // Also found: a negative lane length ran a Frenet frame backwards.
+        let lane = "length=\"192.80\"";
+        assert!(net.contains(lane));
+        let bad = net.replacen(lane, "length=\"-1192.80\"", 1);
+        let err = sumo_net::Net::from_bytes(bad.as_bytes(), Path::new("bad.net.xml"))
+            .expect_err("refused")
+            .to_string();
+        assert!(err.contains("negative"), "{err}");
     }
 
     #[test]

@@ -143,7 +143,10 @@ impl FrenetLine {
         let Some(&first) = self.points.first() else {
             return Point::origin();
         };
-        if self.points.len() == 1 || !self.length().is_finite() || s.is_nan() {
+        if self.points.len() == 1
+            || !(self.length() >= 0.0 && self.length().is_finite())
+            || s.is_nan()
+        {
             return first;
         }
         let s = s.clamp(0.0, self.length());

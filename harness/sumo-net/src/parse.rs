@@ -148,6 +148,16 @@ impl<'a> Parser<'a> {
         }
     }
 
+    /// A length, speed or width: finite and not negative (a negative lane length would
+    /// run the lane's Frenet frame backwards).
+    fn non_negative(&self, name: &str, value: f64) -> Result<f64, NetError> {
+        let value = self.finite(name, value)?;
+        if value < 0.0 {
+            return Err(self.invalid(format!("attribute `{name}` is negative ({value})")));
+        }
+        Ok(value)
+    }
+
     fn shape(&self, attrs: &Attrs, name: &str) -> Result<Vec<Point2>, NetError> {
         let Some(raw) = attrs.get(name) else {
             return Ok(Vec::new());
@@ -332,9 +342,9 @@ impl<'a> Parser<'a> {
         let lane = Lane {
             id: self.required(a, "id")?.to_owned(),
             index: self.number(a, "index")?,
-            speed: self.finite("speed", self.number(a, "speed")?)?,
-            length: self.finite("length", self.number(a, "length")?)?,
-            width: self.finite("width", self.optional_number(a, "width")?.unwrap_or(3.2))?,
+            speed: self.non_negative("speed", self.number(a, "speed")?)?,
+            length: self.non_negative("length", self.number(a, "length")?)?,
+            width: self.non_negative("width", self.optional_number(a, "width")?.unwrap_or(3.2))?,
             shape: self.shape(a, "shape")?,
             acceleration: a.get("acceleration") == Some("1"),
             allow: a.get("allow").map(str::to_owned),
