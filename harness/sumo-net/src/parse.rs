@@ -139,12 +139,14 @@ impl<'a> Parser<'a> {
     /// A coordinate, length or speed: finite and below `MAX_MAGNITUDE` (a larger value,
     /// though finite, overflows once squared in the geometry and turns lengths into NaN).
     fn finite(&self, name: &str, value: f64) -> Result<f64, NetError> {
-        if value.is_finite() && value.abs() <= MAX_MAGNITUDE {
-            Ok(value)
-        } else {
+        if !value.is_finite() {
+            Err(self.invalid(format!("attribute `{name}` is not finite ({value})")))
+        } else if value.abs() > MAX_MAGNITUDE {
             Err(self.invalid(format!(
-                "attribute `{name}` is not a finite number below {MAX_MAGNITUDE:e} ({value})"
+                "attribute `{name}` is beyond ±{MAX_MAGNITUDE:e} ({value})"
             )))
+        } else {
+            Ok(value)
         }
     }
 
