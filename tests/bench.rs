@@ -471,3 +471,54 @@ fn a_scene_worker_scores_every_labelled_frame() {
         "frames scored"
     );
 }
+
+#[test]
+fn two_shards_merged_give_the_unsharded_report_and_mixed_parts_are_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let part = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let o = bench(&out, &[&["--jobs", "1"][..], extra].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(
+            !out.join("report.json").exists(),
+            "a shard writes no report"
+        );
+        out
+    };
+    let (a, b) = (
+        part("a", &["--shard", "1/2"]),
+        part("b", &["--shard", "2/2"]),
+    );
+    let merged = dir.path().join("merged");
+    let (a_s, b_s, m_s) = (
+        a.to_string_lossy().into_owned(),
+        b.to_string_lossy().into_owned(),
+        merged.to_string_lossy().into_owned(),
+    );
+    let o = diabench(&["report", "--runs", &a_s, &b_s, "--out", &m_s]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let whole = dir.path().join("whole");
+    assert!(bench(&whole, &["--jobs", "2"]).status.success());
+    assert_eq!(stable(&report(&merged)), stable(&report(&whole)));
+    assert_eq!(report(&merged)["transfer"], report(&whole)["transfer"]);
+    // A part simulated for another duration is another run: refused, naming it.
+    let other = part("other", &["--shard", "2/2", "--end", "60"]);
+    let o_s = other.to_string_lossy().into_owned();
+    let bad = dir.path().join("bad");
+    let o = diabench(&[
+        "report",
+        "--runs",
+        &a_s,
+        &o_s,
+        "--out",
+        bad.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("simulated seconds"), "{}", stderr(&o));
+    assert!(!bad.join("report.json").exists());
+    // Bad shard specs are usage errors.
+    for spec in ["0/2", "3/2", "1/0", "x"] {
+        let o = bench(&dir.path().join("never"), &["--shard", spec]);
+        assert_eq!(o.status.code(), Some(2), "{spec}");
+    }
+}

@@ -118,6 +118,7 @@ fn every_subcommand_has_help() {
         "bench-map",
         "bench-extract",
         "validate",
+        "report",
     ] {
         let out = diabench(&[sub, "--help"]);
         assert!(out.status.success(), "{sub} --help");

@@ -2,7 +2,7 @@
 //!
 //! Table of contents:
 //! - `bench`      — the benchmark on the CI suite: 1 vs 2 workers, resume, a worker killed
-//!   mid-run, the gate, errors; a tiny suite that trains its zero-shot, mlp3 and in-domain
+//!   mid-run, the gate, errors, two shards merged by `diabench report`; a tiny suite that trains its zero-shot, mlp3 and in-domain
 //!   models and reports the transfer gap and example plots; a scene worker scores every
 //!   labelled frame.
 //! - `model`      — `diabench train` and `score` on real extracted samples; seeded training

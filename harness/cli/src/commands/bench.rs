@@ -47,6 +47,87 @@ pub struct Args {
     /// Simulated seconds per scene (default: until the network empties).
     #[arg(long, default_value_t = 3600.0)]
     end: f64,
+    /// Run only the K-th of N deterministic parts of the test scenes (`K/N`, 1 ≤ K ≤ N):
+    /// results go to OUT/runs as usual, with OUT/report-inputs.json instead of a report;
+    /// `diabench report --runs OUT… --out DIR` merges the parts.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+}
+
+/// `K/N` with 1 ≤ K ≤ N.
+fn parse_shard(text: &str) -> Result<(usize, usize), String> {
+    let (k, n) = text
+        .split_once('/')
+        .ok_or_else(|| format!("`{text}`: a shard is K/N, e.g. 2/8"))?;
+    let (k, n): (usize, usize) = (
+        k.trim()
+            .parse()
+            .map_err(|_| format!("`{text}`: K is not a number"))?,
+        n.trim()
+            .parse()
+            .map_err(|_| format!("`{text}`: N is not a number"))?,
+    );
+    if n == 0 || k == 0 || k > n {
+        return Err(format!("`{text}`: a shard needs 1 ≤ K ≤ N"));
+    }
+    Ok((k, n))
+}
+
+/// What a report is built from besides the run results: written by every `bench` run
+/// (OUT/report-inputs.json), read back by `diabench report` to merge shards.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReportInputs {
+    pub suite: String,
+    pub seed: u64,
+    pub versions: BTreeMap<String, String>,
+    pub config: serde_json::Value,
+    pub predictors: Vec<String>,
+    /// The transfer table compares `sgn` with the in-domain models.
+    pub transfer: bool,
+    /// Scenes of this run's part whose result is missing.
+    pub failed: Vec<String>,
+    /// `K/N` for a shard, absent for a whole run.
+    #[serde(default)]
+    pub shard: Option<(usize, usize)>,
+}
+
+/// The file `bench` leaves beside runs/ for `diabench report`.
+pub const REPORT_INPUTS: &str = "report-inputs.json";
+
+/// Builds and writes report.json, report.md, results.csv and plots/ into `out`.
+pub fn write_report(
+    out: &Path,
+    inputs: &ReportInputs,
+    runs: &[RunResult],
+) -> anyhow::Result<bench::Report> {
+    let report = build_report(
+        bench::ReportContext {
+            suite: &inputs.suite,
+            seed: inputs.seed,
+            versions: inputs.versions.clone(),
+            config: inputs.config.clone(),
+            failed: inputs.failed.clone(),
+            transfer: inputs.transfer.then_some(bench::TransferPair {
+                zero_shot: "sgn",
+                in_domain: IN_DOMAIN,
+            }),
+        },
+        runs,
+        &inputs.predictors,
+    );
+    write_atomic(
+        &out.join("report.json"),
+        serde_json::to_string_pretty(&report)?.as_bytes(),
+    )?;
+    write_atomic(&out.join("report.md"), report.markdown().as_bytes())?;
+    write_atomic(&out.join("results.csv"), &report.to_csv()?)?;
+    for (name, svg) in bench::plots::plots(&report)
+        .into_iter()
+        .chain(bench::plots::example_plots(runs))
+    {
+        write_atomic(&out.join("plots").join(name), svg.as_bytes())?;
+    }
+    Ok(report)
 }
 
 /// The label of the conventional model in reports.
@@ -109,7 +190,16 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     if !models.in_domain.is_empty() {
         predictor_names.push(IN_DOMAIN.to_owned());
     }
-    let jobs = plan(&suite, &args.out, args.resume, &models, &specs)?;
+    let mut jobs = plan(&suite, &args.out, args.resume, &models, &specs)?;
+    if let Some((k, n)) = args.shard {
+        // Deterministic parts: the plan's order (set, then scene) dealt round-robin.
+        jobs = jobs
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % n == k - 1)
+            .map(|(_, j)| j)
+            .collect();
+    }
     let todo: Vec<&Job> = jobs
         .iter()
         .filter(|j| !(args.resume && j.result.is_file()))
@@ -193,33 +283,34 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             },
         },
     });
-    let report = build_report(
-        bench::ReportContext {
-            suite: &suite.name,
-            seed: suite.seed,
-            versions,
-            config,
-            failed: failed_runs,
-            transfer: (!models.in_domain.is_empty()).then_some(bench::TransferPair {
-                zero_shot: "sgn",
-                in_domain: IN_DOMAIN,
-            }),
-        },
-        &runs,
-        &predictor_names,
-    );
+    let inputs = ReportInputs {
+        suite: suite.name.clone(),
+        seed: suite.seed,
+        versions,
+        config,
+        predictors: predictor_names,
+        transfer: !models.in_domain.is_empty(),
+        failed: failed_runs,
+        shard: args.shard,
+    };
     write_atomic(
-        &args.out.join("report.json"),
-        serde_json::to_string_pretty(&report)?.as_bytes(),
+        &args.out.join(REPORT_INPUTS),
+        serde_json::to_string_pretty(&inputs)?.as_bytes(),
     )?;
-    write_atomic(&args.out.join("report.md"), report.markdown().as_bytes())?;
-    write_atomic(&args.out.join("results.csv"), &report.to_csv()?)?;
-    for (name, svg) in bench::plots::plots(&report)
-        .into_iter()
-        .chain(bench::plots::example_plots(&runs))
-    {
-        write_atomic(&args.out.join("plots").join(name), svg.as_bytes())?;
+    if let Some((k, n)) = args.shard {
+        eprintln!(
+            "shard {k}/{n}: {} runs ({} failed) in {}; merge the shards with `diabench report --runs DIR… --out DIR`",
+            runs.len(),
+            inputs.failed.len(),
+            args.out.join("runs").display()
+        );
+        return Ok(if inputs.failed.is_empty() {
+            ExitCode::SUCCESS
+        } else {
+            ExitCode::from(3)
+        });
     }
+    let report = write_report(&args.out, &inputs, &runs)?;
     eprintln!(
         "{} runs scored ({} failed) → {}",
         runs.len(),

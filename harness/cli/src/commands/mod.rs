@@ -18,6 +18,7 @@ mod generate;
 mod map;
 mod net;
 mod render;
+mod report;
 mod run;
 mod score;
 mod simulate;
@@ -57,6 +58,8 @@ pub enum Command {
     /// One scene of a benchmark (a worker process of `bench`).
     #[command(hide = true)]
     BenchScene(bench_scene::Args),
+    /// One report from the finished runs of several `bench` outputs (shards of a suite).
+    Report(report::Args),
     /// The CI gate: compare a report with a baseline; exit 1 listing what regressed.
     Check(check::Args),
     /// Train SGN (or an ablation) on labelled samples.
@@ -87,6 +90,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Score(args) => score::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Check(args) => check::run(&args),
+        Command::Report(args) => report::run(&args),
         Command::BenchScene(args) => bench_scene::run(&args),
         Command::BenchModel(args) => bench_model::run(&args),
         Command::BenchExtract(args) => bench_extract::run(&args),

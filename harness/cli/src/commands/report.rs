@@ -1,0 +1,130 @@
+//! `diabench report --runs DIR… --out DIR`: one report from the finished runs of several
+//! `bench` outputs — the shards of a suite (`bench --shard K/N`), or a run resumed
+//! elsewhere. Parts of different suites, seeds, versions, predictor lists or recipes are
+//! refused, naming the difference.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use bench::RunResult;
+
+use super::bench::{REPORT_INPUTS, ReportInputs, write_report};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// `bench` output folders (each with report-inputs.json and runs/).
+    #[arg(long, required = true, num_args = 1..)]
+    runs: Vec<PathBuf>,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn read_inputs(dir: &Path) -> anyhow::Result<ReportInputs> {
+    let path = dir.join(REPORT_INPUTS);
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "{}: cannot read (not the output folder of a `diabench bench` run?)",
+            path.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not report inputs", path.display()))
+}
+
+/// What must be equal for two parts to make one report: (name, value as JSON).
+fn identity(i: &ReportInputs) -> Vec<(&'static str, serde_json::Value)> {
+    vec![
+        ("suite", serde_json::json!(i.suite)),
+        ("seed", serde_json::json!(i.seed)),
+        ("versions", serde_json::json!(i.versions)),
+        ("predictors", serde_json::json!(i.predictors)),
+        ("transfer table", serde_json::json!(i.transfer)),
+        ("extraction settings", i.config["extraction"].clone()),
+        ("training recipe", i.config["training"].clone()),
+        ("simulated seconds (--end)", i.config["end_s"].clone()),
+        (
+            "training samples",
+            i.config["models"]["training_samples"].clone(),
+        ),
+        ("shard count", serde_json::json!(i.shard.map(|(_, n)| n))),
+    ]
+}
+
+/// Every finished result file under DIR/runs.
+fn results_in(dir: &Path) -> anyhow::Result<Vec<RunResult>> {
+    let mut out = Vec::new();
+    let runs = dir.join("runs");
+    let Ok(sets) = std::fs::read_dir(&runs) else {
+        return Ok(out);
+    };
+    let mut files: Vec<PathBuf> = sets
+        .filter_map(Result::ok)
+        .flat_map(|set| std::fs::read_dir(set.path()).into_iter().flatten())
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    for file in files {
+        let text = std::fs::read_to_string(&file)
+            .with_context(|| format!("{}: cannot read", file.display()))?;
+        let run: RunResult = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a run result", file.display()))?;
+        out.push(run);
+    }
+    Ok(out)
+}
+
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let mut parts = Vec::new();
+    for dir in &args.runs {
+        parts.push((dir, read_inputs(dir)?));
+    }
+    let (first_dir, first) = &parts[0];
+    for (dir, inputs) in &parts[1..] {
+        for ((what, a), (_, b)) in identity(first).into_iter().zip(identity(inputs)) {
+            anyhow::ensure!(
+                a == b,
+                "{} and {} are parts of different runs: their {what} differ ({a} against {b})",
+                first_dir.display(),
+                dir.display()
+            );
+        }
+    }
+    // Each scene once (a scene run twice, e.g. resumed elsewhere, is the same result).
+    let mut runs: BTreeMap<(String, String), RunResult> = BTreeMap::new();
+    for (dir, _) in &parts {
+        for r in results_in(dir)? {
+            runs.entry((r.family.clone(), r.scene.clone())).or_insert(r);
+        }
+    }
+    let mut inputs = first.clone();
+    let mut failed: Vec<String> = parts
+        .iter()
+        .flat_map(|(_, i)| i.failed.iter().cloned())
+        .filter(|f| {
+            !runs
+                .keys()
+                .any(|(_, scene)| scene.ends_with(f.as_str()) || f.ends_with(scene.as_str()))
+        })
+        .collect();
+    failed.sort();
+    failed.dedup();
+    inputs.failed = failed;
+    inputs.shard = None;
+    let runs: Vec<RunResult> = runs.into_values().collect();
+    let report = write_report(&args.out, &inputs, &runs)?;
+    eprintln!(
+        "{} runs from {} part(s) ({} failed) → {}",
+        runs.len(),
+        parts.len(),
+        report.failed_runs.len(),
+        args.out.join("report.md").display()
+    );
+    Ok(if report.failed_runs.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    })
+}
