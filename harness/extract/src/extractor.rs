@@ -176,11 +176,15 @@ impl Extractor {
     /// Front bumpers crossing topological points since the last step, with interpolated times.
     fn passages(&self) -> Vec<Passage> {
         let mut found = Vec::new();
+        // Paths a vehicle is on now but was not on a step ago (checked below for merges
+        // entered from beside).
+        let mut gained: Vec<(VehIx, PathId, f64)> = Vec::new();
         let (t, dt) = (self.world.time, self.world.dt);
         for &v in &self.world.present {
             let veh = self.world.vehicle(v);
             for &(path, s_now) in &veh.on_paths {
                 let Some(&(_, s_prev)) = veh.prev_on_paths.iter().find(|(p, _)| *p == path) else {
+                    gained.push((v, path, s_now));
                     continue;
                 };
                 if s_now <= s_prev {
@@ -204,22 +208,11 @@ impl Extractor {
         }
         // Then the merges entered from beside, once per vehicle and point (a vehicle on
         // the shared lane is on every path through it, so it gains all but one of them).
-        for &v in &self.world.present {
-            for &(path, s_now) in &self.world.vehicle(v).on_paths {
-                if self
-                    .world
-                    .vehicle(v)
-                    .prev_on_paths
-                    .iter()
-                    .any(|(p, _)| *p == path)
-                {
-                    continue;
-                }
-                if let Some(p) = self.merge_entered_beside(v, path, s_now)
-                    && !found.iter().any(|q| q.vehicle == v && q.point == p.point)
-                {
-                    found.push(p);
-                }
+        for (v, path, s_now) in gained {
+            if let Some(p) = self.merge_entered_beside(v, path, s_now)
+                && !found.iter().any(|q| q.vehicle == v && q.point == p.point)
+            {
+                found.push(p);
             }
         }
         found.sort_by(|a, b| {

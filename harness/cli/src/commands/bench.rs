@@ -304,11 +304,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             inputs.failed.len(),
             args.out.join("runs").display()
         );
-        return Ok(if inputs.failed.is_empty() {
-            ExitCode::SUCCESS
-        } else {
-            ExitCode::from(3)
-        });
+        return Ok(exit_for(&inputs.failed));
     }
     let report = write_report(&args.out, &inputs, &runs)?;
     eprintln!(
@@ -317,11 +313,16 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         report.failed_runs.len(),
         args.out.join("report.md").display()
     );
-    Ok(if report.failed_runs.is_empty() {
+    Ok(exit_for(&report.failed_runs))
+}
+
+/// Exit 3 when some scene run failed (the report lists it), else success.
+pub fn exit_for(failed: &[String]) -> ExitCode {
+    if failed.is_empty() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(3)
-    })
+    }
 }
 
 /// `--predictors` with the suite's `[[predictor]]` tables appended, each as

@@ -10,7 +10,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use bench::RunResult;
 
-use super::bench::{REPORT_INPUTS, ReportInputs, write_report};
+use super::bench::{REPORT_INPUTS, ReportInputs, exit_for, write_report};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -122,9 +122,5 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         report.failed_runs.len(),
         args.out.join("report.md").display()
     );
-    Ok(if report.failed_runs.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(3)
-    })
+    Ok(exit_for(&report.failed_runs))
 }
