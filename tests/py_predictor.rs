@@ -113,9 +113,9 @@ fn the_numpy_baselines_answer_exactly_like_the_rust_ones_on_random_graphs() {
         let batch = python
             .predict_batch(&predict_api::Batch::of(&graphs))
             .expect("predict");
-        assert_same(&rust.predict(&graphs), &batch, class);
-        let one = python.predict(&graphs[..1]);
-        assert_same(&rust.predict(&graphs[..1]), &one, class);
+        assert_same(&rust.predict(&graphs).expect("rust"), &batch, class);
+        let one = python.predict(&graphs[..1]).expect("predict one");
+        assert_same(&rust.predict(&graphs[..1]).expect("rust"), &one, class);
     }
 }
 

@@ -4,14 +4,10 @@ use std::collections::{HashMap, VecDeque};
 
 use extract::Frame;
 use predict_api::Prediction;
+use sim_api::step_of;
 
 /// A frame's identity: (ego vehicle, step number at 10 Hz).
 pub type FrameKey = (u32, i64);
-
-/// The step number of a time (the harness steps at 0.1 s).
-fn step_of(time: f64) -> i64 {
-    (time * 10.0).round() as i64
-}
 
 pub fn frame_key(frame: &Frame) -> FrameKey {
     (frame.vehicle, step_of(frame.time))

@@ -5,7 +5,7 @@ use std::sync::Mutex;
 
 use extract::fixtures::{Mover, crossing_map, trace};
 use extract::{ExtractConfig, Extractor};
-use predict_api::{Gaussian3, Graph, Prediction, Predictor};
+use predict_api::{Gaussian3, Graph, PredictError, Prediction, Predictor};
 use sim_api::StepSnapshot;
 use sim_api::trace::RecordedTrace;
 
@@ -52,11 +52,11 @@ impl Predictor for Uniform {
         "uniform"
     }
 
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
         if let Ok(mut asked) = self.asked.lock() {
             asked.extend(graphs.iter().cloned());
         }
-        graphs
+        Ok(graphs
             .iter()
             .map(|g| Prediction {
                 probs: vec![1.0 / g.nodes as f64; g.nodes],
@@ -69,7 +69,7 @@ impl Predictor for Uniform {
                     g.nodes
                 ],
             })
-            .collect()
+            .collect())
     }
 }
 
@@ -212,7 +212,7 @@ impl Predictor for Shared {
         self.0.name()
     }
 
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
         self.0.predict(graphs)
     }
 }
@@ -248,7 +248,7 @@ impl Predictor for Failing {
         "failing"
     }
 
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
         Uniform::default().predict(graphs)
     }
 
@@ -264,7 +264,7 @@ impl Predictor for Failing {
         assert_eq!(frames.len(), batch.graphs.len(), "one identity per graph");
         assert_eq!(frames[0].dia_ids.len(), batch.graphs[0].nodes);
         if self.short {
-            let mut p = self.predict(batch.graphs);
+            let mut p = self.predict(batch.graphs)?;
             p.pop();
             return Ok(p);
         }

@@ -6,7 +6,7 @@ use scene::math::{Point, point};
 use scene::{Map, MapConfig};
 use sim_api::{DepartedVehicle, LaneId, SignalState, StepSnapshot, VehicleId, VehicleState};
 
-pub const DT: f64 = 0.1;
+pub const DT: f64 = sim_api::STEP_LENGTH;
 
 /// A straight two-point lane shape.
 pub fn line(a: (f64, f64), b: (f64, f64)) -> Vec<Point> {

@@ -12,7 +12,7 @@ use crate::validation::{Disagreement, FollowerReason, Issue, Validation};
 
 /// An event and the oracle's passage or lane change match when their times differ by at
 /// most this, s (one step, plus rounding).
-const MATCH_S: f64 = 0.1 + 1e-6;
+const MATCH_S: f64 = sim_api::STEP_LENGTH + 1e-6;
 
 /// Passers at one point, by time then id (the harness orders ties the same way).
 type Order = Vec<(f64, Name)>;

@@ -232,7 +232,7 @@ impl Oracle {
             unlearned,
             previous: HashMap::new(),
             last_time: None,
-            step_length: 0.1,
+            step_length: sim_api::STEP_LENGTH,
             min_gaps: HashMap::new(),
             lengths: HashMap::new(),
             longest: 0.0,

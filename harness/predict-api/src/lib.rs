@@ -111,6 +111,17 @@ pub enum ShapeError {
     },
     #[error("a graph needs at least one node and one history step")]
     EmptyGraph,
+    #[error(
+        "node {node}, history step {step}, feature {feature} is outside a graph of {nodes} nodes × {history} steps × {per_step} features"
+    )]
+    OutOfRange {
+        node: usize,
+        step: usize,
+        feature: usize,
+        nodes: usize,
+        history: usize,
+        per_step: usize,
+    },
 }
 
 /// A semantic graph with history: node 0 is the reference DIA.
@@ -162,15 +173,96 @@ impl Graph {
         Ok(())
     }
 
-    pub fn feature(&self, node: usize, step: usize, feature: usize) -> f32 {
-        self.features[(node * self.history + step) * self.features_per_step + feature]
+    /// One feature value, or why the indices do not fit this graph.
+    pub fn feature(&self, node: usize, step: usize, feature: usize) -> Result<f32, ShapeError> {
+        if feature >= self.features_per_step {
+            return Err(self.out_of_range(node, step, feature));
+        }
+        self.step_features(node, step).map(|row| row[feature])
+    }
+
+    /// All features of one node at one history step (oldest step 0).
+    pub fn step_features(&self, node: usize, step: usize) -> Result<&[f32], ShapeError> {
+        let out = || self.out_of_range(node, step, 0);
+        if node >= self.nodes || step >= self.history {
+            return Err(out());
+        }
+        let start = (node * self.history + step) * self.features_per_step;
+        self.features
+            .get(start..start + self.features_per_step)
+            .ok_or_else(out)
     }
 
     /// The current (last) step's features of a node.
-    pub fn current(&self, node: usize) -> &[f32] {
-        let start = (node * self.history + self.history - 1) * self.features_per_step;
-        &self.features[start..start + self.features_per_step]
+    pub fn current(&self, node: usize) -> Result<&[f32], ShapeError> {
+        self.step_features(node, self.history.saturating_sub(1))
     }
+
+    /// Per node, per history step (oldest first), the feature row: the checked way for
+    /// a model to read the whole graph without indexing.
+    pub fn rows(&self) -> Result<std::slice::ChunksExact<'_, f32>, ShapeError> {
+        self.check()?;
+        Ok(self.features.chunks_exact(self.features_per_step))
+    }
+
+    fn out_of_range(&self, node: usize, step: usize, feature: usize) -> ShapeError {
+        ShapeError::OutOfRange {
+            node,
+            step,
+            feature,
+            nodes: self.nodes,
+            history: self.history,
+            per_step: self.features_per_step,
+        }
+    }
+}
+
+/// The input a predictor reads: every graph must have this many features per step
+/// (Table I: [`FEATURES`]) and, where the model was trained on a fixed history, that
+/// many history steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct InputShape {
+    pub features_per_step: usize,
+    pub history: Option<usize>,
+}
+
+impl InputShape {
+    /// Table I features, any history length.
+    pub const TABLE_ONE: Self = Self {
+        features_per_step: FEATURES.len(),
+        history: None,
+    };
+
+    /// Table I features and exactly `history` steps.
+    pub const fn table_one_with_history(history: usize) -> Self {
+        Self {
+            features_per_step: FEATURES.len(),
+            history: Some(history),
+        }
+    }
+}
+
+/// Checks every graph of a call against what the predictor reads; the error names the
+/// first graph that does not fit, and how.
+pub fn check_graphs(graphs: &[Graph], shape: InputShape) -> Result<(), PredictError> {
+    for (i, graph) in graphs.iter().enumerate() {
+        graph
+            .check()
+            .map_err(|e| PredictError::new(format!("graph {i}: {e}")))?;
+        if graph.features_per_step != shape.features_per_step {
+            return Err(PredictError::new(format!(
+                "graph {i}: expected {} features per step, got {}",
+                shape.features_per_step, graph.features_per_step
+            )));
+        }
+        if let Some(history) = shape.history.filter(|&h| h != graph.history) {
+            return Err(PredictError::new(format!(
+                "graph {i}: expected {history} history steps, got {}",
+                graph.history
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// One component of a 3-D mixture over (y_s1, y_s2, y_t), original units.
@@ -292,13 +384,15 @@ impl PredictError {
 /// Anything that predicts insertions for a batch of graphs. Users add their own by
 /// implementing this; `predict` must return one prediction per graph, in order.
 ///
-/// The harness calls [`Predictor::predict_batch`]; its default is `predict`, so an
-/// infallible predictor implements `predict` alone. A predictor that can fail (Python
-/// code) or wants the frames' identity overrides `predict_batch` (and
-/// `wants_frame_info`).
+/// The harness calls [`Predictor::predict_batch`]; its default is `predict`, so most
+/// predictors implement `predict` alone. A predictor that wants the frames' identity
+/// (Python code) overrides `predict_batch` (and `wants_frame_info`).
 pub trait Predictor: Send + Sync {
     fn name(&self) -> &str;
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction>;
+
+    /// One prediction per graph, in order; an error (never a panic) when a graph does not
+    /// fit the model ([`check_graphs`]) or the model cannot answer.
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError>;
 
     /// Whether [`Batch::frames`] should be filled for this predictor.
     fn wants_frame_info(&self) -> bool {
@@ -307,7 +401,7 @@ pub trait Predictor: Send + Sync {
 
     /// One prediction per graph of the batch, in order, or why there is none.
     fn predict_batch(&self, batch: &Batch<'_>) -> Result<Vec<Prediction>, PredictError> {
-        Ok(self.predict(batch.graphs))
+        self.predict(batch.graphs)
     }
 
     /// Per graph, the attention coefficients α_jk (rows j over columns k) — for models
@@ -333,6 +427,44 @@ mod tests {
             })
         ));
         assert_eq!(Graph::new(0, 2, 10, vec![]), Err(ShapeError::EmptyGraph));
+    }
+
+    #[test]
+    fn accessors_refuse_indices_outside_the_graph() {
+        let g = Graph::new(2, 3, 2, (0..12).map(|v| v as f32).collect()).unwrap();
+        assert_eq!(g.feature(1, 2, 1), Ok(11.0));
+        assert_eq!(g.current(0), Ok(&[4.0, 5.0][..]));
+        assert!(matches!(
+            g.feature(2, 0, 0),
+            Err(ShapeError::OutOfRange { node: 2, .. })
+        ));
+        assert!(matches!(
+            g.feature(0, 3, 0),
+            Err(ShapeError::OutOfRange { step: 3, .. })
+        ));
+        assert!(matches!(
+            g.feature(0, 0, 2),
+            Err(ShapeError::OutOfRange { feature: 2, .. })
+        ));
+        // Built field by field with too few values: an error, not a slice out of bounds.
+        let short = Graph {
+            features: vec![0.0; 5],
+            ..g.clone()
+        };
+        assert!(short.current(1).is_err());
+        assert!(short.rows().is_err());
+        assert_eq!(g.rows().unwrap().count(), 6);
+    }
+
+    #[test]
+    fn a_call_is_checked_against_the_models_input_shape() {
+        let ok = Graph::new(1, 2, FEATURES.len(), vec![0.0; 20]).unwrap();
+        let wide = Graph::new(1, 2, 11, vec![0.0; 22]).unwrap();
+        assert!(check_graphs(&[ok.clone()], InputShape::TABLE_ONE).is_ok());
+        let e = check_graphs(&[ok.clone(), wide], InputShape::TABLE_ONE).unwrap_err();
+        assert_eq!(e.message, "graph 1: expected 10 features per step, got 11");
+        let e = check_graphs(&[ok], InputShape::table_one_with_history(3)).unwrap_err();
+        assert_eq!(e.message, "graph 0: expected 3 history steps, got 2");
     }
 
     #[test]

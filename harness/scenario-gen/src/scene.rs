@@ -271,6 +271,7 @@ where
 /// Every option the harness simulates with, so `sumo -c scene.sumocfg` (or sumo-gui)
 /// simulates exactly what the harness does (bridge defaults agree; notes §4.1).
 pub fn sumocfg(duration_s: f64, seed: u32) -> String {
+    let step = sim_api::STEP_LENGTH;
     format!(
         r#"<configuration>
     <input>
@@ -280,7 +281,7 @@ pub fn sumocfg(duration_s: f64, seed: u32) -> String {
     <time>
         <begin value="0"/>
         <end value="{duration_s}"/>
-        <step-length value="0.1"/>
+        <step-length value="{step}"/>
     </time>
     <processing>
         <time-to-teleport value="-1"/>

@@ -1,6 +1,8 @@
 //! Non-learned baselines: `cv` (constant-velocity gap arrival) and `nearest` (the gap
 //! nearest the active point). Both read only the current step of the Table I features.
 
+use predict_api::{InputShape, PredictError, ShapeError, check_graphs};
+
 use crate::predictor::{Gaussian3, Graph, Prediction, Predictor, feature as f};
 
 /// The assumed ego length for y_s2, m.
@@ -8,9 +10,9 @@ const EGO_LENGTH: f64 = 5.0;
 
 /// The ego's distance to the active point and its speed, read from the reference DIA
 /// (whose rear boundary is the ego's front bumper).
-fn ego(graph: &Graph) -> (f64, f64) {
-    let r = graph.current(0);
-    (-f64::from(r[f::D_LON_R]), f64::from(r[f::V_R]))
+fn ego(graph: &Graph) -> Result<(f64, f64), ShapeError> {
+    let r = graph.current(0)?;
+    Ok((-f64::from(r[f::D_LON_R]), f64::from(r[f::V_R])))
 }
 
 fn arrival_time(distance: f64, speed: f64) -> f64 {
@@ -22,12 +24,12 @@ fn arrival_time(distance: f64, speed: f64) -> f64 {
 }
 
 /// A single wide Gaussian per node around the constant-velocity guess.
-fn mixtures(graph: &Graph) -> Vec<Vec<Gaussian3>> {
-    let (d_e, v_e) = ego(graph);
+fn mixtures(graph: &Graph) -> Result<Vec<Vec<Gaussian3>>, ShapeError> {
+    let (d_e, v_e) = ego(graph)?;
     let t = arrival_time(d_e, v_e);
     (0..graph.nodes)
         .map(|j| {
-            let node = graph.current(j);
+            let node = graph.current(j)?;
             let rear_at_t = f64::from(node[f::D_LON_R]) + f64::from(node[f::V_R]) * t;
             let s2 = if j == 0 { 0.0 } else { -EGO_LENGTH - rear_at_t };
             let var = [
@@ -35,31 +37,45 @@ fn mixtures(graph: &Graph) -> Vec<Vec<Gaussian3>> {
                 10.0f64.powi(2),
                 (0.5f64).max(0.3 * t).powi(2),
             ];
-            vec![Gaussian3 {
+            Ok(vec![Gaussian3 {
                 weight: 1.0,
                 mean: [d_e.max(0.0), s2, t],
                 cov: [[var[0], 0.0, 0.0], [0.0, var[1], 0.0], [0.0, 0.0, var[2]]],
-            }]
+            }])
         })
         .collect()
 }
 
-/// Predicts with a rule that picks one node per graph.
-fn predict_by(graphs: &[Graph], choose: impl Fn(&Graph) -> usize) -> Vec<Prediction> {
+/// Predicts with a rule that picks one node per graph (the rule reads the current step of
+/// Table I features, so every graph is checked for them first).
+fn predict_by(
+    graphs: &[Graph],
+    choose: impl Fn(&Graph) -> Result<usize, ShapeError>,
+) -> Result<Vec<Prediction>, PredictError> {
+    check_graphs(graphs, InputShape::TABLE_ONE)?;
+    let one = |g: &Graph| -> Result<Prediction, ShapeError> {
+        Ok(Prediction {
+            probs: soft_choice(g.nodes, choose(g)?, 0.8),
+            mixtures: mixtures(g)?,
+        })
+    };
     graphs
         .iter()
-        .map(|g| Prediction {
-            probs: soft_choice(g.nodes, choose(g), 0.8),
-            mixtures: mixtures(g),
-        })
+        .map(|g| one(g).map_err(|e| PredictError::new(e.to_string())))
         .collect()
 }
 
 /// The node with the smallest score (ties: the lower index); node 0 when none qualifies.
-fn argmin(candidates: impl Iterator<Item = (usize, f64)>) -> usize {
-    candidates
+fn argmin(
+    candidates: impl Iterator<Item = Result<Option<(usize, f64)>, ShapeError>>,
+) -> Result<usize, ShapeError> {
+    let scored: Vec<(usize, f64)> = candidates
+        .filter_map(Result::transpose)
+        .collect::<Result<_, _>>()?;
+    Ok(scored
+        .into_iter()
         .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
-        .map_or(0, |(j, _)| j)
+        .map_or(0, |(j, _)| j))
 }
 
 /// Puts `p` on the chosen node and spreads the rest evenly (finite NLL for the others).
@@ -83,24 +99,24 @@ impl Predictor for ConstantVelocity {
         "cv"
     }
 
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
         predict_by(graphs, |g| {
-            let (d_e, v_e) = ego(g);
+            let (d_e, v_e) = ego(g)?;
             let t = arrival_time(d_e, v_e);
-            argmin((1..g.nodes).filter_map(|j| {
-                let n = g.current(j);
+            argmin((1..g.nodes).map(|j| {
+                let n = g.current(j)?;
                 let rear = f64::from(n[f::D_LON_R]) + f64::from(n[f::V_R]) * t;
                 let front = f64::from(n[f::D_LON_F]) + f64::from(n[f::V_F]) * t;
-                (rear <= 0.0 && front >= 0.0).then_some((j, (rear + front).abs()))
+                Ok((rear <= 0.0 && front >= 0.0).then_some((j, (rear + front).abs())))
             }))
         })
     }
 }
 
 /// How far node `j`'s centre is from the active point now, m.
-pub(crate) fn centre_distance(graph: &Graph, j: usize) -> f64 {
-    let n = graph.current(j);
-    (0.5 * (f64::from(n[f::D_LON_F]) + f64::from(n[f::D_LON_R]))).abs()
+pub(crate) fn centre_distance(graph: &Graph, j: usize) -> Result<f64, ShapeError> {
+    let n = graph.current(j)?;
+    Ok((0.5 * (f64::from(n[f::D_LON_F]) + f64::from(n[f::D_LON_R]))).abs())
 }
 
 /// The gap whose centre is nearest the active point now.
@@ -112,9 +128,9 @@ impl Predictor for NearestGap {
         "nearest"
     }
 
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
         predict_by(graphs, |g| {
-            argmin((1..g.nodes).map(|j| (j, centre_distance(g, j))))
+            argmin((1..g.nodes).map(|j| Ok(Some((j, centre_distance(g, j)?)))))
         })
     }
 }
@@ -157,7 +173,7 @@ mod tests {
 
     #[test]
     fn cv_picks_the_gap_that_holds_the_point_when_the_ego_arrives() {
-        let p = &ConstantVelocity.predict(&[graph()])[0];
+        let p = &ConstantVelocity.predict(&[graph()]).unwrap()[0];
         assert_close(&p.probs, &[0.1, 0.8, 0.1]);
         assert!((p.probs.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         assert!(
@@ -172,8 +188,22 @@ mod tests {
 
     #[test]
     fn nearest_picks_the_gap_centred_nearest_the_point() {
-        let p = &NearestGap.predict(&[graph()])[0];
+        let p = &NearestGap.predict(&[graph()]).unwrap()[0];
         // Centres: node 1 at 25 m, node 2 at 22.5 m.
         assert_close(&p.probs, &[0.1, 0.1, 0.8]);
+    }
+
+    #[test]
+    fn a_graph_without_table_one_features_is_an_error_not_a_panic() {
+        let mut narrow = graph();
+        narrow.features_per_step = 4;
+        narrow.features.truncate(12);
+        for p in [&ConstantVelocity as &dyn Predictor, &NearestGap] {
+            let e = p.predict(&[graph(), narrow.clone()]).unwrap_err();
+            assert_eq!(e.message, "graph 1: expected 10 features per step, got 4");
+        }
+        let mut short = graph();
+        short.features.pop();
+        assert!(ConstantVelocity.predict(&[short]).is_err());
     }
 }

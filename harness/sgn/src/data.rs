@@ -3,7 +3,7 @@
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::predictor::Graph;
+use crate::predictor::{Graph, checked_feature};
 
 /// Per-feature and per-target mean and standard deviation, fitted on training samples.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -36,7 +36,7 @@ impl Normalizer {
         let mut feature_std = Vec::with_capacity(features);
         for f in 0..features {
             let (m, s) = mean_std(graphs.iter().flat_map(|g| {
-                (0..g.nodes).map(move |j| f64::from(g.feature(j, g.history - 1, f)))
+                (0..g.nodes).map(move |j| f64::from(checked_feature(g, j, g.history - 1, f)))
             }));
             feature_mean.push(m);
             feature_std.push(s);
@@ -102,7 +102,8 @@ pub fn batch_at_least(
             mask[bi * n + j] = 1.0;
             for t in 0..h {
                 for k in 0..f {
-                    let v = (g.feature(j, t, k) - norm.feature_mean[k]) / norm.feature_std[k];
+                    let v =
+                        (checked_feature(g, j, t, k) - norm.feature_mean[k]) / norm.feature_std[k];
                     x[((bi * n + j) * h + t) * f + k] = v;
                 }
             }

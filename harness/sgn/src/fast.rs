@@ -20,7 +20,7 @@ use nalgebra::{DMatrixView, DMatrixViewMut};
 
 use crate::data::Normalizer;
 use crate::model::Sgn;
-use crate::predictor::Graph;
+use crate::predictor::{Graph, checked_feature};
 
 /// A dense layer y = x·W + b, W stored row-major as [in, out] (burn's layout).
 #[derive(Debug, Clone)]
@@ -587,7 +587,8 @@ pub(crate) fn standardised(
         for j in 0..gr.nodes {
             for t in 0..steps {
                 for k in 0..f {
-                    let v = (gr.feature(j, t, k) - norm.feature_mean[k]) / norm.feature_std[k];
+                    let v =
+                        (checked_feature(gr, j, t, k) - norm.feature_mean[k]) / norm.feature_std[k];
                     x.push(v);
                     if j == 0 {
                         x_ref.push(v);

@@ -2,6 +2,8 @@
 
 use crate::fast::FastSgn;
 use crate::heads::{insertion_probabilities, mixture};
+use predict_api::{InputShape, PredictError, check_graphs};
+
 use crate::predictor::{Graph, Prediction, Predictor};
 use crate::training::Trained;
 
@@ -38,8 +40,18 @@ impl SgnPredictor {
     }
 
     /// Predictions and the attention coefficients α_jk of each graph (for heatmaps).
-    pub fn predict_with_attention(&self, graphs: &[Graph]) -> Vec<(Prediction, Vec<Vec<f64>>)> {
-        self.run(graphs, true)
+    pub fn predict_with_attention(
+        &self,
+        graphs: &[Graph],
+    ) -> Result<Vec<(Prediction, Vec<Vec<f64>>)>, PredictError> {
+        check_graphs(graphs, self.input_shape())?;
+        Ok(self.run(graphs, true))
+    }
+
+    /// Table I features over exactly the history the model was trained on: one forward
+    /// pass runs every graph of a batch over the same steps.
+    pub fn input_shape(&self) -> InputShape {
+        InputShape::table_one_with_history(self.trained.card.history)
     }
 
     fn run(&self, graphs: &[Graph], with_attention: bool) -> Vec<(Prediction, Vec<Vec<f64>>)> {
@@ -75,14 +87,17 @@ impl Predictor for SgnPredictor {
         &self.name
     }
 
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
-        self.run(graphs, false)
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
+        check_graphs(graphs, self.input_shape())?;
+        Ok(self
+            .run(graphs, false)
             .into_iter()
             .map(|(p, _)| p)
-            .collect()
+            .collect())
     }
 
     fn attention(&self, graphs: &[Graph]) -> Option<Vec<Vec<Vec<f64>>>> {
+        check_graphs(graphs, self.input_shape()).ok()?;
         Some(self.run(graphs, true).into_iter().map(|(_, a)| a).collect())
     }
 }

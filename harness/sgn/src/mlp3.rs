@@ -11,12 +11,13 @@
 use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
+use predict_api::{InputShape, PredictError, check_graphs};
 use serde::{Deserialize, Serialize};
 
 use crate::data::Normalizer;
 use crate::fast::Dense;
 use crate::model::{SgnConfig, SgnOutput};
-use crate::predictor::{Graph, Prediction, Predictor};
+use crate::predictor::{Graph, Prediction, Predictor, checked_feature};
 
 /// Input slots (the paper's baselines saw a fixed number of candidates).
 pub const SLOTS: usize = 3;
@@ -95,7 +96,8 @@ impl Mlp3 {
 
 /// Node indices of the (up to) three slots: nearest centre to the active point first.
 pub fn slots(graph: &Graph) -> Vec<usize> {
-    let centre = |j: usize| crate::baselines::centre_distance(graph, j);
+    // Checked graphs always have a centre; a node without one sorts last.
+    let centre = |j: usize| crate::baselines::centre_distance(graph, j).unwrap_or(f64::INFINITY);
     let mut order: Vec<usize> = (0..graph.nodes).collect();
     order.sort_by(|&a, &b| centre(a).total_cmp(&centre(b)).then(a.cmp(&b)));
     order.truncate(SLOTS);
@@ -166,7 +168,8 @@ impl Mlp3Predictor {
                 let step = graph.history + t - self.history;
                 for k in 0..features.min(graph.features_per_step) {
                     input[slot * per_slot + t * features + k] =
-                        (graph.feature(j, step, k) - norm.feature_mean[k]) / norm.feature_std[k];
+                        (checked_feature(graph, j, step, k) - norm.feature_mean[k])
+                            / norm.feature_std[k];
                 }
             }
             input[SLOTS * per_slot + slot] = 1.0;
@@ -189,13 +192,15 @@ impl Predictor for Mlp3Predictor {
         &self.name
     }
 
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
+        // Fewer history steps than trained on are zero-filled (see `forward`).
+        check_graphs(graphs, InputShape::TABLE_ONE)?;
         // As in `FastSgn::forward`: compiled for the CPU's SIMD level (and its FMA, which
         // `mul_add` needs to be fast), chosen at run time.
-        pulp::Arch::new().dispatch(Predict {
+        Ok(pulp::Arch::new().dispatch(Predict {
             predictor: self,
             graphs,
-        })
+        }))
     }
 }
 

@@ -501,7 +501,7 @@ fn mlp3_trains_saves_and_predicts_a_distribution_over_every_dia() {
     assert!(left_out < data.len());
     assert!(a.card.mlp3.is_some());
     let probe = [graph_with_centres(&[1.0, 30.0, -2.0, 9.0, 50.0])];
-    let pa = a.predictor("mlp3").predict(&probe);
+    let pa = a.predictor("mlp3").predict(&probe).expect("predict");
     let p = &pa[0];
     assert_eq!(p.probs.len(), 5);
     assert!((p.probs.iter().sum::<f64>() - 1.0).abs() < 1e-9);
@@ -513,7 +513,10 @@ fn mlp3_trains_saves_and_predicts_a_distribution_over_every_dia() {
     let dir = std::env::temp_dir().join(format!("mlp3-save-{}", std::process::id()));
     save_mlp3(&a, &dir).unwrap_or_else(|e| panic!("{e}"));
     let loaded = load_mlp3(&dir, &device()).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(loaded.predictor("mlp3").predict(&probe), pa);
+    assert_eq!(
+        loaded.predictor("mlp3").predict(&probe).expect("predict"),
+        pa
+    );
     assert!(
         load(&dir, &device()).is_err(),
         "an mlp3 directory is not an SGN"
@@ -555,7 +558,7 @@ fn mlp3_fast_path_matches_its_burn_forward() {
     let b = batch(&[&sg], &norm, &d);
     let o = trained.model.forward(b.x, b.node_mask.clone());
     let want = vec_of(insertion_probabilities(o.insertion_score, b.node_mask));
-    let got = &trained.predictor("mlp3").predict(&[g])[0];
+    let got = &trained.predictor("mlp3").predict(&[g]).expect("predict")[0];
     let keep = 1.0 - crate::mlp3::OUTSIDE_SLOTS_MASS;
     for (slot, &j) in s.iter().enumerate() {
         assert!(

@@ -24,6 +24,15 @@ pub use state::{
     VehicleId, VehicleState,
 };
 
+/// Seconds per simulation step: the harness runs at 10 Hz like INTERACTION (paper §V-A), and
+/// every stage that turns times into step numbers uses this one value.
+pub const STEP_LENGTH: f64 = 0.1;
+
+/// The step number of a simulation time.
+pub fn step_of(time: f64) -> i64 {
+    (time / STEP_LENGTH).round() as i64
+}
+
 /// A simulation that can be advanced one step at a time.
 ///
 /// Implementations: `sumo_bridge::SumoSession` (libsumo) and [`trace::RecordedTrace`].

@@ -51,7 +51,7 @@ impl StartOptions {
         Self {
             input,
             seed: None,
-            step_length: 0.1,
+            step_length: sim_api::STEP_LENGTH,
             extra_args: Vec::new(),
         }
     }

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
+use predict_api::FEATURES;
 use serde_json::json;
 use sgn::backprop::{Batch, Trainer};
 use sgn::data::{Normalizer, batch, targets};
@@ -67,16 +68,16 @@ fn measure(args: &Args) -> Measured {
         .map(|i| Graph {
             nodes: args.nodes,
             history: args.hist,
-            features_per_step: 10,
-            features: (0..args.nodes * args.hist * 10)
+            features_per_step: FEATURES.len(),
+            features: (0..args.nodes * args.hist * FEATURES.len())
                 .map(|k| ((i * 31 + k * 7) % 23) as f32 / 5.0 - 2.0)
                 .collect(),
         })
         .collect();
     let refs: Vec<&Graph> = graphs.iter().collect();
     let norm = Normalizer {
-        feature_mean: vec![0.0; 10],
-        feature_std: vec![1.0; 10],
+        feature_mean: vec![0.0; FEATURES.len()],
+        feature_std: vec![1.0; FEATURES.len()],
         target_mean: [0.0; 3],
         target_std: [1.0; 3],
     };

@@ -74,13 +74,16 @@ fn model_backend() -> Result<String, String> {
         )
     })?;
     let predictor = sgn::SgnPredictor::new("sgn", trained);
+    let history = predictor.trained().card.history;
+    let per_step = predict_api::FEATURES.len();
     let graph = sgn::Graph {
         nodes: 2,
-        history: predictor.trained().card.history,
-        features_per_step: 10,
-        features: vec![0.0; 2 * predictor.trained().card.history * 10],
+        history,
+        features_per_step: per_step,
+        features: vec![0.0; 2 * history * per_step],
     };
-    let p = sgn::Predictor::predict(&predictor, std::slice::from_ref(&graph));
+    let p = sgn::Predictor::predict(&predictor, std::slice::from_ref(&graph))
+        .map_err(|e| format!("the shipped SGN cannot predict: {e}"))?;
     let sum: f64 = p.first().map_or(0.0, |p| p.probs.iter().sum());
     let mlp3_dir = std::path::Path::new(crate::predictors::SHIPPED_MLP3);
     let mlp3 = sgn::training::load_mlp3(mlp3_dir, &device).map_err(|e| {
@@ -88,7 +91,8 @@ fn model_backend() -> Result<String, String> {
             "{e} — fix: restore models/mlp3-roundabout (git checkout) or retrain it (see its README)"
         )
     })?;
-    let p3 = sgn::Predictor::predict(&mlp3.predictor("mlp3"), &[graph]);
+    let p3 = sgn::Predictor::predict(&mlp3.predictor("mlp3"), &[graph])
+        .map_err(|e| format!("the shipped MLP3 cannot predict: {e}"))?;
     let sum3: f64 = p3.first().map_or(0.0, |p| p.probs.iter().sum());
     if (sum - 1.0).abs() < 1e-4 && (sum3 - 1.0).abs() < 1e-4 {
         Ok(format!(

@@ -222,11 +222,10 @@ impl Predictor for PyPredictor {
         &self.name
     }
 
-    /// The infallible entry (no frame identity): a batch the Python code fails on gives
-    /// no predictions, which every caller in the harness refuses as a count mismatch.
-    /// The harness itself calls [`Predictor::predict_batch`], which reports the error.
-    fn predict(&self, graphs: &[Graph]) -> Vec<Prediction> {
-        self.call(&Batch::of(graphs)).unwrap_or_default()
+    /// Without frame identity (scoring sample files offline): the batch's ego ids and
+    /// times are empty, DIA ids too.
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
+        self.predict_batch(&Batch::of(graphs))
     }
 
     fn wants_frame_info(&self) -> bool {

@@ -114,11 +114,11 @@ class WithMixture:
     let g = graphs(&[2, 1]);
     for class in ["AsDict", "Bare"] {
         let (_dir, p) = load(&code, class);
-        let out = p.expect("load").predict(&g);
+        let out = p.expect("load").predict(&g).expect("predict");
         assert_eq!(out[0].probs, vec![0.5, 0.5], "{class}");
     }
     let (_dir, p) = load(&code, "WithMixture");
-    let out = p.expect("load").predict(&g);
+    let out = p.expect("load").predict(&g).expect("predict");
     let m = &out[1].mixtures[0];
     assert_eq!(m.len(), 2);
     assert_eq!(m[1].mean, [15.0, 16.0, 17.0]);
@@ -158,8 +158,8 @@ class Boom:
         "loader frames are hidden: {e}"
     );
     assert!(
-        p.predict(&g).is_empty(),
-        "the infallible entry gives nothing"
+        p.predict(&g).is_err_and(|e| e.message.contains("KeyError")),
+        "predict without frames reports the same error"
     );
 }
 
@@ -276,7 +276,7 @@ fn a_module_from_the_venv_loads_by_name() {
         None,
     )
     .expect("the package's baseline");
-    let out = p.predict(&graphs(&[3, 1]));
+    let out = p.predict(&graphs(&[3, 1])).expect("predict");
     assert_eq!(out.len(), 2);
     assert!(out.iter().all(Prediction::has_mixtures));
     let sum: f64 = out[0].probs.iter().sum();
@@ -323,7 +323,10 @@ class Scaled:
         Some(r#"{"p0": 0.75, "name": "given"}"#),
     )
     .expect("load");
-    assert_eq!(p.predict(&graphs(&[2]))[0].probs, vec![0.75, 0.25]);
+    assert_eq!(
+        p.predict(&graphs(&[2])).expect("predict")[0].probs,
+        vec![0.75, 0.25]
+    );
     let e = PyPredictor::load("s", &source, "Scaled", Some("[1]"))
         .expect_err("not an object")
         .to_string();
