@@ -226,106 +226,175 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
             .iter()
             .filter(|r| family == "all" || r.family == family)
             .collect();
-        let regulations: BTreeSet<&str> = fam_runs.iter().map(|r| r.regulation.as_str()).collect();
-        for predictor in predictors {
-            for regulation in std::iter::once("all").chain(regulations.iter().copied()) {
-                for horizon in std::iter::once("all").chain(crate::metrics::HORIZON_BINS) {
-                    let per_run: Vec<Sums> = fam_runs
-                        .iter()
-                        .filter(|r| regulation == "all" || r.regulation == regulation)
-                        .map(|r| cell_sums(r, predictor, regulation, horizon, Some(true)))
-                        .collect();
-                    let frames: u64 = per_run.iter().map(|s| s.frames).sum();
-                    if frames == 0 {
-                        continue;
-                    }
-                    let key = format!("{predictor}|{family}|{regulation}|{horizon}");
-                    let mut metrics = BTreeMap::new();
-                    for (i, metric) in Metric::PER_CELL.into_iter().enumerate() {
-                        metrics.insert(
-                            metric.name().to_owned(),
-                            bootstrap(
-                                &per_run,
-                                |s| s.metric(metric),
-                                seed_for(seed, &format!("{key}|{i}")),
-                            ),
-                        );
-                    }
-                    let all_frames: Vec<Sums> = fam_runs
-                        .iter()
-                        .filter(|r| regulation == "all" || r.regulation == regulation)
-                        .map(|r| cell_sums(r, predictor, regulation, horizon, None))
-                        .collect();
-                    metrics.insert(
-                        Metric::AccuracyAllFrames.name().to_owned(),
-                        bootstrap(
-                            &all_frames,
-                            |s| s.metric(Metric::AccuracyAllFrames),
-                            seed_for(seed, &format!("{key}|all")),
-                        ),
-                    );
-                    let reliability = if regulation == "all" && horizon == "all" {
-                        total(&per_run, 0..per_run.len())
-                            .ece
-                            .iter()
-                            .filter(|b| b.0 > 0.0)
-                            .map(|(n, conf, ok)| [conf / n, ok / n, *n])
-                            .collect()
-                    } else {
-                        Vec::new()
-                    };
-                    let own_gap = (horizon == "all").then(|| {
-                        let t = total(&per_run, 0..per_run.len());
-                        OwnGap {
-                            top1_share: t.top1_own_gap / frames as f64,
-                            truth_share: t.truth_own_gap / frames as f64,
-                        }
-                    });
-                    results.push(Row {
-                        predictor: predictor.clone(),
-                        family: family.to_owned(),
-                        regulation: regulation.to_owned(),
-                        horizon: horizon.to_owned(),
-                        counts: counts(&fam_runs, regulation, frames),
-                        metrics,
-                        reliability,
-                        own_gap,
-                    });
-                }
-            }
-        }
-        // Paired comparisons of the first predictor (the SGN when present) with the others.
-        if let Some(first) = predictors.first() {
-            let a: Vec<Sums> = fam_runs
-                .iter()
-                .map(|r| cell_sums(r, first, "all", "all", Some(true)))
-                .collect();
-            for other in predictors.iter().skip(1) {
-                let b: Vec<Sums> = fam_runs
-                    .iter()
-                    .map(|r| cell_sums(r, other, "all", "all", Some(true)))
-                    .collect();
-                for metric in [Metric::Accuracy, Metric::NllClass] {
-                    comparisons.push(Comparison {
-                        family: family.to_owned(),
-                        metric: metric.name().into(),
-                        a: first.clone(),
-                        b: other.clone(),
-                        difference: paired(
-                            &a,
-                            &b,
-                            metric,
-                            seed_for(seed, &format!("cmp|{family}|{other}|{metric}")),
-                        ),
-                    });
-                }
-            }
-        }
+        results.extend(family_rows(family, &fam_runs, predictors, seed));
+        comparisons.extend(family_comparisons(family, &fam_runs, predictors, seed));
     }
     let transfer = transfer_pair.map_or_else(Vec::new, |pair| {
         transfer_rows(runs, &families, &results, pair, seed)
     });
-    // Macro average over families (each family weighs the same), all regulations/horizons.
+    let macros = macro_rows(&results, predictors);
+    results.extend(macros);
+    Report {
+        suite: suite.to_owned(),
+        seed,
+        versions,
+        config,
+        results,
+        comparisons,
+        transfer,
+        failed_runs: failed,
+        timing: summed_timing(runs),
+    }
+}
+
+/// Every (predictor, regulation, horizon) row of one family ("all" included) that has
+/// frames, in report order.
+fn family_rows(
+    family: &str,
+    fam_runs: &[&RunResult],
+    predictors: &[String],
+    seed: u64,
+) -> Vec<Row> {
+    let regulations: BTreeSet<&str> = fam_runs.iter().map(|r| r.regulation.as_str()).collect();
+    let mut rows = Vec::new();
+    for predictor in predictors {
+        for regulation in std::iter::once("all").chain(regulations.iter().copied()) {
+            for horizon in std::iter::once("all").chain(crate::metrics::HORIZON_BINS) {
+                let cell = Cell {
+                    predictor,
+                    family,
+                    regulation,
+                    horizon,
+                };
+                rows.extend(cell_row(cell, fam_runs, seed));
+            }
+        }
+    }
+    rows
+}
+
+/// Which slice of the runs a row describes.
+#[derive(Debug, Clone, Copy)]
+struct Cell<'a> {
+    predictor: &'a str,
+    family: &'a str,
+    regulation: &'a str,
+    horizon: &'a str,
+}
+
+/// One row: every metric with its run-bootstrap interval, plus the reliability diagram
+/// and own-gap shares where the cell spans all regulations / horizons; `None` without
+/// frames.
+fn cell_row(cell: Cell<'_>, fam_runs: &[&RunResult], seed: u64) -> Option<Row> {
+    let Cell {
+        predictor,
+        family,
+        regulation,
+        horizon,
+    } = cell;
+    let in_cell = |interactive: Option<bool>| -> Vec<Sums> {
+        fam_runs
+            .iter()
+            .filter(|r| regulation == "all" || r.regulation == regulation)
+            .map(|r| cell_sums(r, predictor, regulation, horizon, interactive))
+            .collect()
+    };
+    let per_run = in_cell(Some(true));
+    let frames: u64 = per_run.iter().map(|s| s.frames).sum();
+    if frames == 0 {
+        return None;
+    }
+    let key = format!("{predictor}|{family}|{regulation}|{horizon}");
+    let mut metrics = BTreeMap::new();
+    for (i, metric) in Metric::PER_CELL.into_iter().enumerate() {
+        metrics.insert(
+            metric.name().to_owned(),
+            bootstrap(
+                &per_run,
+                |s| s.metric(metric),
+                seed_for(seed, &format!("{key}|{i}")),
+            ),
+        );
+    }
+    metrics.insert(
+        Metric::AccuracyAllFrames.name().to_owned(),
+        bootstrap(
+            &in_cell(None),
+            |s| s.metric(Metric::AccuracyAllFrames),
+            seed_for(seed, &format!("{key}|all")),
+        ),
+    );
+    let pooled = total(&per_run, 0..per_run.len());
+    let reliability = if regulation == "all" && horizon == "all" {
+        pooled
+            .ece
+            .iter()
+            .filter(|b| b.0 > 0.0)
+            .map(|(n, conf, ok)| [conf / n, ok / n, *n])
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let own_gap = (horizon == "all").then(|| OwnGap {
+        top1_share: pooled.top1_own_gap / frames as f64,
+        truth_share: pooled.truth_own_gap / frames as f64,
+    });
+    Some(Row {
+        predictor: predictor.to_owned(),
+        family: family.to_owned(),
+        regulation: regulation.to_owned(),
+        horizon: horizon.to_owned(),
+        counts: counts(fam_runs, regulation, frames),
+        metrics,
+        reliability,
+        own_gap,
+    })
+}
+
+/// Paired comparisons of the first predictor (the SGN when present) with each other one,
+/// on one family's runs.
+fn family_comparisons(
+    family: &str,
+    fam_runs: &[&RunResult],
+    predictors: &[String],
+    seed: u64,
+) -> Vec<Comparison> {
+    let Some(first) = predictors.first() else {
+        return Vec::new();
+    };
+    let sums = |predictor: &str| -> Vec<Sums> {
+        fam_runs
+            .iter()
+            .map(|r| cell_sums(r, predictor, "all", "all", Some(true)))
+            .collect()
+    };
+    let a = sums(first);
+    let mut out = Vec::new();
+    for other in predictors.iter().skip(1) {
+        let b = sums(other);
+        for metric in [Metric::Accuracy, Metric::NllClass] {
+            out.push(Comparison {
+                family: family.to_owned(),
+                metric: metric.name().into(),
+                a: first.clone(),
+                b: other.clone(),
+                difference: paired(
+                    &a,
+                    &b,
+                    metric,
+                    seed_for(seed, &format!("cmp|{family}|{other}|{metric}")),
+                ),
+            });
+        }
+    }
+    out
+}
+
+/// Macro average over families (each family weighs the same), all regulations and
+/// horizons: the mean of the family values and of their intervals' ends (a
+/// conservative, not a resampled, band).
+fn macro_rows(results: &[Row], predictors: &[String]) -> Vec<Row> {
+    let mut out = Vec::new();
     for predictor in predictors {
         let rows: Vec<&Row> = results
             .iter()
@@ -339,42 +408,30 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         if rows.is_empty() {
             continue;
         }
-        let mut metrics = BTreeMap::new();
-        for name in Metric::ALL.map(Metric::name) {
-            let vals: Vec<f64> = rows
+        let mean_of = |name: &str, part: fn(&MetricValue) -> f64| {
+            let v: Vec<f64> = rows
                 .iter()
                 .filter_map(|r| r.metrics.get(name))
-                .map(|m| m.value)
+                .map(part)
                 .filter(|v| v.is_finite())
                 .collect();
-            let lo: Vec<f64> = rows
-                .iter()
-                .filter_map(|r| r.metrics.get(name))
-                .map(|m| m.ci[0])
-                .filter(|v| v.is_finite())
-                .collect();
-            let hi: Vec<f64> = rows
-                .iter()
-                .filter_map(|r| r.metrics.get(name))
-                .map(|m| m.ci[1])
-                .filter(|v| v.is_finite())
-                .collect();
-            let mean = |v: &[f64]| {
-                if v.is_empty() {
-                    f64::NAN
-                } else {
-                    v.iter().sum::<f64>() / v.len() as f64
-                }
-            };
-            // The mean of the family intervals' ends: a conservative, not a resampled, band.
-            metrics.insert(
-                name.to_owned(),
-                MetricValue {
-                    value: mean(&vals),
-                    ci: [mean(&lo), mean(&hi)],
-                },
-            );
-        }
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        let metrics = Metric::ALL
+            .map(Metric::name)
+            .into_iter()
+            .map(|name| {
+                let value = MetricValue {
+                    value: mean_of(name, |m| m.value),
+                    ci: [mean_of(name, |m| m.ci[0]), mean_of(name, |m| m.ci[1])],
+                };
+                (name.to_owned(), value)
+            })
+            .collect();
         let mut c = Counts::default();
         for r in &rows {
             c.runs += r.counts.runs;
@@ -384,7 +441,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
             c.collisions += r.counts.collisions;
             c.teleports += r.counts.teleports;
         }
-        results.push(Row {
+        out.push(Row {
             predictor: predictor.clone(),
             family: "macro".into(),
             regulation: "all".into(),
@@ -395,13 +452,18 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
             own_gap: None,
         });
     }
+    out
+}
+
+/// Stage seconds summed over runs; percentiles (which do not add) averaged; and the
+/// in-the-loop ratio to plain SUMO and the real-time factor.
+fn summed_timing(runs: &[RunResult]) -> BTreeMap<String, f64> {
     let mut timing = BTreeMap::new();
     for r in runs {
         for (k, v) in &r.timing {
             *timing.entry(k.clone()).or_insert(0.0) += v;
         }
     }
-    // Percentiles do not add: report their mean over runs; and the in-the-loop ratio.
     let n = runs.len().max(1) as f64;
     for k in ["step_p50_ms", "step_p99_ms"] {
         if let Some(v) = timing.get_mut(k) {
@@ -422,17 +484,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
     {
         timing.insert("real_time_factor".into(), sim / wall);
     }
-    Report {
-        suite: suite.to_owned(),
-        seed,
-        versions,
-        config,
-        results,
-        comparisons,
-        transfer,
-        failed_runs: failed,
-        timing,
-    }
+    timing
 }
 
 /// Transfer rows for every family where both models were scored (on the same runs).

@@ -7,8 +7,8 @@ use clap::Parser;
 
 mod atomic;
 mod commands;
+mod npz;
 mod predictors;
-mod raster;
 mod scene_dir;
 mod scene_loop;
 

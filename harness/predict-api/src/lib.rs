@@ -431,7 +431,7 @@ mod tests {
 
     #[test]
     fn accessors_refuse_indices_outside_the_graph() {
-        let g = Graph::new(2, 3, 2, (0..12).map(|v| v as f32).collect()).unwrap();
+        let g = Graph::new(2, 3, 2, (0..12).map(|v| v as f32).collect()).expect("fits");
         assert_eq!(g.feature(1, 2, 1), Ok(11.0));
         assert_eq!(g.current(0), Ok(&[4.0, 5.0][..]));
         assert!(matches!(
@@ -453,17 +453,17 @@ mod tests {
         };
         assert!(short.current(1).is_err());
         assert!(short.rows().is_err());
-        assert_eq!(g.rows().unwrap().count(), 6);
+        assert_eq!(g.rows().expect("fits").count(), 6);
     }
 
     #[test]
     fn a_call_is_checked_against_the_models_input_shape() {
-        let ok = Graph::new(1, 2, FEATURES.len(), vec![0.0; 20]).unwrap();
-        let wide = Graph::new(1, 2, 11, vec![0.0; 22]).unwrap();
-        assert!(check_graphs(&[ok.clone()], InputShape::TABLE_ONE).is_ok());
-        let e = check_graphs(&[ok.clone(), wide], InputShape::TABLE_ONE).unwrap_err();
+        let ok = Graph::new(1, 2, FEATURES.len(), vec![0.0; 20]).expect("fits");
+        let wide = Graph::new(1, 2, 11, vec![0.0; 22]).expect("fits");
+        assert!(check_graphs(std::slice::from_ref(&ok), InputShape::TABLE_ONE).is_ok());
+        let e = check_graphs(&[ok.clone(), wide], InputShape::TABLE_ONE).expect_err("refused");
         assert_eq!(e.message, "graph 1: expected 10 features per step, got 11");
-        let e = check_graphs(&[ok], InputShape::table_one_with_history(3)).unwrap_err();
+        let e = check_graphs(&[ok], InputShape::table_one_with_history(3)).expect_err("refused");
         assert_eq!(e.message, "graph 0: expected 3 history steps, got 2");
     }
 

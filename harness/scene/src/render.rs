@@ -1,7 +1,7 @@
 //! SVG pictures of a map (like the paper's Fig. ref_path): lanes in grey, every reference
 //! path as a thin coloured line, reference points as labelled dots. Pure: returns text.
 
-use std::fmt::Write;
+use plot::{Stroke, Svg, TextStyle};
 
 use crate::map::{Map, PointKind};
 use crate::math::Point;
@@ -75,76 +75,54 @@ pub fn map_svg(map: &Map, overlay: &Overlay) -> String {
     let scale = 1000.0 / w.max(h);
     // SVG's y grows downwards; SUMO's grows upwards.
     let tx = |p: &Point| ((p.x - x0 + margin) * scale, (y1 - p.y + margin) * scale);
-    let poly = |pts: &[Point]| {
-        pts.iter()
-            .map(|p| {
-                let (x, y) = tx(p);
-                format!("{x:.1},{y:.1}")
-            })
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
+    let poly = |pts: &[Point]| pts.iter().map(tx).collect::<Vec<_>>();
 
-    let mut out = String::new();
-    let _ = writeln!(
-        out,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{:.0}" viewBox="0 0 {:.0} {:.0}">"#,
-        w * scale,
-        h * scale,
-        w * scale,
-        h * scale
-    );
-    out.push_str("<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
+    let mut out = Svg::new(w * scale, h * scale);
     let mut lanes: Vec<_> = map.lanes.values().collect();
     lanes.sort_by(|a, b| a.id.cmp(&b.id));
     for lane in lanes {
-        let _ = writeln!(
-            out,
-            r##"<polyline points="{}" fill="none" stroke="#cccccc" stroke-width="{:.2}" stroke-linecap="round"/>"##,
-            poly(&lane.shape),
-            lane.width * scale
+        out.polyline(
+            &poly(&lane.shape),
+            Stroke::new("#cccccc", lane.width * scale).round_caps(),
+            None,
         );
     }
     for (i, path) in map.paths.iter().enumerate() {
-        let _ = writeln!(
-            out,
-            r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="{:.2}" opacity="0.8"><title>path {} ({} link {})</title></polyline>"#,
-            poly(path.line.points()),
-            PALETTE[i % PALETTE.len()],
-            (0.25 * scale).max(0.6),
-            path.id.0,
-            path.junction,
-            path.link_index
+        out.polyline(
+            &poly(path.line.points()),
+            Stroke::new(PALETTE[i % PALETTE.len()], (0.25 * scale).max(0.6)).opacity(0.8),
+            Some(&format!(
+                "path {} ({} link {})",
+                path.id.0, path.junction, path.link_index
+            )),
         );
     }
     for (pts, colour, width, opacity) in &overlay.lines {
-        let _ = writeln!(
-            out,
-            r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="{:.2}" opacity="{opacity}" stroke-linecap="butt"/>"#,
-            poly(pts),
-            width * scale
+        out.polyline(
+            &poly(pts),
+            Stroke::new(colour, width * scale).opacity(*opacity),
+            None,
         );
     }
     for point in &map.points {
-        let (x, y) = tx(&crate::math::point(point.x, point.y));
-        let _ = writeln!(
-            out,
-            r#"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="{}"><title>{:?} {} ({} paths)</title></circle>"#,
+        out.circle(
+            tx(&crate::math::point(point.x, point.y)),
             (0.6 * scale).max(2.0),
             kind_colour(point.kind),
-            point.kind,
-            point.id.0,
-            point.paths.len()
+            Some(&format!(
+                "{:?} {} ({} paths)",
+                point.kind,
+                point.id.0,
+                point.paths.len()
+            )),
         );
     }
     for (centre, radius, colour, label) in &overlay.dots {
         let (x, y) = tx(centre);
-        let _ = writeln!(
-            out,
-            r#"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="{colour}"/><text x="{:.1}" y="{y:.1}" font-size="{:.0}" font-family="sans-serif">{label}</text>"#,
-            radius * scale,
-            x + radius * scale + 2.0,
-            (2.0 * scale).max(9.0)
+        out.circle((x, y), radius * scale, colour, None).text(
+            (x + radius * scale + 2.0, y),
+            label,
+            TextStyle::new((2.0 * scale).max(9.0).round()),
         );
     }
     // Legend.
@@ -160,13 +138,11 @@ pub fn map_svg(map: &Map, overlay: &Overlay) -> String {
     ];
     for (i, kind) in kinds.iter().enumerate() {
         let y = 20.0 + 18.0 * i as f64;
-        let _ = writeln!(
-            out,
-            r#"<circle cx="15" cy="{y}" r="5" fill="{}"/><text x="25" y="{:.0}" font-size="13" font-family="sans-serif">{kind:?}</text>"#,
-            kind_colour(*kind),
-            y + 4.0
+        out.circle((15.0, y), 5.0, kind_colour(*kind), None).text(
+            (25.0, y + 4.0),
+            &format!("{kind:?}"),
+            TextStyle::new(13.0),
         );
     }
-    out.push_str("</svg>\n");
-    out
+    out.finish()
 }

@@ -173,7 +173,7 @@ mod tests {
 
     #[test]
     fn cv_picks_the_gap_that_holds_the_point_when_the_ego_arrives() {
-        let p = &ConstantVelocity.predict(&[graph()]).unwrap()[0];
+        let p = &ConstantVelocity.predict(&[graph()]).expect("predicts")[0];
         assert_close(&p.probs, &[0.1, 0.8, 0.1]);
         assert!((p.probs.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         assert!(
@@ -188,7 +188,7 @@ mod tests {
 
     #[test]
     fn nearest_picks_the_gap_centred_nearest_the_point() {
-        let p = &NearestGap.predict(&[graph()]).unwrap()[0];
+        let p = &NearestGap.predict(&[graph()]).expect("predicts")[0];
         // Centres: node 1 at 25 m, node 2 at 22.5 m.
         assert_close(&p.probs, &[0.1, 0.1, 0.8]);
     }
@@ -199,7 +199,7 @@ mod tests {
         narrow.features_per_step = 4;
         narrow.features.truncate(12);
         for p in [&ConstantVelocity as &dyn Predictor, &NearestGap] {
-            let e = p.predict(&[graph(), narrow.clone()]).unwrap_err();
+            let e = p.predict(&[graph(), narrow.clone()]).expect_err("refused");
             assert_eq!(e.message, "graph 1: expected 10 features per step, got 4");
         }
         let mut short = graph();

@@ -7,6 +7,9 @@ use predict_api::{InputShape, PredictError, check_graphs};
 use crate::predictor::{Graph, Prediction, Predictor};
 use crate::training::Trained;
 
+/// One graph's attention coefficients α_jk: row j over columns k (eq. 6).
+pub type Attention = Vec<Vec<f64>>;
+
 pub struct SgnPredictor {
     name: String,
     trained: Trained,
@@ -43,7 +46,7 @@ impl SgnPredictor {
     pub fn predict_with_attention(
         &self,
         graphs: &[Graph],
-    ) -> Result<Vec<(Prediction, Vec<Vec<f64>>)>, PredictError> {
+    ) -> Result<Vec<(Prediction, Attention)>, PredictError> {
         check_graphs(graphs, self.input_shape())?;
         Ok(self.run(graphs, true))
     }

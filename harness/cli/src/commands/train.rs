@@ -355,142 +355,47 @@ fn staging_dir(out: &Path) -> anyhow::Result<PathBuf> {
     Ok(staging)
 }
 
-/// The loss curves (train loss, validation NLL) on one shared scale.
-struct LossCurve {
-    series: [(&'static str, [u8; 3], Vec<f64>); 2],
-    lo: f64,
-    span: f64,
-    epochs: usize,
-}
-
-impl LossCurve {
-    fn new(epochs: &[sgn::training::EpochStats]) -> Self {
-        let series = [
-            (
-                "train loss",
-                [0x4e, 0x79, 0xa7],
-                epochs.iter().map(|e| e.train_loss).collect::<Vec<_>>(),
-            ),
-            (
-                "val NLL",
-                [0xe1, 0x57, 0x59],
-                epochs.iter().map(|e| e.val_nll).collect(),
-            ),
-        ];
-        let (lo, hi) = series
+/// The loss curves (train loss, validation NLL) against epoch, on one shared scale.
+fn loss_series(epochs: &[sgn::training::EpochStats]) -> [plot::Series; 2] {
+    let n = (epochs.len().max(2) - 1) as f64;
+    let line = |name: &str, colour, value: fn(&sgn::training::EpochStats) -> f64| plot::Series {
+        name: name.to_owned(),
+        colour,
+        points: epochs
             .iter()
-            .flat_map(|s| s.2.iter().copied())
-            .filter(|v| v.is_finite())
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            });
-        let (lo, span) = if hi > lo {
-            (lo, hi - lo)
-        } else {
-            (lo.min(0.0), 1.0)
-        };
-        Self {
-            series,
-            lo,
-            span,
-            epochs: epochs.len(),
-        }
-    }
-
-    /// Plot coordinates of epoch index `k` and value `v` in a w × h box with margin `pad`.
-    fn at(&self, k: usize, v: f64, (w, h, pad): (f64, f64, f64)) -> (f64, f64) {
-        let n = self.epochs.max(2) as f64 - 1.0;
-        (
-            pad + (w - 2.0 * pad) * k as f64 / n,
-            h - pad - (h - 2.0 * pad) * (v - self.lo) / self.span,
-        )
-    }
+            .enumerate()
+            .map(|(k, e)| (k as f64 / n, value(e)))
+            .collect(),
+    };
+    [
+        line("train loss", [0x4e, 0x79, 0xa7], |e| e.train_loss),
+        line("val NLL", [0xe1, 0x57, 0x59], |e| e.val_nll),
+    ]
 }
 
-fn hex([r, g, b]: [u8; 3]) -> String {
-    format!("#{r:02x}{g:02x}{b:02x}")
-}
+const LOSS_LABELS: plot::Labels<'static> = plot::Labels {
+    title: "training loss",
+    x: "epoch",
+    y: "loss",
+};
 
 /// The loss curves as a small SVG.
 fn loss_svg(epochs: &[sgn::training::EpochStats]) -> String {
-    let (w, h, pad) = (640.0, 360.0, 40.0);
-    let curve = LossCurve::new(epochs);
-    let mut svg = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}"><rect width="100%" height="100%" fill="white"/>"#
-    );
-    for (i, (name, colour, values)) in curve.series.iter().enumerate() {
-        let pts: Vec<String> = values
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| v.is_finite())
-            .map(|(k, v)| {
-                let (x, y) = curve.at(k, *v, (w, h, pad));
-                format!("{x:.1},{y:.1}")
-            })
-            .collect();
-        svg.push_str(&format!(r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="2"/><text x="{}" y="20" fill="{}" font-family="sans-serif" font-size="13">{name}</text>"#, pts.join(" "), hex(*colour), pad + 120.0 * i as f64, hex(*colour)));
-    }
-    svg.push_str(&format!(r#"<text x="{pad}" y="{}" font-family="sans-serif" font-size="11">epochs 1–{} · range {:.3} … {:.3}</text></svg>"#, h - 10.0, epochs.len(), curve.lo, curve.lo + curve.span));
-    svg
+    let series = loss_series(epochs);
+    plot::Chart::fitting(640.0, 360.0, 48.0, &series).line_chart_svg(LOSS_LABELS, &series)
 }
 
 /// The same curves as a PNG (axes, ticks and legend in the built-in pixel font).
 fn loss_png(epochs: &[sgn::training::EpochStats]) -> anyhow::Result<Vec<u8>> {
-    use crate::raster::Canvas;
-    let (w, h, pad) = (640.0, 360.0, 56.0);
-    let curve = LossCurve::new(epochs);
-    let mut c = Canvas::new(w as usize, h as usize);
-    let grey = [0x88, 0x88, 0x88];
-    let ink = [0x22, 0x22, 0x22];
-    c.line((pad, h - pad), (w - pad, h - pad), grey, 1);
-    c.line((pad, pad), (pad, h - pad), grey, 1);
-    for q in [0.0, 0.5, 1.0] {
-        let v = curve.lo + q * curve.span;
-        let (_, y) = curve.at(0, v, (w, h, pad));
-        let label = format!("{v:.2}");
-        c.line((pad - 4.0, y), (pad, y), grey, 1);
-        c.text(
-            (pad as i64) - 6 - Canvas::text_width(&label, 1),
-            y as i64 - 3,
-            &label,
-            ink,
-            1,
-        );
-    }
-    for k in [0, curve.epochs.saturating_sub(1)] {
-        let (x, _) = curve.at(k, curve.lo, (w, h, pad));
-        c.line((x, h - pad), (x, h - pad + 4.0), grey, 1);
-        c.text(
-            x as i64 - 3,
-            (h - pad) as i64 + 8,
-            &(k + 1).to_string(),
-            ink,
-            1,
-        );
-    }
-    c.text(
-        (w / 2.0) as i64 - 30,
-        (h - pad) as i64 + 24,
-        "epoch",
-        ink,
-        2,
-    );
-    for (i, (name, colour, values)) in curve.series.iter().enumerate() {
-        let pts: Vec<(f64, f64)> = values
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| v.is_finite())
-            .map(|(k, v)| curve.at(k, *v, (w, h, pad)))
-            .collect();
-        for pair in pts.windows(2) {
-            c.line(pair[0], pair[1], *colour, 2);
-        }
-        for p in &pts {
-            c.line(*p, *p, *colour, 5);
-        }
-        c.text(pad as i64 + 160 * i as i64, 16, name, *colour, 2);
-    }
-    c.png()
+    let series = loss_series(epochs);
+    let last = epochs.len().max(1).to_string();
+    Ok(
+        plot::Chart::fitting(640.0, 360.0, 56.0, &series).line_chart_png(
+            LOSS_LABELS,
+            &series,
+            ("1", &last),
+        )?,
+    )
 }
 
 #[cfg(test)]

@@ -1,9 +1,12 @@
 //! A small raster canvas for PNG charts (the loss curve): lines, and text in a built-in
-//! 5×7 pixel font, so no font file or system library is needed.
+//! 5×7 pixel font, so no font file or system library is needed (the reason this is not
+//! `plotters`' bitmap backend: its text needs a system font through font-kit, or a font
+//! file shipped with the repo; CI machines have neither).
 
 /// RGB colour.
 pub type Rgb = [u8; 3];
 
+#[derive(Debug, Clone)]
 pub struct Canvas {
     width: usize,
     height: usize,
@@ -252,7 +255,7 @@ impl Canvas {
         text.chars().count() as i64 * 6 * scale
     }
 
-    pub fn png(&self) -> anyhow::Result<Vec<u8>> {
+    pub fn png(&self) -> Result<Vec<u8>, png::EncodingError> {
         let mut out = Vec::new();
         {
             let mut encoder = png::Encoder::new(&mut out, self.width as u32, self.height as u32);
