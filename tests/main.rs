@@ -26,12 +26,16 @@
 //!   scene naming what was expected (bench exits 3); an unimportable class exits 1
 //!   before any scene; a suite's `[[predictor]]` table reaches every worker with its
 //!   keyword arguments.
+//! - `export`     — `diabench export` on sample files written without SUMO: plain
+//!   `numpy.load` and `diabench.data.load_npz` read every array back exactly; a
+//!   truncated or mismatched input fails naming it and leaves no output.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
 //!   positions on every family × regulation; every shipped net builds a map.
 
 mod bench;
 mod bridge;
 mod cli;
+mod export;
 mod extract;
 mod generate;
 mod map;

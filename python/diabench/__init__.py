@@ -6,8 +6,16 @@ process, and on every simulation step calls ``predict(batch)`` once with all of 
 step's frames as one ragged :class:`Batch`; ``predict`` returns an :class:`Output`.
 Start from ``examples/python/template_predictor.py``. The numpy baselines in
 :mod:`diabench.baselines` reproduce the harness's own ``cv`` and ``nearest`` exactly.
+
+For training elsewhere, ``diabench export`` writes labelled samples as one ``.npz``;
+:func:`load_npz` (:mod:`diabench.data`) reads it, and ``diabench.TorchDataset`` with
+:func:`collate` / :func:`collate_padded` serves it to PyTorch (torch is imported only
+when ``TorchDataset`` is first asked for, so it is not in ``__all__``).
 """
 
+from typing import Any
+
+from diabench.data import Graph, Samples, collate, collate_padded, load_npz
 from diabench.protocol import (
     FEATURE_NAMES,
     FEATURE_UNITS,
@@ -24,8 +32,22 @@ __all__ = [
     "FEATURE_UNITS",
     "PROB_TOLERANCE",
     "Batch",
+    "Graph",
     "Output",
     "Predictor",
+    "Samples",
+    "collate",
+    "collate_padded",
+    "load_npz",
     "segment_sum",
     "softmax_per_graph",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # `diabench.TorchDataset` imports torch on first use (see diabench.data).
+    if name == "TorchDataset":
+        from diabench import data
+
+        return data.TorchDataset
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

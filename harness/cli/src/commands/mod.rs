@@ -13,6 +13,7 @@ mod bench_model;
 mod bench_scene;
 mod check;
 mod doctor;
+mod export;
 mod extract;
 mod generate;
 mod map;
@@ -41,6 +42,8 @@ pub enum Command {
     Validate(validate::Args),
     /// Extract labelled samples (graph sequences and labels) for training.
     Extract(extract::Args),
+    /// Export labelled samples as one numpy .npz (ragged arrays) for training elsewhere.
+    Export(export::Args),
     /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
     Simulate(simulate::Args),
     /// Generate validated scenes from a family's defaults or a spec file.
@@ -83,6 +86,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Run(args) => run::run(&args),
         Command::Validate(args) => validate::run(&args),
         Command::Extract(args) => extract::run(&args),
+        Command::Export(args) => export::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),
