@@ -11,6 +11,7 @@ pub mod metric;
 pub mod metrics;
 pub mod plots;
 pub mod report;
+pub mod shift;
 
 pub use metric::{Direction, Metric};
 pub use metrics::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
