@@ -394,7 +394,8 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
         "{transfer:?}"
     );
     let gap = &transfer[0]["gap"];
-    assert!(gap["value"].is_number() && gap["ci"].as_array().is_some_and(|c| c.len() == 2));
+    // One test run: the gap has a value but no interval (a bootstrap of one run).
+    assert!(gap["value"].is_number() && gap["ci"].is_null(), "{gap}");
     let md = std::fs::read_to_string(out.join("report.md")).expect("md");
     assert!(md.contains("## Transfer"), "{md}");
     let plots: Vec<String> = std::fs::read_dir(out.join("plots"))

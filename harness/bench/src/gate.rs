@@ -29,6 +29,16 @@ fn found(now: &Value, metric: &str) -> Found {
     }
 }
 
+/// Whether a baseline row rests on fewer runs than its suite's `min_runs`: such a cell
+/// has no interval in the report, and the gate holds nothing to it. (A baseline without
+/// `min_runs` predates the setting: every row is gated.)
+fn too_few_runs(row: &Value, baseline: &Value) -> bool {
+    let min_runs = baseline["min_runs"].as_u64().unwrap_or(0);
+    row["counts"]["runs"]
+        .as_u64()
+        .is_some_and(|runs| runs < min_runs)
+}
+
 /// Every gated metric of every baseline row against the report: (metrics compared, the
 /// regressions). A row or metric the report lacks, or a value it cannot give, fails.
 pub fn regressions(report: &Value, baseline: &Value, tolerance: f64) -> (usize, Vec<String>) {
@@ -40,6 +50,9 @@ pub fn regressions(report: &Value, baseline: &Value, tolerance: f64) -> (usize, 
     let mut compared = 0;
     for base in baseline["results"].as_array().into_iter().flatten() {
         let k = key(base);
+        if too_few_runs(base, baseline) {
+            continue;
+        }
         let Some(now) = rows.iter().find(|r| key(r) == k) else {
             out.push(format!("{k}: row missing from the report"));
             continue;

@@ -17,7 +17,9 @@ pub const RESAMPLES: usize = 1000;
 #[derive(Debug, Clone, Serialize)]
 pub struct MetricValue {
     pub value: f64,
-    pub ci: [f64; 2],
+    /// The 95 % run-bootstrap interval; `None` (null) where the cell rests on fewer runs
+    /// than the suite's `min_runs`: a bootstrap over so few runs says nothing.
+    pub ci: Option<[f64; 2]>,
 }
 
 #[derive(Debug, Clone, Default, Serialize)]
@@ -64,6 +66,10 @@ pub struct Comparison {
     pub b: String,
     /// a − b, with a paired run-bootstrap interval.
     pub difference: MetricValue,
+    /// The smallest |a − b| this many runs would detect at 80 % power (two-sided 5 %
+    /// test): (z₀.₉₇₅ + z₀.₈) times the paired bootstrap's standard error; `None` below
+    /// `min_runs`.
+    pub minimum_detectable: Option<f64>,
 }
 
 /// The paper's transfer table: a zero-shot model against the conventional (in-domain)
@@ -89,6 +95,8 @@ pub struct TransferPair<'a> {
 pub struct Report {
     pub suite: String,
     pub seed: u64,
+    /// Cells resting on fewer runs carry no interval.
+    pub min_runs: usize,
     pub versions: BTreeMap<String, String>,
     pub config: serde_json::Value,
     pub results: Vec<Row>,
@@ -139,17 +147,32 @@ fn total(runs: &[Sums], picks: impl Iterator<Item = usize>) -> Sums {
     s
 }
 
-/// A 95 % interval of `stat` over `n` runs resampled with replacement (seeded); `stat`
-/// gets the indices of one resample. Fewer than two runs give a zero-width interval.
-fn resampled(n: usize, seed: u64, stat: impl Fn(&[usize]) -> f64) -> MetricValue {
+/// How intervals are drawn: the seed of every resample, and the fewest runs a cell needs
+/// for an interval (a suite setting, `[report] min_runs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Resampling {
+    pub seed: u64,
+    pub min_runs: usize,
+}
+
+/// z₀.₉₇₅ + z₀.₈: a two-sided 5 % test detects a true difference of this many standard
+/// errors 80 % of the time.
+const POWER_80_Z: f64 = 1.959_964 + 0.841_621;
+
+/// `stat` over all `n` runs, and its resampled values over `n` runs drawn with
+/// replacement (seeded; `stat` gets the indices of one resample) — none below
+/// `min_runs` or for an undefined value.
+fn resampled(
+    n: usize,
+    plan: Resampling,
+    key: &str,
+    stat: impl Fn(&[usize]) -> f64,
+) -> (f64, Option<Vec<f64>>) {
     let value = stat(&(0..n).collect::<Vec<_>>());
-    if n < 2 || !value.is_finite() {
-        return MetricValue {
-            value,
-            ci: [value, value],
-        };
+    if n < plan.min_runs.max(2) || !value.is_finite() {
+        return (value, None);
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed_for(plan.seed, key));
     let mut picks = vec![0usize; n];
     let mut draws: Vec<f64> = (0..RESAMPLES)
         .map(|_| {
@@ -159,24 +182,54 @@ fn resampled(n: usize, seed: u64, stat: impl Fn(&[usize]) -> f64) -> MetricValue
         .filter(|v| v.is_finite())
         .collect();
     draws.sort_by(f64::total_cmp);
+    (value, Some(draws))
+}
+
+/// The value and the 95 % percentile interval of resampled draws.
+fn with_interval((value, draws): (f64, Option<Vec<f64>>)) -> MetricValue {
     MetricValue {
         value,
-        ci: [percentile(&draws, 0.025), percentile(&draws, 0.975)],
+        ci: draws
+            .filter(|d| !d.is_empty())
+            .map(|d| [percentile(&d, 0.025), percentile(&d, 0.975)]),
     }
 }
 
 /// Value and interval of `metric` over runs.
-fn bootstrap(per_run: &[Sums], metric: impl Fn(&Sums) -> f64, seed: u64) -> MetricValue {
-    resampled(per_run.len(), seed, |ix| {
+fn bootstrap(
+    per_run: &[Sums],
+    metric: impl Fn(&Sums) -> f64,
+    plan: Resampling,
+    key: &str,
+) -> MetricValue {
+    with_interval(resampled(per_run.len(), plan, key, |ix| {
         metric(&total(per_run, ix.iter().copied()))
-    })
+    }))
 }
 
-/// Paired bootstrap of metric(a) − metric(b) over the same resampled runs.
-fn paired(a: &[Sums], b: &[Sums], metric: Metric, seed: u64) -> MetricValue {
-    resampled(a.len(), seed, |ix| {
+/// Paired bootstrap of metric(a) − metric(b) over the same resampled runs, and the
+/// minimum detectable difference at 80 % power from its standard error.
+fn paired(
+    a: &[Sums],
+    b: &[Sums],
+    metric: Metric,
+    plan: Resampling,
+    key: &str,
+) -> (MetricValue, Option<f64>) {
+    let (value, draws) = resampled(a.len(), plan, key, |ix| {
         total(a, ix.iter().copied()).metric(metric) - total(b, ix.iter().copied()).metric(metric)
-    })
+    });
+    let mde = draws
+        .as_deref()
+        .filter(|d| d.len() >= 2)
+        .map(|d| POWER_80_Z * standard_deviation(d));
+    (with_interval((value, draws)), mde)
+}
+
+fn standard_deviation(values: &[f64]) -> f64 {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
 }
 
 fn counts(runs: &[&RunResult], regulation: &str, frames: u64) -> Counts {
@@ -200,6 +253,8 @@ pub struct ReportContext<'a> {
     pub suite: &'a str,
     /// Seeds the bootstrap (and names the suite's seed).
     pub seed: u64,
+    /// Cells with fewer runs get no interval (`ci: null`, "—" in report.md).
+    pub min_runs: usize,
     pub versions: BTreeMap<String, String>,
     pub config: serde_json::Value,
     pub failed: Vec<String>,
@@ -213,11 +268,13 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
     let ReportContext {
         suite,
         seed,
+        min_runs,
         versions,
         config,
         failed,
         transfer: transfer_pair,
     } = ctx;
+    let plan = Resampling { seed, min_runs };
     let families: BTreeSet<&str> = runs.iter().map(|r| r.family.as_str()).collect();
     let mut results = Vec::new();
     let mut comparisons = Vec::new();
@@ -226,17 +283,18 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
             .iter()
             .filter(|r| family == "all" || r.family == family)
             .collect();
-        results.extend(family_rows(family, &fam_runs, predictors, seed));
-        comparisons.extend(family_comparisons(family, &fam_runs, predictors, seed));
+        results.extend(family_rows(family, &fam_runs, predictors, plan));
+        comparisons.extend(family_comparisons(family, &fam_runs, predictors, plan));
     }
     let transfer = transfer_pair.map_or_else(Vec::new, |pair| {
-        transfer_rows(runs, &families, &results, pair, seed)
+        transfer_rows(runs, &families, &results, pair, plan)
     });
     let macros = macro_rows(&results, predictors);
     results.extend(macros);
     Report {
         suite: suite.to_owned(),
         seed,
+        min_runs,
         versions,
         config,
         results,
@@ -253,7 +311,7 @@ fn family_rows(
     family: &str,
     fam_runs: &[&RunResult],
     predictors: &[String],
-    seed: u64,
+    plan: Resampling,
 ) -> Vec<Row> {
     let regulations: BTreeSet<&str> = fam_runs.iter().map(|r| r.regulation.as_str()).collect();
     let mut rows = Vec::new();
@@ -266,7 +324,7 @@ fn family_rows(
                     regulation,
                     horizon,
                 };
-                rows.extend(cell_row(cell, fam_runs, seed));
+                rows.extend(cell_row(cell, fam_runs, plan));
             }
         }
     }
@@ -285,7 +343,7 @@ struct Cell<'a> {
 /// One row: every metric with its run-bootstrap interval, plus the reliability diagram
 /// and own-gap shares where the cell spans all regulations / horizons; `None` without
 /// frames.
-fn cell_row(cell: Cell<'_>, fam_runs: &[&RunResult], seed: u64) -> Option<Row> {
+fn cell_row(cell: Cell<'_>, fam_runs: &[&RunResult], plan: Resampling) -> Option<Row> {
     let Cell {
         predictor,
         family,
@@ -309,11 +367,7 @@ fn cell_row(cell: Cell<'_>, fam_runs: &[&RunResult], seed: u64) -> Option<Row> {
     for (i, metric) in Metric::PER_CELL.into_iter().enumerate() {
         metrics.insert(
             metric.name().to_owned(),
-            bootstrap(
-                &per_run,
-                |s| s.metric(metric),
-                seed_for(seed, &format!("{key}|{i}")),
-            ),
+            bootstrap(&per_run, |s| s.metric(metric), plan, &format!("{key}|{i}")),
         );
     }
     metrics.insert(
@@ -321,7 +375,8 @@ fn cell_row(cell: Cell<'_>, fam_runs: &[&RunResult], seed: u64) -> Option<Row> {
         bootstrap(
             &in_cell(None),
             |s| s.metric(Metric::AccuracyAllFrames),
-            seed_for(seed, &format!("{key}|all")),
+            plan,
+            &format!("{key}|all"),
         ),
     );
     let pooled = total(&per_run, 0..per_run.len());
@@ -357,7 +412,7 @@ fn family_comparisons(
     family: &str,
     fam_runs: &[&RunResult],
     predictors: &[String],
-    seed: u64,
+    plan: Resampling,
 ) -> Vec<Comparison> {
     let Some(first) = predictors.first() else {
         return Vec::new();
@@ -373,17 +428,20 @@ fn family_comparisons(
     for other in predictors.iter().skip(1) {
         let b = sums(other);
         for metric in [Metric::Accuracy, Metric::NllClass] {
+            let (difference, minimum_detectable) = paired(
+                &a,
+                &b,
+                metric,
+                plan,
+                &format!("cmp|{family}|{other}|{metric}"),
+            );
             out.push(Comparison {
                 family: family.to_owned(),
                 metric: metric.name().into(),
                 a: first.clone(),
                 b: other.clone(),
-                difference: paired(
-                    &a,
-                    &b,
-                    metric,
-                    seed_for(seed, &format!("cmp|{family}|{other}|{metric}")),
-                ),
+                difference,
+                minimum_detectable,
             });
         }
     }
@@ -408,7 +466,7 @@ fn macro_rows(results: &[Row], predictors: &[String]) -> Vec<Row> {
         if rows.is_empty() {
             continue;
         }
-        let mean_of = |name: &str, part: fn(&MetricValue) -> f64| {
+        let mean_of = |name: &str, part: &dyn Fn(&MetricValue) -> f64| {
             let v: Vec<f64> = rows
                 .iter()
                 .filter_map(|r| r.metrics.get(name))
@@ -425,9 +483,17 @@ fn macro_rows(results: &[Row], predictors: &[String]) -> Vec<Row> {
             .map(Metric::name)
             .into_iter()
             .map(|name| {
+                // An interval only when every family has one.
+                let every_family_has_one = rows
+                    .iter()
+                    .filter_map(|r| r.metrics.get(name))
+                    .all(|m| m.ci.is_some() || !m.value.is_finite());
+                let end = |k: usize| mean_of(name, &|m| m.ci.map_or(f64::NAN, |c| c[k]));
                 let value = MetricValue {
-                    value: mean_of(name, |m| m.value),
-                    ci: [mean_of(name, |m| m.ci[0]), mean_of(name, |m| m.ci[1])],
+                    value: mean_of(name, &|m| m.value),
+                    ci: every_family_has_one
+                        .then(|| [end(0), end(1)])
+                        .filter(|c| c.iter().all(|v| v.is_finite())),
                 };
                 (name.to_owned(), value)
             })
@@ -493,7 +559,7 @@ fn transfer_rows(
     families: &BTreeSet<&str>,
     results: &[Row],
     pair: TransferPair<'_>,
-    seed: u64,
+    plan: Resampling,
 ) -> Vec<TransferRow> {
     let pooled = |predictor: &str, family: &str, metric: Metric| {
         results
@@ -536,10 +602,12 @@ fn transfer_rows(
                     &a,
                     &b,
                     metric,
-                    // The comparisons' seed: the same difference gets the same interval
+                    plan,
+                    // The comparisons' key: the same difference gets the same interval
                     // in both tables.
-                    seed_for(seed, &format!("cmp|{family}|{}|{metric}", pair.in_domain)),
-                ),
+                    &format!("cmp|{family}|{}|{metric}", pair.in_domain),
+                )
+                .0,
             });
         }
     }
@@ -548,27 +616,45 @@ fn transfer_rows(
 
 /// A value with its interval; "n/a" where the metric is undefined (no frames, or a
 /// mixture metric of a predictor that gives no mixtures).
+/// "—" in place of the interval where the cell has too few runs for one.
 fn fmt(m: Option<&MetricValue>) -> String {
     match m {
-        Some(m) if m.value.is_finite() => {
-            format!("{:.3} [{:.3}, {:.3}]", m.value, m.ci[0], m.ci[1])
-        }
+        Some(MetricValue {
+            value,
+            ci: Some([lo, hi]),
+        }) if value.is_finite() => format!("{value:.3} [{lo:.3}, {hi:.3}]"),
+        Some(MetricValue { value, ci: None }) if value.is_finite() => format!("{value:.3} —"),
         _ => "n/a".into(),
+    }
+}
+
+/// A signed difference with its interval, or "—" without one.
+fn fmt_signed(d: &MetricValue) -> String {
+    match d.ci {
+        Some([lo, hi]) => format!("{:+.3} [{lo:+.3}, {hi:+.3}]", d.value),
+        None => format!("{:+.3} —", d.value),
     }
 }
 
 /// Words for a paired difference a − b of a higher-is-better metric.
 fn verdict(d: &MetricValue, a: &str, b: &str) -> String {
-    if d.ci[0] > 0.0 {
-        format!("{a} is better (the interval excludes zero)")
-    } else if d.ci[1] < 0.0 {
-        format!("{b} is better (the interval excludes zero)")
-    } else {
-        "not distinguishable at this sample size (the interval contains zero)".into()
+    match d.ci {
+        None => "too few runs for an interval".into(),
+        Some([lo, _]) if lo > 0.0 => format!("{a} is better (the interval excludes zero)"),
+        Some([_, hi]) if hi < 0.0 => format!("{b} is better (the interval excludes zero)"),
+        Some(_) => "not distinguishable at this sample size (the interval contains zero)".into(),
     }
 }
 
 impl Report {
+    /// Scenario runs of a family (all regulations), as the report's rows count them.
+    fn runs_of(&self, family: &str) -> u64 {
+        self.results
+            .iter()
+            .find(|r| r.family == family && r.regulation == "all" && r.horizon == "all")
+            .map_or(0, |r| r.counts.runs)
+    }
+
     /// results.csv: one metric of one row a line, quoted where a field needs it (a
     /// predictor label or family name may hold a comma).
     pub fn to_csv(&self) -> Result<Vec<u8>, csv::Error> {
@@ -599,8 +685,8 @@ impl Report {
                     c.frames.to_string(),
                     name.clone(),
                     m.value.to_string(),
-                    m.ci[0].to_string(),
-                    m.ci[1].to_string(),
+                    m.ci.map_or(String::new(), |c| c[0].to_string()),
+                    m.ci.map_or(String::new(), |c| c[1].to_string()),
                 ])?;
             }
         }
@@ -712,7 +798,8 @@ impl Report {
         );
         let _ = writeln!(
             out,
-            "Values are over interactive frames (≥ 2 candidate DIAs) unless named otherwise; brackets are 95 % intervals from a seeded bootstrap over scenario runs ({RESAMPLES} resamples).\n"
+            "Values are over interactive frames (≥ 2 candidate DIAs) unless named otherwise; brackets are 95 % intervals from a seeded bootstrap over scenario runs ({RESAMPLES} resamples); \"—\" stands where a cell rests on fewer than {} runs, too few for an interval to mean anything (suite setting `[report] min_runs`; report.json has `ci: null` there and `check` does not gate such cells).\n",
+            self.min_runs
         );
         let _ = writeln!(out, "## Zero-shot results by family\n");
         let _ = writeln!(
@@ -800,17 +887,22 @@ impl Report {
                 out,
                 "\n## Paired comparisons (difference a − b, paired run bootstrap)\n"
             );
-            let _ = writeln!(out, "| family | metric | a | b | a − b |");
-            let _ = writeln!(out, "|---|---|---|---|---|");
+            let _ = writeln!(
+                out,
+                "| family | metric | a | b | a − b | detectable at 80 % power |"
+            );
+            let _ = writeln!(out, "|---|---|---|---|---|---|");
             for c in &self.comparisons {
                 let _ = writeln!(
                     out,
-                    "| {} | {} | {} | {} | {} |",
+                    "| {} | {} | {} | {} | {} | {} |",
                     c.family,
                     c.metric,
                     c.a,
                     c.b,
-                    fmt(Some(&c.difference))
+                    fmt(Some(&c.difference)),
+                    c.minimum_detectable
+                        .map_or("—".to_owned(), |m| format!("±{m:.3}"))
                 );
             }
         }
@@ -823,14 +915,16 @@ impl Report {
             let d = &c.difference;
             let _ = writeln!(
                 out,
-                "- {}: {} − {} on top-1 accuracy is {:+.3} [{:+.3}, {:+.3}]: {}.",
+                "- {}: {} − {} on top-1 accuracy is {}: {}{}.",
                 c.family,
                 c.a,
                 c.b,
-                d.value,
-                d.ci[0],
-                d.ci[1],
-                verdict(d, &c.a, &c.b)
+                fmt_signed(d),
+                verdict(d, &c.a, &c.b),
+                c.minimum_detectable.map_or(String::new(), |m| format!(
+                    "; {} runs detect a difference of {m:.3} with 80 % power",
+                    self.runs_of(&c.family)
+                ))
             );
         }
         for t in self
@@ -841,11 +935,9 @@ impl Report {
             let g = &t.gap;
             let _ = writeln!(
                 out,
-                "- {}: the transfer gap (zero-shot − in-domain top-1) is {:+.3} [{:+.3}, {:+.3}]: {}.",
+                "- {}: the transfer gap (zero-shot − in-domain top-1) is {}: {}.",
                 t.family,
-                g.value,
-                g.ci[0],
-                g.ci[1],
+                fmt_signed(g),
                 verdict(g, "zero-shot", "in-domain")
             );
         }
@@ -912,6 +1004,7 @@ mod tests {
             ReportContext {
                 suite: "t",
                 seed: 1,
+                min_runs: 5,
                 versions: BTreeMap::new(),
                 config: serde_json::json!({}),
                 failed: Vec::new(),
@@ -931,5 +1024,129 @@ mod tests {
             .find(|l| l.starts_with("\"mine,v2\",fam,all,all,") && l.contains(",accuracy,"))
             .unwrap_or_else(|| panic!("{text}"));
         assert!(accuracy.contains(",accuracy,0.5,"), "{accuracy}");
+    }
+
+    /// Run `k` of a family: one predictor whose confidence in the true node varies by run.
+    fn varied_run(predictor: &str, family: &str, k: usize) -> RunResult {
+        let mut r = run(predictor, family);
+        let p = 0.5 + 0.08 * k as f64;
+        let mut sums = Sums::default();
+        for class in [0, 0, 1] {
+            sums.add(&FrameScore::of(&FrameInput {
+                probs: &[p, 1.0 - p],
+                mixture: &[],
+                class,
+                y: [1.0, 2.0, 3.0],
+            }));
+        }
+        r.cells[0].1 = sums;
+        r.scene = format!("{family}-{k}");
+        r
+    }
+
+    fn report_of(runs: &[RunResult], predictors: &[&str]) -> Report {
+        build_report(
+            ReportContext {
+                suite: "t",
+                seed: 1,
+                min_runs: 5,
+                versions: BTreeMap::new(),
+                config: serde_json::json!({}),
+                failed: Vec::new(),
+                transfer: None,
+            },
+            runs,
+            &predictors
+                .iter()
+                .map(|p| (*p).to_owned())
+                .collect::<Vec<_>>(),
+        )
+    }
+
+    #[test]
+    fn a_cell_with_fewer_runs_than_min_runs_has_no_interval_and_is_not_gated() {
+        let mut runs = vec![varied_run("p", "few", 0)];
+        runs.extend((0..5).map(|k| varied_run("p", "many", k)));
+        let report = report_of(&runs, &["p"]);
+        let json = serde_json::to_value(&report).expect("json");
+        let accuracy = |family: &str| {
+            json["results"]
+                .as_array()
+                .and_then(|rows| {
+                    rows.iter().find(|r| {
+                        r["family"] == family && r["regulation"] == "all" && r["horizon"] == "all"
+                    })
+                })
+                .map(|r| r["metrics"]["accuracy"].clone())
+                .unwrap_or_default()
+        };
+        assert!(accuracy("few")["ci"].is_null(), "{}", accuracy("few"));
+        assert!(accuracy("many")["ci"].is_array(), "{}", accuracy("many"));
+        // The macro row averages a family without an interval: it has none either.
+        assert!(accuracy("macro")["ci"].is_null());
+        let md = report.markdown();
+        let line = |family: &str| {
+            md.lines()
+                .find(|l| l.starts_with(&format!("| {family} | p | ")))
+                .unwrap_or_default()
+                .to_owned()
+        };
+        assert!(line("few").contains(" — |"), "{}", line("few"));
+        assert!(!line("few").contains('['), "{}", line("few"));
+        assert!(line("many").contains(" ["), "{}", line("many"));
+
+        // The gate: a changed value in the 1-run cell passes, in the 5-run cell fails.
+        let baseline = json.clone();
+        let changed = |family: &str| {
+            let mut now = json.clone();
+            for row in now["results"].as_array_mut().into_iter().flatten() {
+                if row["family"] == family {
+                    row["metrics"]["accuracy"]["value"] = serde_json::json!(0.0);
+                }
+            }
+            now
+        };
+        let (_, few) = crate::gate::regressions(&changed("few"), &baseline, 0.01);
+        assert!(few.is_empty(), "{few:?}");
+        let (_, many) = crate::gate::regressions(&changed("many"), &baseline, 0.01);
+        assert!(
+            many.iter()
+                .any(|m| m.starts_with("p / many / all / all: accuracy")),
+            "{many:?}"
+        );
+    }
+
+    #[test]
+    fn comparisons_report_the_difference_detectable_at_80_percent_power() {
+        let mut runs: Vec<RunResult> = (0..6).map(|k| varied_run("a", "fam", k)).collect();
+        runs.extend((0..6).map(|k| varied_run("b", "fam", 5 - k)));
+        // Scenes pair up by index: a's run k with b's run k.
+        let paired: Vec<RunResult> = (0..6)
+            .map(|k| {
+                let mut r = runs[k].clone();
+                r.cells.push(runs[6 + k].cells[0].clone());
+                r
+            })
+            .collect();
+        let report = report_of(&paired, &["a", "b"]);
+        let c = report
+            .comparisons
+            .iter()
+            .find(|c| c.family == "fam" && c.metric == "nll_class")
+            .expect("a comparison");
+        let ci = c.difference.ci.expect("6 runs give an interval");
+        let mde = c.minimum_detectable.expect("and a detectable difference");
+        // 2.8 standard errors ≈ 1.43 × the half-width of a 95 % interval (1.96 SE).
+        let half = 0.5 * (ci[1] - ci[0]);
+        assert!(
+            mde > half && mde < 2.0 * half,
+            "mde {mde} vs half-width {half}"
+        );
+        let few = report_of(&paired[..2], &["a", "b"]);
+        assert!(
+            few.comparisons
+                .iter()
+                .all(|c| c.minimum_detectable.is_none())
+        );
     }
 }

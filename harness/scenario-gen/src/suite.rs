@@ -68,6 +68,8 @@ struct SuiteFile {
     #[serde(default)]
     training: TrainingPlan,
     #[serde(default)]
+    report: ReportPlan,
+    #[serde(default)]
     set: Vec<SetFile>,
     #[serde(default)]
     predictor: Vec<PredictorFile>,
@@ -106,6 +108,22 @@ pub enum ZeroShot {
 }
 
 /// How `diabench bench` trains models: the in-domain (conventional) ones always, the
+/// How the report treats its cells (`[report]`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReportPlan {
+    /// A cell resting on fewer scenario runs gets no interval ("—", `ci: null`), and the
+    /// CI gate does not hold the report to it. A run bootstrap over 2–4 runs resamples so
+    /// few values that its interval says nothing.
+    pub min_runs: usize,
+}
+
+impl Default for ReportPlan {
+    fn default() -> Self {
+        Self { min_runs: 5 }
+    }
+}
+
 /// zero-shot one when `zero_shot = "train"`. Defaults: the shipped model's recipe.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -157,6 +175,7 @@ pub struct Suite {
     pub name: String,
     pub seed: u64,
     pub training: TrainingPlan,
+    pub report: ReportPlan,
     pub sets: Vec<SuiteSet>,
     pub predictors: Vec<SuitePredictor>,
 }
@@ -249,6 +268,7 @@ impl Suite {
             name: file.name,
             seed: file.seed,
             training: file.training,
+            report: file.report,
             sets,
             predictors,
         })

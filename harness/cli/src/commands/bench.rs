@@ -89,6 +89,8 @@ pub struct ReportInputs {
     /// `K/N` for a shard, absent for a whole run.
     #[serde(default)]
     pub shard: Option<(usize, usize)>,
+    /// The suite's `[report] min_runs`.
+    pub min_runs: usize,
 }
 
 /// The file `bench` leaves beside runs/ for `diabench report`.
@@ -104,6 +106,7 @@ pub fn write_report(
         bench::ReportContext {
             suite: &inputs.suite,
             seed: inputs.seed,
+            min_runs: inputs.min_runs,
             versions: inputs.versions.clone(),
             config: inputs.config.clone(),
             failed: inputs.failed.clone(),
@@ -292,6 +295,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         transfer: !models.in_domain.is_empty(),
         failed: failed_runs,
         shard: args.shard,
+        min_runs: suite.report.min_runs,
     };
     write_atomic(
         &args.out.join(REPORT_INPUTS),

@@ -48,6 +48,7 @@ fn identity(i: &ReportInputs) -> Vec<(&'static str, serde_json::Value)> {
             i.config["models"]["training_samples"].clone(),
         ),
         ("shard count", serde_json::json!(i.shard.map(|(_, n)| n))),
+        ("min_runs", serde_json::json!(i.min_runs)),
     ]
 }
 

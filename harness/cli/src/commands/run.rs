@@ -45,6 +45,8 @@ fn run_with_predictors(
         bench::ReportContext {
             suite: &scene.id,
             seed: 0,
+            // One run: no interval either way.
+            min_runs: 1,
             versions: Default::default(),
             config: serde_json::Value::Null,
             failed: Vec::new(),
