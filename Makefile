@@ -59,6 +59,27 @@ ci-baseline: build
 fuzz:
 	$(CARGO) run --release --locked -p fuzz --bin diabench-fuzz -- --cases 1000000
 
+# The PyTorch SGN example (examples/torch-sgn/, not needed by CI): installs torch into the
+# venv (pinned in its requirements.txt; PyPI's CUDA build, ~5.4 GB), exports the shipped
+# model's weights as safetensors, runs the CI suite with the Rust `sgn` and the PyTorch
+# one (`torch`) in the loop, and checks every metric of theirs agrees within 1e-3.
+.PHONY: torch-example
+TORCH_STAMP := $(VENV)/.torch-installed
+TORCH_OUT := target/torch-sgn
+TORCH_WEIGHTS := $(TORCH_OUT)/sgn-roundabout.safetensors
+
+$(TORCH_STAMP): $(VENV_STAMP) examples/torch-sgn/requirements.txt
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r examples/torch-sgn/requirements.txt
+	touch $@
+
+torch-example: build $(TORCH_STAMP)
+	./target/release/diabench export-model --model models/sgn-roundabout --out $(TORCH_WEIGHTS)
+	printf '{"weights": "%s"}\n' "$(CURDIR)/$(TORCH_WEIGHTS)" > $(TORCH_OUT)/torch.kwargs.json
+	rm -rf $(TORCH_OUT)/ci-suite
+	./target/release/diabench bench --suite scenarios/suites/ci.toml --out $(TORCH_OUT)/ci-suite --jobs 2 \
+		--predictors sgn,torch=py:examples/torch-sgn/sgn_torch.py:TorchSgn:$(TORCH_OUT)/torch.kwargs.json
+	$(VENV)/bin/python examples/torch-sgn/compare.py $(TORCH_OUT)/ci-suite/report.json --a sgn --b torch --tolerance 1e-3
+
 lint: $(VENV_STAMP)
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --release --locked --all-targets -- -D warnings

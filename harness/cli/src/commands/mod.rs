@@ -14,6 +14,7 @@ mod bench_scene;
 mod check;
 mod doctor;
 mod export;
+mod export_model;
 mod extract;
 mod generate;
 mod map;
@@ -44,6 +45,8 @@ pub enum Command {
     Extract(extract::Args),
     /// Export labelled samples as one numpy .npz (ragged arrays) for training elsewhere.
     Export(export::Args),
+    /// Export a trained SGN's weights as one .safetensors file (PyTorch names and layout).
+    ExportModel(export_model::Args),
     /// Simulate one scenario folder and print a summary (counts, fingerprint, speed) as JSON.
     Simulate(simulate::Args),
     /// Generate validated scenes from a family's defaults or a spec file.
@@ -87,6 +90,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Validate(args) => validate::run(&args),
         Command::Extract(args) => extract::run(&args),
         Command::Export(args) => export::run(&args),
+        Command::ExportModel(args) => export_model::run(&args),
         Command::Map(args) => map::run(&args),
         Command::Render(args) => render::run(&args),
         Command::BenchBridge(args) => bench_bridge::run(&args),
