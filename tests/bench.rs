@@ -16,14 +16,14 @@ fn bench(out: &Path, extra: &[&str]) -> std::process::Output {
     bench_suite(Path::new(&suite()), out, extra)
 }
 
-fn bench_suite(suite: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+pub(crate) fn bench_suite(suite: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     let (suite_s, out_s) = (suite.to_string_lossy(), out.to_string_lossy());
     let mut args = vec!["bench", "--suite", &suite_s, "--out", &out_s];
     args.extend_from_slice(extra);
     diabench(&args)
 }
 
-fn report(dir: &Path) -> serde_json::Value {
+pub(crate) fn report(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json");
     serde_json::from_str(&text).expect("JSON")
 }

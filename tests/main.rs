@@ -29,6 +29,9 @@
 //! - `export`     — `diabench export` on sample files written without SUMO: plain
 //!   `numpy.load` and `diabench.data.load_npz` read every array back exactly; a
 //!   truncated or mismatched input fails naming it and leaves no output.
+//! - `external`   — a suite set of the user's own scenes (`scenes = "DIR"`): the shipped
+//!   arterial runs as its own family, regulation read from the net; a folder without a
+//!   runnable scene, or with a net SUMO rejects, fails naming it.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
 //!   positions on every family × regulation; every shipped net builds a map.
 
@@ -36,6 +39,7 @@ mod bench;
 mod bridge;
 mod cli;
 mod export;
+mod external;
 mod extract;
 mod generate;
 mod map;

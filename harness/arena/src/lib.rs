@@ -15,11 +15,13 @@
 
 mod driver;
 mod graph;
+mod inputs;
 mod scorer;
 mod store;
 
 pub use driver::{LoopTiming, RunCounts, drive};
 pub use graph::graph_of;
+pub use inputs::{InputSampler, MAX_ROWS, SAMPLE_EVERY_STEPS};
 pub use scorer::{Scored, Scorer};
 pub use store::{FrameKey, PredictionStore, frame_key};
 

@@ -306,6 +306,9 @@ impl Scored {
             teleports: counts.teleports,
             timing,
             examples: self.examples,
+            layout_seed: None,
+            reference: false,
+            inputs: Vec::new(),
         }
     }
 }

@@ -294,3 +294,40 @@ fn a_predictor_that_cannot_answer_fails_the_step_naming_it_and_the_time() {
         }
     }
 }
+
+#[test]
+fn cartesian_rows_put_the_ego_at_the_origin_and_the_sampler_is_bounded_and_repeatable() {
+    let steps = busy_trace();
+    let sample = || {
+        let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+        let mut sampler = crate::InputSampler::new();
+        let mut checked = 0;
+        for s in &steps {
+            let out = ex.step(s);
+            for frame in &out.frames {
+                let rows = extract::representation::cartesian_rows(ex.map(), frame);
+                assert_eq!(rows.len(), frame.dias.len());
+                // Node 0's rear boundary is the ego's front bumper: the origin, at rest
+                // relative to the ego.
+                assert_eq!(rows[0][4..], [0.0; 4]);
+                // On the straight approach, the front boundary lies the gap's length ahead.
+                let gap = frame.dias[0].front.s - frame.dias[0].rear.s;
+                let dist = f64::from(rows[0][0]).hypot(f64::from(rows[0][1]));
+                if frame.dias[0].front.s < 90.0 {
+                    assert!((dist - gap.abs()).abs() < 1e-3, "{dist} vs {gap}");
+                    checked += 1;
+                }
+            }
+            sampler.on_step(&ex, &out);
+        }
+        assert!(checked > 0);
+        sampler.finish()
+    };
+    let rows = sample();
+    assert!(!rows.is_empty() && rows.len() <= crate::MAX_ROWS);
+    assert!(
+        rows.iter()
+            .all(|r| r.generic.len() == 10 && r.cartesian.len() == 8)
+    );
+    assert_eq!(rows, sample(), "deterministic");
+}

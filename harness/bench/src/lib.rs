@@ -6,6 +6,7 @@
 //! frames, for its 95 % intervals ([`report`]), and compares two predictors with a paired
 //! bootstrap of the difference. Metric definitions: DESIGN.md, "Benchmark protocol".
 
+pub mod domain;
 pub mod gate;
 pub mod metric;
 pub mod metrics;
@@ -14,5 +15,5 @@ pub mod report;
 pub mod shift;
 
 pub use metric::{Direction, Metric};
-pub use metrics::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
+pub use metrics::{Cell, FrameInput, FrameScore, InputRow, RunResult, Sums, horizon_bin};
 pub use report::{Report, ReportContext, TransferPair, TransferRow, build_report};

@@ -315,6 +315,27 @@ pub struct RunResult {
     /// the plots; not aggregated).
     #[serde(default)]
     pub examples: Vec<ExampleEvent>,
+    /// The seed the scene's layout and demand were drawn from (generated scenes): runs of
+    /// one family with equal seeds differ only in regulation, and pair up in the report's
+    /// regulation effect.
+    #[serde(default)]
+    pub layout_seed: Option<u64>,
+    /// A domain-shift reference run (a train set's scene, run without predictors): its
+    /// inputs are compared with the test families', nothing of it is scored.
+    #[serde(default)]
+    pub reference: bool,
+    /// A bounded sample of the inputs the predictors saw (`arena::InputSampler`).
+    #[serde(default)]
+    pub inputs: Vec<InputRow>,
+}
+
+/// One node of a sampled frame in both representations the domain-shift measure
+/// compares: the Table I features at the current step, and the DIA's boundaries as
+/// positions and velocities relative to the ego in the map's x, y.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputRow {
+    pub generic: Vec<f32>,
+    pub cartesian: Vec<f32>,
 }
 
 /// One insertion event as the first predictor saw it, frame by frame.

@@ -108,6 +108,52 @@ pub fn plots(report: &Report) -> Vec<(String, String)> {
         }
         out.push((format!("reliability_{family}.svg"), s.finish()));
     }
+    out.extend(embedding_plots(report));
+    out
+}
+
+/// The sampled nodes of every family in the first two principal components of each
+/// representation (like the paper's t-SNE figure; PCA, since no maintained t-SNE crate
+/// fits the stack), coloured by family.
+fn embedding_plots(report: &Report) -> Vec<(String, String)> {
+    let Some(shift) = &report.domain_shift else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (repr, points) in &shift.embedding {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for (_, p) in points {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let span = |k: usize| (hi[k] - lo[k]).max(1e-9);
+        let mut families: Vec<&str> = Vec::new();
+        for (f, _) in points {
+            if !families.contains(&f.as_str()) {
+                families.push(f);
+            }
+        }
+        let mut s = frame(
+            &format!("sampled nodes, {} representation (PCA)", repr.name()),
+            "first principal component (scaled to the box)",
+            "second principal component (scaled)",
+        );
+        for (family, p) in points {
+            let i = families.iter().position(|f| f == family).unwrap_or(0);
+            let at = CHART.at((p[0] - lo[0]) / span(0), (p[1] - lo[1]) / span(1));
+            s.circle(at, 1.8, colour(i), None);
+        }
+        for (i, family) in families.iter().enumerate() {
+            s.text(
+                (W - PAD - 110.0, PAD + 14.0 * i as f64),
+                family,
+                TextStyle::new(11.0).fill(colour(i)),
+            );
+        }
+        out.push((format!("embedding_{}.svg", repr.name()), s.finish()));
+    }
     out
 }
 

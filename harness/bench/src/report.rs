@@ -8,6 +8,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::domain::DomainShift;
 use crate::metric::Metric;
 use crate::metrics::{RunResult, Sums};
 
@@ -84,6 +85,20 @@ pub struct TransferRow {
     pub gap: MetricValue,
 }
 
+/// How much a predictor's score moves when only the rule changes: `regulation` minus
+/// `against` (the family's first regulation) over scene pairs that share their layout
+/// and demand, with a paired run bootstrap over the pairs.
+#[derive(Debug, Clone, Serialize)]
+pub struct RegulationEffect {
+    pub family: String,
+    pub predictor: String,
+    pub regulation: String,
+    pub against: String,
+    pub metric: String,
+    pub pairs: usize,
+    pub difference: MetricValue,
+}
+
 /// Which predictor is the zero-shot model and which the in-domain one.
 #[derive(Debug, Clone, Copy)]
 pub struct TransferPair<'a> {
@@ -102,6 +117,12 @@ pub struct Report {
     pub results: Vec<Row>,
     pub comparisons: Vec<Comparison>,
     pub transfer: Vec<TransferRow>,
+    /// Per family and predictor, each regulation against the family's first on the same
+    /// layouts and demand (paired scenes).
+    pub regulation_effects: Vec<RegulationEffect>,
+    /// How far each test family's inputs are from the training family's (null without
+    /// training-family reference runs).
+    pub domain_shift: Option<DomainShift>,
     pub failed_runs: Vec<String>,
     pub timing: BTreeMap<String, f64>,
 }
@@ -255,6 +276,9 @@ pub struct ReportContext<'a> {
     pub seed: u64,
     /// Cells with fewer runs get no interval (`ci: null`, "—" in report.md).
     pub min_runs: usize,
+    /// Per family, its regulations in the suite's order: the first is what the
+    /// regulation effect compares against (alphabetical where a family is missing).
+    pub regulation_order: BTreeMap<String, Vec<String>>,
     pub versions: BTreeMap<String, String>,
     pub config: serde_json::Value,
     pub failed: Vec<String>,
@@ -269,12 +293,19 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         suite,
         seed,
         min_runs,
+        regulation_order,
         versions,
         config,
         failed,
         transfer: transfer_pair,
     } = ctx;
     let plan = Resampling { seed, min_runs };
+    // Reference runs (the training family's scenes, run without predictors) feed the
+    // domain shift only; every score comes from the test runs.
+    let (references, tested): (Vec<&RunResult>, Vec<&RunResult>) =
+        runs.iter().partition(|r| r.reference);
+    let scored: Vec<RunResult> = tested.iter().map(|r| (*r).clone()).collect();
+    let runs = &scored[..];
     let families: BTreeSet<&str> = runs.iter().map(|r| r.family.as_str()).collect();
     let mut results = Vec::new();
     let mut comparisons = Vec::new();
@@ -289,6 +320,15 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
     let transfer = transfer_pair.map_or_else(Vec::new, |pair| {
         transfer_rows(runs, &families, &results, pair, plan)
     });
+    let regulation_effects = families
+        .iter()
+        .flat_map(|family| {
+            let order = regulation_order.get(*family).cloned().unwrap_or_default();
+            regulation_effects(family, runs, &order, predictors, plan)
+        })
+        .collect();
+    let domain_shift =
+        crate::domain::domain_shift(&references, &tested, &transfer, |key| seed_for(seed, key));
     let macros = macro_rows(&results, predictors);
     results.extend(macros);
     Report {
@@ -300,6 +340,8 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         results,
         comparisons,
         transfer,
+        regulation_effects,
+        domain_shift,
         failed_runs: failed,
         timing: summed_timing(runs),
     }
@@ -553,6 +595,68 @@ fn summed_timing(runs: &[RunResult]) -> BTreeMap<String, f64> {
     timing
 }
 
+/// The regulation effect of one family: each regulation against the first (in `order`,
+/// else alphabetically), per predictor, over the scene pairs with equal layout seeds.
+fn regulation_effects(
+    family: &str,
+    runs: &[RunResult],
+    order: &[String],
+    predictors: &[String],
+    plan: Resampling,
+) -> Vec<RegulationEffect> {
+    let fam_runs: Vec<&RunResult> = runs.iter().filter(|r| r.family == family).collect();
+    let mut regulations: Vec<&str> = order.iter().map(String::as_str).collect();
+    let present: BTreeSet<&str> = fam_runs.iter().map(|r| r.regulation.as_str()).collect();
+    regulations.retain(|r| present.contains(r));
+    regulations.extend(present.iter().filter(|r| !order.iter().any(|o| o == *r)));
+    let Some((&against, others)) = regulations.split_first() else {
+        return Vec::new();
+    };
+    let by_seed = |regulation: &str| -> BTreeMap<u64, &RunResult> {
+        fam_runs
+            .iter()
+            .filter(|r| r.regulation == regulation)
+            .filter_map(|r| r.layout_seed.map(|s| (s, *r)))
+            .collect()
+    };
+    let base = by_seed(against);
+    let mut out = Vec::new();
+    for &regulation in others {
+        let pairs: Vec<(&RunResult, &RunResult)> = by_seed(regulation)
+            .into_iter()
+            .filter_map(|(seed, r)| base.get(&seed).map(|b| (r, *b)))
+            .collect();
+        if pairs.is_empty() {
+            continue;
+        }
+        for predictor in predictors {
+            let sums = |side: usize| -> Vec<Sums> {
+                pairs
+                    .iter()
+                    .map(|p| {
+                        let run = if side == 0 { p.0 } else { p.1 };
+                        cell_sums(run, predictor, "all", "all", Some(true))
+                    })
+                    .collect()
+            };
+            let (a, b) = (sums(0), sums(1));
+            for metric in [Metric::Accuracy, Metric::NllClass] {
+                let key = format!("reg|{family}|{predictor}|{regulation}|{metric}");
+                out.push(RegulationEffect {
+                    family: family.to_owned(),
+                    predictor: predictor.clone(),
+                    regulation: regulation.to_owned(),
+                    against: against.to_owned(),
+                    metric: metric.name().to_owned(),
+                    pairs: pairs.len(),
+                    difference: paired(&a, &b, metric, plan, &key).0,
+                });
+            }
+        }
+    }
+    out
+}
+
 /// Transfer rows for every family where both models were scored (on the same runs).
 fn transfer_rows(
     runs: &[RunResult],
@@ -630,6 +734,9 @@ fn fmt(m: Option<&MetricValue>) -> String {
 
 /// A signed difference with its interval, or "—" without one.
 fn fmt_signed(d: &MetricValue) -> String {
+    if !d.value.is_finite() {
+        return "n/a".into();
+    }
     match d.ci {
         Some([lo, hi]) => format!("{:+.3} [{lo:+.3}, {hi:+.3}]", d.value),
         None => format!("{:+.3} —", d.value),
@@ -691,6 +798,113 @@ impl Report {
             }
         }
         w.into_inner().map_err(|e| csv::Error::from(e.into_error()))
+    }
+
+    /// The domain-shift table: MMD² from the training family in both representations,
+    /// beside the transfer gap, and their rank correlation.
+    fn domain_shift_markdown(&self, out: &mut String) {
+        let Some(shift) = &self.domain_shift else {
+            return;
+        };
+        let _ = writeln!(
+            out,
+            "\n## Domain shift from the training family ({})\n",
+            shift.reference.join(", ")
+        );
+        let _ = writeln!(
+            out,
+            "MMD² (unbiased, RBF kernel, median-heuristic bandwidth on the pooled standardised sample) between the training family's sampled nodes and each test family's, in the SGN's generic features (Table I) and in plain Cartesian coordinates of the same DIAs (boundary positions and velocities relative to the ego in x, y); brackets: bootstrap 95 % interval, p: permutation test ({} permutations). The paper argues the generic representation makes domains look alike: its MMD² should be the smaller.\n",
+            crate::domain::PERMUTATIONS
+        );
+        let _ = writeln!(
+            out,
+            "| family | nodes (train / test) | MMD² generic | MMD² Cartesian | transfer gap (top-1) |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|");
+        let mmd = |m: &Option<crate::shift::MmdResult>| {
+            m.map_or("n/a".into(), |m| {
+                format!(
+                    "{:.4} [{:.4}, {:.4}] (p {:.3})",
+                    m.mmd2, m.ci_low, m.ci_high, m.p_value
+                )
+            })
+        };
+        for f in &shift.families {
+            let _ = writeln!(
+                out,
+                "| {} | {} / {} | {} | {} | {} |",
+                f.family,
+                f.rows[0],
+                f.rows[1],
+                mmd(&f.generic),
+                mmd(&f.cartesian),
+                f.transfer_gap.map_or("n/a".into(), |g| format!("{g:+.3}"))
+            );
+        }
+        let rho = |name: &str| {
+            shift
+                .rank_correlation
+                .get(name)
+                .copied()
+                .flatten()
+                .map_or("n/a (fewer than 3 families with a gap)".into(), |r| {
+                    format!("{r:+.2}")
+                })
+        };
+        let _ = writeln!(
+            out,
+            "\nSpearman's ρ between shift and transfer gap across {} families: generic {}, Cartesian {} — with so few families a rank correlation is a hint, not a test (a gap more negative with more shift gives ρ < 0).",
+            shift.families.len(),
+            rho("generic"),
+            rho("cartesian")
+        );
+    }
+
+    /// The paired regulation effect: each regulation minus the family's first, on the
+    /// same layouts and demand.
+    fn regulation_effect_markdown(&self, out: &mut String) {
+        if self.regulation_effects.is_empty() {
+            return;
+        }
+        let _ = writeln!(
+            out,
+            "\n## Regulation effect (paired: the same layouts and demand, only the rule swapped)\n"
+        );
+        let _ = writeln!(
+            out,
+            "Each regulation minus the family's first, over scene pairs that share their layout and demand (paired run bootstrap over the pairs; positive Δ accuracy = better under that regulation, positive Δ NLL = worse).\n"
+        );
+        let _ = writeln!(
+            out,
+            "| family | predictor | regulation − first | pairs | Δ accuracy | Δ NLL class |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|---|");
+        let find = |e: &RegulationEffect, metric: Metric| {
+            self.regulation_effects.iter().find(|x| {
+                x.family == e.family
+                    && x.predictor == e.predictor
+                    && x.regulation == e.regulation
+                    && x.metric == metric.name()
+            })
+        };
+        for e in self
+            .regulation_effects
+            .iter()
+            .filter(|e| e.metric == Metric::Accuracy.name())
+        {
+            let cell = |m: Metric| find(e, m).map_or("n/a".into(), |x| fmt_signed(&x.difference));
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} − {} | {} | {} | {} |",
+                e.family,
+                e.predictor,
+                e.regulation,
+                e.against,
+                e.pairs,
+                cell(Metric::Accuracy),
+                cell(Metric::NllClass)
+            );
+        }
     }
 
     /// The transfer table (paper Table tab:transfer): zero-shot vs in-domain per family.
@@ -834,6 +1048,8 @@ impl Report {
             }
         }
         self.transfer_markdown(&mut out);
+        self.regulation_effect_markdown(&mut out);
+        self.domain_shift_markdown(&mut out);
         let _ = writeln!(out, "\n## Regulation stress table (accuracy)\n");
         let _ = writeln!(out, "| family | regulation | {} |", predictors.join(" | "));
         let _ = writeln!(out, "|---|---|{}", "---|".repeat(predictors.len()));
@@ -995,6 +1211,9 @@ mod tests {
             teleports: 0,
             timing: BTreeMap::new(),
             examples: Vec::new(),
+            layout_seed: None,
+            reference: false,
+            inputs: Vec::new(),
         }
     }
 
@@ -1005,6 +1224,7 @@ mod tests {
                 suite: "t",
                 seed: 1,
                 min_runs: 5,
+                regulation_order: BTreeMap::new(),
                 versions: BTreeMap::new(),
                 config: serde_json::json!({}),
                 failed: Vec::new(),
@@ -1050,6 +1270,7 @@ mod tests {
                 suite: "t",
                 seed: 1,
                 min_runs: 5,
+                regulation_order: BTreeMap::new(),
                 versions: BTreeMap::new(),
                 config: serde_json::json!({}),
                 failed: Vec::new(),
@@ -1148,5 +1369,67 @@ mod tests {
                 .iter()
                 .all(|c| c.minimum_detectable.is_none())
         );
+    }
+
+    #[test]
+    fn the_regulation_effect_pairs_scenes_by_layout_and_compares_with_the_first_rule() {
+        // Every frame's truth is node 0: NLL = −ln p falls as the confidence p rises.
+        let at = |regulation: &str, seed: u64, k: usize| {
+            let mut r = varied_run("p", "fam", k);
+            let p = 0.5 + 0.08 * k as f64;
+            let mut sums = Sums::default();
+            for _ in 0..3 {
+                sums.add(&FrameScore::of(&FrameInput {
+                    probs: &[p, 1.0 - p],
+                    mixture: &[],
+                    class: 0,
+                    y: [1.0, 2.0, 3.0],
+                }));
+            }
+            r.cells[0].1 = sums;
+            r.regulation = regulation.into();
+            r.cells[0].0.regulation = regulation.into();
+            r.layout_seed = Some(seed);
+            r.scene = format!("{regulation}-{seed}");
+            r
+        };
+        // Five layouts under both rules; "stop" is worse on each by construction (its run
+        // uses a lower confidence index); one stop scene has no yield twin.
+        let mut runs: Vec<RunResult> = (0..5).map(|k| at("yield", k as u64, k + 1)).collect();
+        runs.extend((0..5).map(|k| at("stop", k as u64, k)));
+        runs.push(at("stop", 99, 0));
+        // Without an order the reference is the alphabetically first rule …
+        let mut report = report_of(&runs, &["p"]);
+        assert_eq!(report.regulation_effects[0].against, "stop");
+        // … with the suite's order, its first (yield).
+        let ctx = ReportContext {
+            suite: "t",
+            seed: 1,
+            min_runs: 5,
+            regulation_order: [(
+                "fam".to_owned(),
+                vec!["yield".to_owned(), "stop".to_owned()],
+            )]
+            .into(),
+            versions: BTreeMap::new(),
+            config: serde_json::json!({}),
+            failed: Vec::new(),
+            transfer: None,
+        };
+        report = build_report(ctx, &runs, &["p".to_owned()]);
+        let nll = report
+            .regulation_effects
+            .iter()
+            .find(|e| e.metric == "nll_class")
+            .expect("an effect");
+        assert_eq!(
+            (nll.regulation.as_str(), nll.against.as_str()),
+            ("stop", "yield")
+        );
+        assert_eq!(nll.pairs, 5, "the twinless scene is left out");
+        // Lower confidence in the (mostly) true node 0: a higher NLL under stop.
+        assert!(nll.difference.value > 0.0, "{:?}", nll.difference);
+        assert!(nll.difference.ci.is_some(), "5 pairs give an interval");
+        assert!(report.markdown().contains("| fam | p | stop − yield | 5 |"));
     }
 }

@@ -19,6 +19,8 @@ pub struct Scene {
     pub regulation: String,
     pub input: SimInput,
     pub net: PathBuf,
+    /// The seed of a generated scene's layout and demand (scenario.json).
+    pub layout_seed: Option<u64>,
 }
 
 /// Opens a generated scene (with scenario.json) or an external one (family `external`).
@@ -26,8 +28,10 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
     let input = scene_dir::sim_input(dir)?;
     let net = input.net_file()?;
     let record = dir.join("scenario.json");
+    let mut layout_seed = None;
     let (id, family, regulation) = if record.is_file() {
         let scene = scenario_gen::SceneIdentity::read(&record)?;
+        layout_seed = scene.scene_seed;
         (
             scene.id,
             scene.family.name().to_owned(),
@@ -39,7 +43,9 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
             .and_then(|n| n.to_str())
             .unwrap_or("external")
             .to_owned();
-        (name, "external".to_owned(), "external".to_owned())
+        // Regulated as its junction types say (e.g. `priority+traffic-light`).
+        let regulation = sumo_net::Net::from_file(&net)?.regulation_label();
+        (name, "external".to_owned(), regulation)
     };
     Ok(Scene {
         id,
@@ -47,6 +53,7 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
         regulation,
         input,
         net,
+        layout_seed,
     })
 }
 

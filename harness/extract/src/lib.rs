@@ -25,6 +25,7 @@ pub mod fixtures;
 mod frame;
 pub mod index;
 pub mod labels;
+pub mod representation;
 #[cfg(test)]
 mod trace_tests;
 mod world;

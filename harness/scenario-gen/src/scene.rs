@@ -49,6 +49,10 @@ pub struct SceneIdentity {
     pub id: String,
     pub family: Family,
     pub regulation: Regulation,
+    /// The seed the scene's layout and demand were drawn from: scenes of one paired set
+    /// with equal seeds differ only in their regulation.
+    #[serde(default)]
+    pub scene_seed: Option<u64>,
 }
 
 impl SceneIdentity {
@@ -140,7 +144,13 @@ where
 {
     let started = Instant::now();
     let id = scene_id(spec.family, regulation, spec.seed, index);
-    let first_seed = scene_seed(spec.seed, spec.family.name(), regulation.name(), index);
+    // Paired: every regulation's scene `index` draws the same layout and demand.
+    let seed_regulation = if spec.paired_regulations {
+        "paired"
+    } else {
+        regulation.name()
+    };
+    let first_seed = scene_seed(spec.seed, spec.family.name(), seed_regulation, index);
     let seed = if attempt == 0 {
         first_seed
     } else {

@@ -137,6 +137,8 @@ struct SpecFile {
     #[serde(default)]
     max_attempts: Option<u32>,
     #[serde(default)]
+    paired_regulations: Option<bool>,
+    #[serde(default)]
     geometry: GeometryRanges,
     #[serde(default)]
     demand: DemandRanges,
@@ -160,6 +162,10 @@ pub struct Spec {
     pub min_interactions: u32,
     /// Draws per scene before it counts as failed (a draw that fails validation is redrawn).
     pub max_attempts: u32,
+    /// Scene `i` of every regulation draws from one seed: the same layout and demand with
+    /// the rule swapped, so regulations compare paired (a test set's default in suites).
+    /// Off, each regulation draws its own scenes (more varied layouts for training).
+    pub paired_regulations: bool,
     pub geometry: GeometryRanges,
     pub demand: DemandRanges,
     pub drivers: DriverRanges,
@@ -186,6 +192,7 @@ impl Spec {
             validate_s: 300.0,
             min_interactions: 10,
             max_attempts: 5,
+            paired_regulations: false,
             geometry: GeometryRanges::default(),
             demand: DemandRanges::default(),
             drivers: DriverRanges::default(),
@@ -223,6 +230,7 @@ impl Spec {
         spec.validate_s = file.validate_s.unwrap_or(spec.validate_s);
         spec.min_interactions = file.min_interactions.unwrap_or(spec.min_interactions);
         spec.max_attempts = file.max_attempts.unwrap_or(spec.max_attempts);
+        spec.paired_regulations = file.paired_regulations.unwrap_or(false);
         spec.geometry = file.geometry;
         spec.demand = file.demand;
         spec.drivers = file.drivers;

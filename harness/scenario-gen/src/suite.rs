@@ -52,7 +52,13 @@ pub enum Role {
 struct SetFile {
     role: Role,
     name: String,
-    spec: PathBuf,
+    /// A family spec to generate the set's scenes from …
+    #[serde(default)]
+    spec: Option<PathBuf>,
+    /// … or (test sets only) a folder whose every subfolder is a scene (`.sumocfg`, or a
+    /// `.net.xml` with `.rou.xml` files): an external test set.
+    #[serde(default)]
+    scenes: Option<PathBuf>,
     /// For in-domain sets: the test set they are the conventional counterpart of.
     #[serde(default)]
     pairs_with: Option<String>,
@@ -167,7 +173,34 @@ pub struct SuiteSet {
     pub role: Role,
     pub name: String,
     pub pairs_with: Option<String>,
-    pub spec: Spec,
+    pub source: SetSource,
+}
+
+/// Where a set's scenes come from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum SetSource {
+    /// Generated from a family spec (with the set's overrides and seed).
+    Generated(Box<Spec>),
+    /// The subfolders of a folder (`scenes = "DIR"`, relative to the suite file):
+    /// scenes the user brings, e.g. a city network built with netconvert.
+    External(PathBuf),
+}
+
+impl SuiteSet {
+    /// The spec of a generated set; `None` for an external one.
+    pub fn spec(&self) -> Option<&Spec> {
+        match &self.source {
+            SetSource::Generated(spec) => Some(spec.as_ref()),
+            SetSource::External(_) => None,
+        }
+    }
+
+    pub fn spec_mut(&mut self) -> Option<&mut Spec> {
+        match &mut self.source {
+            SetSource::Generated(spec) => Some(spec.as_mut()),
+            SetSource::External(_) => None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -199,27 +232,56 @@ impl Suite {
         let base = path.parent().unwrap_or(Path::new("."));
         let mut sets = Vec::new();
         for set in file.set {
-            let spec_path = base.join(&set.spec);
-            let spec_text =
-                std::fs::read_to_string(&spec_path).map_err(|e| GenError::io(&spec_path, e))?;
-            let mut table: toml::Table =
-                toml::from_str(&spec_text).map_err(|e| GenError::Spec {
-                    path: spec_path.clone(),
-                    message: e.to_string(),
-                })?;
-            merge(&mut table, set.overrides);
-            table.insert(
-                "seed".into(),
-                toml::Value::Integer(set_seed(file.seed, &set.name)),
-            );
-            let merged = toml::to_string(&table).map_err(|e| err(e.to_string()))?;
-            let spec = Spec::parse(&merged, &spec_path)
-                .map_err(|e| err(format!("set `{}`: {e}", set.name)))?;
+            let source = match (set.spec, set.scenes) {
+                (Some(spec), None) => SetSource::Generated(Box::new(set_spec(
+                    &base.join(spec),
+                    set.overrides,
+                    set_seed(file.seed, &set.name),
+                    set.role,
+                    &set.name,
+                    path,
+                )?)),
+                (None, Some(scenes)) => {
+                    if set.role != Role::Test {
+                        return Err(err(format!(
+                            "set `{}`: only test sets can take external `scenes`",
+                            set.name
+                        )));
+                    }
+                    if let Some(key) = set.overrides.keys().next() {
+                        return Err(err(format!(
+                            "set `{}`: `{key}` overrides a spec, but the set's scenes are external",
+                            set.name
+                        )));
+                    }
+                    let dir = base.join(scenes);
+                    if !dir.is_dir() {
+                        return Err(err(format!(
+                            "set `{}`: scenes folder {} does not exist",
+                            set.name,
+                            dir.display()
+                        )));
+                    }
+                    SetSource::External(dir)
+                }
+                (Some(_), Some(_)) => {
+                    return Err(err(format!(
+                        "set `{}`: give `spec` or `scenes`, not both",
+                        set.name
+                    )));
+                }
+                (None, None) => {
+                    return Err(err(format!(
+                        "set `{}`: needs `spec` (a family spec) or `scenes` (a folder of scenes)",
+                        set.name
+                    )));
+                }
+            };
             sets.push(SuiteSet {
                 role: set.role,
                 name: set.name,
                 pairs_with: set.pairs_with,
-                spec,
+                source,
             });
         }
         for set in sets.iter().filter(|s| s.role == Role::InDomain) {
@@ -273,6 +335,34 @@ impl Suite {
             predictors,
         })
     }
+}
+
+/// A generated set's spec: the family spec file with the set's overrides and seed. Test
+/// sets pair their regulations unless they say otherwise (`paired_regulations = false`).
+fn set_spec(
+    spec_path: &Path,
+    overrides: toml::Table,
+    seed: i64,
+    role: Role,
+    set_name: &str,
+    suite_path: &Path,
+) -> Result<Spec, GenError> {
+    let spec_text = std::fs::read_to_string(spec_path).map_err(|e| GenError::io(spec_path, e))?;
+    let mut table: toml::Table = toml::from_str(&spec_text).map_err(|e| GenError::Spec {
+        path: spec_path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    merge(&mut table, overrides);
+    table.insert("seed".into(), toml::Value::Integer(seed));
+    if role == Role::Test && !table.contains_key("paired_regulations") {
+        table.insert("paired_regulations".into(), toml::Value::Boolean(true));
+    }
+    let err = |message: String| GenError::Spec {
+        path: suite_path.to_path_buf(),
+        message,
+    };
+    let merged = toml::to_string(&table).map_err(|e| err(e.to_string()))?;
+    Spec::parse(&merged, spec_path).map_err(|e| err(format!("set `{set_name}`: {e}")))
 }
 
 /// Tables merge key by key (so `geometry = { legs = … }` keeps the spec's other ranges).

@@ -24,7 +24,7 @@ use bench::{RunResult, build_report};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
 use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
-use scenario_gen::{Role, Suite, SuiteSet, TrainingPlan, ZeroShot};
+use scenario_gen::{Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
 use crate::atomic::write_atomic;
 use crate::predictors::{Kind, PredictorSpec};
@@ -91,6 +91,10 @@ pub struct ReportInputs {
     pub shard: Option<(usize, usize)>,
     /// The suite's `[report] min_runs`.
     pub min_runs: usize,
+    /// Per test set, its regulations in the suite's order (the regulation effect's
+    /// reference is the first).
+    #[serde(default)]
+    pub regulation_order: BTreeMap<String, Vec<String>>,
 }
 
 /// The file `bench` leaves beside runs/ for `diabench report`.
@@ -107,6 +111,7 @@ pub fn write_report(
             suite: &inputs.suite,
             seed: inputs.seed,
             min_runs: inputs.min_runs,
+            regulation_order: inputs.regulation_order.clone(),
             versions: inputs.versions.clone(),
             config: inputs.config.clone(),
             failed: inputs.failed.clone(),
@@ -142,6 +147,8 @@ struct Job {
     result: PathBuf,
     /// The predictor list this scene's worker gets.
     predictors: String,
+    /// A train set's scene run for the domain-shift reference (no predictors).
+    reference: bool,
 }
 
 /// The models `bench` trained (or found finished with `--resume`).
@@ -207,18 +214,18 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .iter()
         .filter(|j| !(args.resume && j.result.is_file()))
         .collect();
+    let references = jobs.iter().filter(|j| j.reference).count();
     eprintln!(
-        "{} test scenes, {} to run, {} worker(s)",
-        jobs.len(),
+        "{} test scenes and {references} training-family reference scenes, {} to run, {} worker(s)",
+        jobs.len() - references,
         todo.len(),
         args.jobs.max(1)
     );
     let exe = std::env::current_exe().context("cannot find the diabench binary")?;
     let children: Vec<ChildJob> = todo
         .iter()
-        .map(|job| ChildJob {
-            label: scene_name(&job.scene),
-            args: [
+        .map(|job| {
+            let mut worker: Vec<OsString> = [
                 "bench-scene".into(),
                 "--scenario".into(),
                 job.scene.clone().into_os_string(),
@@ -226,13 +233,20 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 job.family.clone().into(),
                 "--out".into(),
                 job.result.clone().into_os_string(),
-                "--predictors".into(),
-                job.predictors.clone().into(),
                 "--end".into(),
                 args.end.to_string().into(),
             ]
-            .to_vec(),
-            output: job.result.clone(),
+            .to_vec();
+            if job.reference {
+                worker.push("--reference".into());
+            } else {
+                worker.extend(["--predictors".into(), job.predictors.clone().into()]);
+            }
+            ChildJob {
+                label: scene_name(&job.scene),
+                args: worker,
+                output: job.result.clone(),
+            }
         })
         .collect();
     let failed = run_children(&exe, &children, args.jobs, "scenes")?;
@@ -296,6 +310,15 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         failed: failed_runs,
         shard: args.shard,
         min_runs: suite.report.min_runs,
+        regulation_order: suite
+            .sets
+            .iter()
+            .filter(|s| s.role == Role::Test)
+            .filter_map(|s| {
+                let names = s.spec()?.regulations.iter().map(|r| r.name().to_owned());
+                Some((s.name.clone(), names.collect()))
+            })
+            .collect(),
     };
     write_atomic(
         &args.out.join(REPORT_INPUTS),
@@ -313,7 +336,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let report = write_report(&args.out, &inputs, &runs)?;
     eprintln!(
         "{} runs scored ({} failed) → {}",
-        runs.len(),
+        runs.iter().filter(|r| !r.reference).count(),
         report.failed_runs.len(),
         args.out.join("report.md").display()
     );
@@ -373,11 +396,15 @@ fn scene_name(p: &Path) -> String {
 }
 
 /// Generates (deterministically) a set's scenes under OUT/scenes/SET; their folders.
+/// An external set's scenes are its folder's subfolders, run in place.
 fn generate_set(set: &SuiteSet, out: &Path, resume: bool) -> anyhow::Result<Vec<PathBuf>> {
+    let spec = match &set.source {
+        SetSource::Generated(spec) => spec,
+        SetSource::External(dir) => return external_scenes(&set.name, dir),
+    };
     let scenes_dir = out.join("scenes").join(&set.name);
     let mut dirs = Vec::new();
-    let failures =
-        super::generate::generate_all(&set.spec, &scenes_dir, |s| dirs.push(s.dir.clone()))?;
+    let failures = super::generate::generate_all(spec, &scenes_dir, |s| dirs.push(s.dir.clone()))?;
     anyhow::ensure!(
         failures.is_empty() || resume,
         "set {}: scene generation failed: {}",
@@ -385,6 +412,41 @@ fn generate_set(set: &SuiteSet, out: &Path, resume: bool) -> anyhow::Result<Vec<
         failures.join("; ")
     );
     Ok(dirs)
+}
+
+/// The scene folders of an external set, sorted: the subfolders that hold SUMO inputs
+/// (a `.sumocfg`, `.net.xml(.gz)` or `.rou.xml`; others, e.g. the plain XML a net was
+/// built from, are not scenes). Each must be runnable — the error names the first that
+/// is not — and there must be at least one.
+fn external_scenes(set: &str, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let holds_sumo_inputs = |folder: &Path| {
+        std::fs::read_dir(folder)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                [".sumocfg", ".net.xml", ".net.xml.gz", ".rou.xml"]
+                    .iter()
+                    .any(|suffix| name.ends_with(suffix))
+            })
+    };
+    let mut scenes: Vec<PathBuf> = std::fs::read_dir(dir)
+        .with_context(|| format!("set {set}: cannot list {}", dir.display()))?
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.is_dir() && holds_sumo_inputs(p))
+        .collect();
+    scenes.sort();
+    anyhow::ensure!(
+        !scenes.is_empty(),
+        "set {set}: {} holds no scene (each scene is a subfolder with a .sumocfg, or a .net.xml with .rou.xml files)",
+        dir.display()
+    );
+    for scene in &scenes {
+        crate::scene_dir::sim_input(scene).with_context(|| format!("set {set}"))?;
+    }
+    Ok(scenes)
 }
 
 /// Every test set's scenes, one job each.
@@ -405,6 +467,22 @@ fn plan(
                 scene: dir,
                 result,
                 predictors: models.predictors_for(predictors, &set.name),
+                reference: false,
+            });
+        }
+    }
+    // The training family's inputs, for the report's domain shift: each train scene
+    // once more in the loop, without predictors.
+    for set in suite.sets.iter().filter(|s| s.role == Role::Train) {
+        let results_dir = out.join("runs").join(&set.name);
+        for dir in generate_set(set, out, resume)? {
+            let result = results_dir.join(format!("{}.json", scene_name(&dir)));
+            jobs.push(Job {
+                family: set.name.clone(),
+                scene: dir,
+                result,
+                predictors: String::new(),
+                reference: true,
             });
         }
     }
@@ -666,26 +744,29 @@ fn grow_in_domain(
     exe: &Path,
     data: &mut BTreeMap<String, Vec<PathBuf>>,
 ) -> anyhow::Result<SuiteSet> {
-    let limit = set.spec.count.saturating_mul(plan.max_growth.max(1));
     let mut set = set.clone();
+    let count = |set: &SuiteSet| set.spec().map_or(0, |s| s.count);
+    let limit = count(&set).saturating_mul(plan.max_growth.max(1));
     loop {
         let files = data.get(&set.name).cloned().unwrap_or_default();
         let kept = kept_samples(&files, plan)?;
-        if kept >= target || set.spec.count >= limit {
+        let name = set.name.clone();
+        let Some(spec) = set.spec_mut().filter(|s| kept < target && s.count < limit) else {
             eprintln!(
                 "in-domain set {}: {} scenes per regulation, {kept} samples (target {target})",
-                set.name, set.spec.count
+                set.name,
+                count(&set)
             );
             return Ok(set);
-        }
+        };
         // Scale the count by the shortfall (10 % margin), at least one more scene.
-        let wanted = (f64::from(set.spec.count) * target as f64 * 1.1 / kept.max(1) as f64).ceil();
-        let next = (wanted as u32).clamp(set.spec.count + 1, limit);
+        let wanted = (f64::from(spec.count) * target as f64 * 1.1 / kept.max(1) as f64).ceil();
+        let next = (wanted as u32).clamp(spec.count + 1, limit);
         eprintln!(
-            "in-domain set {}: {kept} of {target} samples with {} scenes per regulation; growing to {next}",
-            set.name, set.spec.count
+            "in-domain set {name}: {kept} of {target} samples with {} scenes per regulation; growing to {next}",
+            spec.count
         );
-        set.spec.count = next;
+        spec.count = next;
         extract_sets(std::slice::from_ref(&set), args, exe, data)?;
     }
 }

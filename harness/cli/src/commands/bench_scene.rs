@@ -26,6 +26,10 @@ pub struct Args {
     predictors: String,
     #[arg(long, default_value_t = 3600.0)]
     end: f64,
+    /// A domain-shift reference run (a train set's scene): no predictors, only the input
+    /// sample; the report compares the test families' inputs with it.
+    #[arg(long, conflicts_with = "predictors")]
+    reference: bool,
 }
 
 /// Wall time of the plain `sumo` binary simulating the same scene for the same time
@@ -48,7 +52,9 @@ fn plain_sumo_wall(input: &sumo_bridge::SimInput, end: f64) -> anyhow::Result<f6
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let scene = scene_loop::open(&args.scenario)?;
-    let result = score_scene(&scene, &args.family, &args.predictors, args.end, |_| {})?;
+    let predictors = if args.reference { "" } else { &args.predictors };
+    let mut result = score_scene(&scene, &args.family, predictors, args.end, |_| {})?;
+    result.reference = args.reference;
     write_atomic(&args.out, serde_json::to_string(&result)?.as_bytes())?;
     Ok(ExitCode::SUCCESS)
 }
@@ -63,11 +69,18 @@ pub fn score_scene(
     end: f64,
     mut observe: impl FnMut(&extract::StepOutput),
 ) -> anyhow::Result<RunResult> {
-    let predictors = crate::predictors::load_list(predictor_list)?;
+    // An empty list (a reference run) asks no predictor.
+    let predictors = if predictor_list.is_empty() {
+        Vec::new()
+    } else {
+        crate::predictors::load_list(predictor_list)?
+    };
     let config = ExtractConfig::default();
     let mut scorer = arena::Scorer::new(&predictors, &scene.regulation, config.labelling_delay());
+    let mut inputs = arena::InputSampler::new();
     let (timing, counts, extractor) = scene_loop::run(scene, end, None, config, |ex, out| {
         observe(out);
+        inputs.on_step(ex, out);
         scorer.on_step(ex, out)
     })?;
     let scored = scorer.finish();
@@ -89,12 +102,15 @@ pub fn score_scene(
         timing_map.insert(k.to_owned(), v);
     }
     let dropped = extractor.dropped().values().sum();
-    Ok(scored.into_run_result(
+    let mut result = scored.into_run_result(
         &scene.id,
         family,
         &scene.regulation,
         dropped,
         &counts,
         timing_map,
-    ))
+    );
+    result.layout_seed = scene.layout_seed;
+    result.inputs = inputs.finish();
+    Ok(result)
 }

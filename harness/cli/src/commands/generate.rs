@@ -87,7 +87,11 @@ fn run_suite(path: &Path, set: Option<&str>, out: &Path) -> anyhow::Result<ExitC
     );
     let mut failures = Vec::new();
     for s in sets {
-        failures.extend(generate_all(&s.spec, &out.join(&s.name), |scene| {
+        let Some(spec) = s.spec() else {
+            eprintln!("set {}: external scenes, nothing to generate", s.name);
+            continue;
+        };
+        failures.extend(generate_all(spec, &out.join(&s.name), |scene| {
             println!("{}", scene.dir.display())
         })?);
     }

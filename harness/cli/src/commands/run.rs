@@ -47,6 +47,7 @@ fn run_with_predictors(
             seed: 0,
             // One run: no interval either way.
             min_runs: 1,
+            regulation_order: Default::default(),
             versions: Default::default(),
             config: serde_json::Value::Null,
             failed: Vec::new(),
