@@ -237,6 +237,7 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     let s = suite();
     let bench_run = std::process::Command::new(support::diabench_bin())
         .args(["bench", "--suite", &s, "--out", &out_s, "--jobs", "1"])
+        .env("DIABENCH_CACHE", "off")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -522,4 +523,49 @@ fn two_shards_merged_give_the_unsharded_report_and_mixed_parts_are_refused() {
         let o = bench(&dir.path().join("never"), &["--shard", spec]);
         assert_eq!(o.status.code(), Some(2), "{spec}");
     }
+}
+
+#[test]
+fn a_second_run_with_nothing_changed_comes_from_the_cache_with_the_same_results() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let s = suite();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let out_s = out.to_string_lossy().into_owned();
+        let mut args = vec!["bench", "--suite", &s, "--out", &out_s, "--jobs", "2"];
+        args.extend_from_slice(extra);
+        let o = support::diabench_with_cache(&args, Some(&cache));
+        assert!(o.status.success(), "{}", stderr(&o));
+        report(&out)
+    };
+    let first = run("first", &[]);
+    let second = run("second", &[]);
+    assert_eq!(stable(&first), stable(&second));
+    assert_eq!(first["domain_shift"], second["domain_shift"]);
+    // The first filled the cache, the second took every scene and run from it: the two
+    // test scenes and the training scene, as generated scenes and as runs.
+    assert_eq!(first["cache"]["runs"]["hits"], 0, "{}", first["cache"]);
+    assert_eq!(second["cache"]["runs"]["hits"], 3, "{}", second["cache"]);
+    assert_eq!(second["cache"]["runs"]["misses"], 0);
+    assert_eq!(second["cache"]["scenes"]["hits"], 3);
+    assert!(
+        second["cache"]["runs"]["from_cache"]
+            .as_array()
+            .is_some_and(|names| names
+                .iter()
+                .any(|n| n.as_str().is_some_and(|n| n.starts_with("t-intersection-")))),
+        "{}",
+        second["cache"]
+    );
+    // Other predictors are another computation: those runs miss.
+    let other = run("other", &["--predictors", "cv,nearest"]);
+    assert_eq!(
+        other["cache"]["runs"]["hits"], 1,
+        "only the predictor-less reference run"
+    );
+    // --no-cache neither reads nor reports it.
+    let bypassed = run("bypassed", &["--no-cache"]);
+    assert_eq!(bypassed["cache"], serde_json::json!({}));
+    assert_eq!(stable(&first), stable(&bypassed));
 }

@@ -32,10 +32,21 @@ pub fn diabench_bin() -> PathBuf {
     bin
 }
 
-/// Runs `diabench ARGS…` and returns its output.
+/// Runs `diabench ARGS…` and returns its output. The content-addressed cache is off
+/// (`DIABENCH_CACHE=off`): every test computes what it checks; the cache's own test
+/// points it at a folder of its own with [`diabench_with_cache`].
 pub fn diabench(args: &[&str]) -> Output {
+    diabench_with_cache(args, None)
+}
+
+/// [`diabench`] with the cache in `cache` (or off).
+pub fn diabench_with_cache(args: &[&str], cache: Option<&Path>) -> Output {
     Command::new(diabench_bin())
         .args(args)
+        .env(
+            "DIABENCH_CACHE",
+            cache.map_or_else(|| "off".into(), |c| c.as_os_str().to_owned()),
+        )
         .output()
         .unwrap_or_else(|e| panic!("cannot run diabench: {e}"))
 }

@@ -35,6 +35,29 @@ pub struct Scorer<'p> {
     /// Each predictor's own `predict` calls, s.
     predictor_s: Vec<f64>,
     examples: Vec<ExampleEvent>,
+    /// Steps by how many frames the step's batch held ([`BATCH_BINS`]).
+    batch_sizes: [u64; BATCH_BINS.len()],
+}
+
+/// Upper bounds of the batch-size bins the timing reports (frames per step's batch).
+pub const BATCH_BINS: [usize; 6] = [1, 4, 16, 64, 256, usize::MAX];
+
+/// The bin of a batch of `n` frames.
+fn batch_bin(n: usize) -> usize {
+    BATCH_BINS
+        .iter()
+        .position(|&hi| n <= hi)
+        .unwrap_or(BATCH_BINS.len() - 1)
+}
+
+/// The timing key of a batch-size bin: `batch_frames.1`, `batch_frames.2-4`, …
+pub fn batch_bin_name(bin: usize) -> String {
+    let lo = if bin == 0 { 1 } else { BATCH_BINS[bin - 1] + 1 };
+    match BATCH_BINS[bin] {
+        usize::MAX => format!("batch_frames.{lo}+"),
+        hi if hi == lo => format!("batch_frames.{lo}"),
+        hi => format!("batch_frames.{lo}-{hi}"),
+    }
 }
 
 impl std::fmt::Debug for Scorer<'_> {
@@ -59,6 +82,8 @@ pub struct Scored {
     /// (predictor name, its own `predict` seconds).
     pub predictor_s: Vec<(String, f64)>,
     pub examples: Vec<ExampleEvent>,
+    /// Steps with frames, by the size of their batch ([`BATCH_BINS`]).
+    pub batch_sizes: [u64; BATCH_BINS.len()],
 }
 
 impl<'p> Scorer<'p> {
@@ -81,6 +106,7 @@ impl<'p> Scorer<'p> {
             predict_s: 0.0,
             predictor_s: vec![0.0; predictors.len()],
             examples: Vec::new(),
+            batch_sizes: [0; BATCH_BINS.len()],
         }
     }
 
@@ -111,6 +137,7 @@ impl<'p> Scorer<'p> {
         if out.frames.is_empty() {
             return Ok(());
         }
+        self.batch_sizes[batch_bin(out.frames.len())] += 1;
         let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
         let infos: Option<Vec<FrameInfo>> = self
             .predictors
@@ -275,6 +302,7 @@ impl<'p> Scorer<'p> {
             predict_s: self.predict_s,
             predictor_s: self.names.into_iter().zip(self.predictor_s).collect(),
             examples: self.examples,
+            batch_sizes: self.batch_sizes,
         }
     }
 }
@@ -293,6 +321,9 @@ impl Scored {
     ) -> RunResult {
         for (name, v) in &self.predictor_s {
             timing.insert(format!("prediction_s.{name}"), *v);
+        }
+        for (bin, steps) in self.batch_sizes.iter().enumerate() {
+            timing.insert(batch_bin_name(bin), *steps as f64);
         }
         RunResult {
             scene: scene.to_owned(),

@@ -331,3 +331,20 @@ fn cartesian_rows_put_the_ego_at_the_origin_and_the_sampler_is_bounded_and_repea
     );
     assert_eq!(rows, sample(), "deterministic");
 }
+
+#[test]
+fn batch_size_bins_are_named_by_their_bounds() {
+    use crate::scorer::batch_bin_name;
+    let names: Vec<String> = (0..6).map(batch_bin_name).collect();
+    assert_eq!(
+        names,
+        [
+            "batch_frames.1",
+            "batch_frames.2-4",
+            "batch_frames.5-16",
+            "batch_frames.17-64",
+            "batch_frames.65-256",
+            "batch_frames.257+"
+        ]
+    );
+}

@@ -124,6 +124,9 @@ pub struct Report {
     /// training-family reference runs).
     pub domain_shift: Option<DomainShift>,
     pub failed_runs: Vec<String>,
+    /// Artefacts by kind: hits, misses and which came from the content-addressed cache
+    /// (a fact of the run, like timing; null where no cache was asked).
+    pub cache: serde_json::Value,
     pub timing: BTreeMap<String, f64>,
 }
 
@@ -279,6 +282,8 @@ pub struct ReportContext<'a> {
     /// Per family, its regulations in the suite's order: the first is what the
     /// regulation effect compares against (alphabetical where a family is missing).
     pub regulation_order: BTreeMap<String, Vec<String>>,
+    /// What the run took from the cache (reported, not part of the results).
+    pub cache: serde_json::Value,
     pub versions: BTreeMap<String, String>,
     pub config: serde_json::Value,
     pub failed: Vec<String>,
@@ -294,6 +299,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         seed,
         min_runs,
         regulation_order,
+        cache,
         versions,
         config,
         failed,
@@ -343,6 +349,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         regulation_effects,
         domain_shift,
         failed_runs: failed,
+        cache,
         timing: summed_timing(runs),
     }
 }
@@ -591,6 +598,21 @@ fn summed_timing(runs: &[RunResult]) -> BTreeMap<String, f64> {
     ) && wall > 0.0
     {
         timing.insert("real_time_factor".into(), sim / wall);
+    }
+    // Each stage per vehicle-step (µs): the figures the speed targets are stated in.
+    if let Some(vs) = timing.get("vehicle_steps").copied().filter(|&v| v > 0.0) {
+        let stages: Vec<(String, f64)> = timing
+            .iter()
+            .filter(|(k, _)| {
+                k.ends_with("_s") && !k.contains('.') && k.as_str() != "simulated_s"
+                    || k.starts_with("prediction_s.")
+            })
+            .map(|(k, v)| (k.clone(), *v))
+            .collect();
+        for (k, v) in stages {
+            let stage = k.replace("_s.", ".").trim_end_matches("_s").to_owned();
+            timing.insert(format!("us_per_vehicle_step.{stage}"), v * 1e6 / vs);
+        }
     }
     timing
 }
@@ -841,6 +863,17 @@ impl Report {
                 f.transfer_gap.map_or("n/a".into(), |g| format!("{g:+.3}"))
             );
         }
+        let compared: Vec<(f64, f64)> = shift
+            .families
+            .iter()
+            .filter_map(|f| Some((f.generic?.mmd2, f.cartesian?.mmd2)))
+            .collect();
+        let smaller = compared.iter().filter(|(g, c)| g < c).count();
+        let _ = writeln!(
+            out,
+            "\nHere the generic MMD² is the smaller in {smaller} of {} families (MMD² is not comparable across representations in absolute terms — each is computed in its own standardised space — so this reads as a ranking, not a ratio).",
+            compared.len()
+        );
         let rho = |name: &str| {
             shift
                 .rank_correlation
@@ -1225,6 +1258,7 @@ mod tests {
                 seed: 1,
                 min_runs: 5,
                 regulation_order: BTreeMap::new(),
+                cache: serde_json::Value::Null,
                 versions: BTreeMap::new(),
                 config: serde_json::json!({}),
                 failed: Vec::new(),
@@ -1271,6 +1305,7 @@ mod tests {
                 seed: 1,
                 min_runs: 5,
                 regulation_order: BTreeMap::new(),
+                cache: serde_json::Value::Null,
                 versions: BTreeMap::new(),
                 config: serde_json::json!({}),
                 failed: Vec::new(),
@@ -1411,6 +1446,7 @@ mod tests {
                 vec!["yield".to_owned(), "stop".to_owned()],
             )]
             .into(),
+            cache: serde_json::Value::Null,
             versions: BTreeMap::new(),
             config: serde_json::json!({}),
             failed: Vec::new(),

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 mod atomic;
+mod cache;
 mod commands;
 mod npz;
 mod predictors;

@@ -28,7 +28,7 @@ pub mod validate;
 
 pub use error::GenError;
 pub use families::{Family, Regulation};
-pub use scene::{GeneratedScene, SceneIdentity, SceneRecord, generate_scene};
+pub use scene::{GeneratedScene, SceneIdentity, SceneRecord, generate_scene, scene_id};
 pub use spec::{Range, Spec};
 pub use suite::{ReportPlan, Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
 

@@ -26,6 +26,8 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
 use scenario_gen::{Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
+use crate::cache::{Cache, Kind as Artefact};
+
 use crate::atomic::write_atomic;
 use crate::predictors::{Kind, PredictorSpec};
 
@@ -41,6 +43,11 @@ pub struct Args {
     /// Keep the per-scene results already in OUT and run only the missing scenes.
     #[arg(long)]
     resume: bool,
+    /// Neither read nor fill the content-addressed cache of scenes, samples, models and
+    /// runs (`$DIABENCH_CACHE`, else ~/.cache/diabench; `DIABENCH_CACHE=off` also
+    /// disables it).
+    #[arg(long)]
+    no_cache: bool,
     /// Predictors (see `diabench score --help`); the first is compared with the others.
     #[arg(long, default_value = "sgn,mlp3,cv,nearest")]
     predictors: String,
@@ -95,6 +102,10 @@ pub struct ReportInputs {
     /// reference is the first).
     #[serde(default)]
     pub regulation_order: BTreeMap<String, Vec<String>>,
+    /// What came from the content-addressed cache, by kind (a fact of this run, like
+    /// timing).
+    #[serde(default)]
+    pub cache: BTreeMap<String, crate::cache::KindStats>,
 }
 
 /// The file `bench` leaves beside runs/ for `diabench report`.
@@ -112,6 +123,7 @@ pub fn write_report(
             seed: inputs.seed,
             min_runs: inputs.min_runs,
             regulation_order: inputs.regulation_order.clone(),
+            cache: serde_json::to_value(&inputs.cache)?,
             versions: inputs.versions.clone(),
             config: inputs.config.clone(),
             failed: inputs.failed.clone(),
@@ -196,11 +208,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         !predictor_names.iter().any(|n| n == IN_DOMAIN),
         "the label `{IN_DOMAIN}` is reserved for the suite's in-domain models"
     );
-    let models = train_models(&suite, &specs, args)?;
+    let cache = Cache::open(args.no_cache)?;
+    let models = train_models(&suite, &specs, args, &cache)?;
     if !models.in_domain.is_empty() {
         predictor_names.push(IN_DOMAIN.to_owned());
     }
-    let mut jobs = plan(&suite, &args.out, args.resume, &models, &specs)?;
+    let mut jobs = plan(&suite, &args.out, args.resume, &models, &specs, &cache)?;
     if let Some((k, n)) = args.shard {
         // Deterministic parts: the plan's order (set, then scene) dealt round-robin.
         jobs = jobs
@@ -246,10 +259,11 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 label: scene_name(&job.scene),
                 args: worker,
                 output: job.result.clone(),
+                cached: Some((Artefact::Run, job.result.clone())),
             }
         })
         .collect();
-    let failed = run_children(&exe, &children, args.jobs, "scenes")?;
+    let failed = run_children(&exe, &children, args.jobs, "scenes", &cache)?;
     let mut runs = Vec::new();
     let mut failed_runs: Vec<String> = failed;
     for job in &jobs {
@@ -310,6 +324,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         failed: failed_runs,
         shard: args.shard,
         min_runs: suite.report.min_runs,
+        cache: cache.stats(),
         regulation_order: suite
             .sets
             .iter()
@@ -397,14 +412,21 @@ fn scene_name(p: &Path) -> String {
 
 /// Generates (deterministically) a set's scenes under OUT/scenes/SET; their folders.
 /// An external set's scenes are its folder's subfolders, run in place.
-fn generate_set(set: &SuiteSet, out: &Path, resume: bool) -> anyhow::Result<Vec<PathBuf>> {
+fn generate_set(
+    set: &SuiteSet,
+    out: &Path,
+    resume: bool,
+    cache: &Cache,
+) -> anyhow::Result<Vec<PathBuf>> {
     let spec = match &set.source {
         SetSource::Generated(spec) => spec,
         SetSource::External(dir) => return external_scenes(&set.name, dir),
     };
     let scenes_dir = out.join("scenes").join(&set.name);
     let mut dirs = Vec::new();
-    let failures = super::generate::generate_all(spec, &scenes_dir, |s| dirs.push(s.dir.clone()))?;
+    let failures = super::generate::generate_all(spec, &scenes_dir, Some(cache), |dir, _| {
+        dirs.push(dir.to_path_buf())
+    })?;
     anyhow::ensure!(
         failures.is_empty() || resume,
         "set {}: scene generation failed: {}",
@@ -456,11 +478,12 @@ fn plan(
     resume: bool,
     models: &Models,
     predictors: &[PredictorSpec],
+    cache: &Cache,
 ) -> anyhow::Result<Vec<Job>> {
     let mut jobs = Vec::new();
     for set in suite.sets.iter().filter(|s| s.role == Role::Test) {
         let results_dir = out.join("runs").join(&set.name);
-        for dir in generate_set(set, out, resume)? {
+        for dir in generate_set(set, out, resume, cache)? {
             let result = results_dir.join(format!("{}.json", scene_name(&dir)));
             jobs.push(Job {
                 family: set.name.clone(),
@@ -475,7 +498,7 @@ fn plan(
     // once more in the loop, without predictors.
     for set in suite.sets.iter().filter(|s| s.role == Role::Train) {
         let results_dir = out.join("runs").join(&set.name);
-        for dir in generate_set(set, out, resume)? {
+        for dir in generate_set(set, out, resume, cache)? {
             let result = results_dir.join(format!("{}.json", scene_name(&dir)));
             jobs.push(Job {
                 family: set.name.clone(),
@@ -552,6 +575,7 @@ fn train_models(
     suite: &Suite,
     predictors: &[PredictorSpec],
     args: &Args,
+    cache: &Cache,
 ) -> anyhow::Result<Models> {
     let plan = &suite.training;
     // (Declared before `targets`, which may borrow the grown sets.)
@@ -568,12 +592,12 @@ fn train_models(
         .iter()
         .flat_map(|t| t.sets.iter().map(|s| (*s).clone()))
         .collect();
-    extract_sets(&sets, args, &exe, &mut data)?;
+    extract_sets(&sets, args, &exe, &mut data, cache)?;
     if plan.match_zero_shot {
         let target_samples = zero_shot_samples(suite, &data)?;
         in_domain_max = Some(target_samples);
         for set in sets.iter().filter(|s| s.role == Role::InDomain) {
-            let set = grow_in_domain(set, target_samples, plan, args, &exe, &mut data)?;
+            let set = grow_in_domain(set, target_samples, plan, args, &exe, &mut data, cache)?;
             grown.insert(set.name.clone(), set);
         }
     }
@@ -635,9 +659,10 @@ fn train_models(
             label: target.name.clone(),
             args: a,
             output: dir.join("config.json"),
+            cached: Some((Artefact::Model, dir.clone())),
         });
     }
-    let failed = run_children(&exe, &training, args.jobs, "models trained")?;
+    let failed = run_children(&exe, &training, args.jobs, "models trained", cache)?;
     anyhow::ensure!(
         failed.is_empty(),
         "training failed for {} (see the messages above)",
@@ -653,6 +678,7 @@ fn extract_sets(
     args: &Args,
     exe: &Path,
     data: &mut BTreeMap<String, Vec<PathBuf>>,
+    cache: &Cache,
 ) -> anyhow::Result<()> {
     let mut extraction: Vec<ChildJob> = Vec::new();
     let mut seen = std::collections::BTreeSet::new();
@@ -661,7 +687,7 @@ fn extract_sets(
             continue;
         }
         let mut files = Vec::new();
-        for scene in generate_set(set, &args.out, false)? {
+        for scene in generate_set(set, &args.out, false, cache)? {
             let file = args
                 .out
                 .join("train")
@@ -683,12 +709,19 @@ fn extract_sets(
                     "--end".into(),
                     args.end.to_string().into(),
                 ],
-                output: file,
+                output: file.clone(),
+                cached: Some((Artefact::Samples, file)),
             });
         }
         data.insert(set.name.clone(), files);
     }
-    let failed = run_children(exe, &extraction, args.jobs, "training scenes extracted")?;
+    let failed = run_children(
+        exe,
+        &extraction,
+        args.jobs,
+        "training scenes extracted",
+        cache,
+    )?;
     anyhow::ensure!(
         failed.is_empty(),
         "extracting training samples failed for {} (see the messages above); nothing was trained",
@@ -743,6 +776,7 @@ fn grow_in_domain(
     args: &Args,
     exe: &Path,
     data: &mut BTreeMap<String, Vec<PathBuf>>,
+    cache: &Cache,
 ) -> anyhow::Result<SuiteSet> {
     let mut set = set.clone();
     let count = |set: &SuiteSet| set.spec().map_or(0, |s| s.count);
@@ -767,7 +801,7 @@ fn grow_in_domain(
             spec.count
         );
         spec.count = next;
-        extract_sets(std::slice::from_ref(&set), args, exe, data)?;
+        extract_sets(std::slice::from_ref(&set), args, exe, data, cache)?;
     }
 }
 
@@ -776,6 +810,8 @@ struct ChildJob {
     label: String,
     args: Vec<OsString>,
     output: PathBuf,
+    /// The artefact the cache keeps of it (a file or a folder), and its kind.
+    cached: Option<(Artefact, PathBuf)>,
 }
 
 /// What a worker left when it ended: its exit status and its stderr (progress lines
@@ -788,7 +824,49 @@ type Ended = std::io::Result<(std::process::ExitStatus, String)>;
 /// `todo` order.
 fn run_children(
     exe: &Path,
-    todo: &[ChildJob],
+    all: &[ChildJob],
+    jobs: usize,
+    what: &str,
+    cache: &Cache,
+) -> anyhow::Result<Vec<String>> {
+    // What the cache holds is copied, not run; the rest is run and then stored.
+    let mut keys = Vec::new();
+    let mut todo: Vec<&ChildJob> = Vec::new();
+    for job in all {
+        let Some((kind, artefact)) = job.cached.as_ref().filter(|_| cache.enabled()) else {
+            todo.push(job);
+            keys.push(None);
+            continue;
+        };
+        let key = cache.key_of_command(*kind, &job.args)?;
+        if !cache.fetch(*kind, &key, &job.label, artefact)? {
+            todo.push(job);
+            keys.push(Some((*kind, key, artefact.clone())));
+        }
+    }
+    if all.len() > todo.len() {
+        eprintln!(
+            "{} of {} {what} from the cache",
+            all.len() - todo.len(),
+            all.len()
+        );
+    }
+    let failed = run_jobs(exe, &todo, jobs, what)?;
+    for (job, key) in todo.iter().zip(keys) {
+        if let Some((kind, key, artefact)) = key
+            && !failed.contains(&job.label)
+            && job.output.exists()
+        {
+            cache.store(kind, &key, &artefact)?;
+        }
+    }
+    Ok(failed)
+}
+
+/// [`run_children`] without the cache.
+fn run_jobs(
+    exe: &Path,
+    todo: &[&ChildJob],
     jobs: usize,
     what: &str,
 ) -> anyhow::Result<Vec<String>> {

@@ -95,6 +95,7 @@ pub fn score_scene(
         ("wall_s", timing.wall_s),
         ("simulated_s", timing.simulated_s),
         ("steps", timing.steps as f64),
+        ("vehicle_steps", timing.vehicle_steps as f64),
         ("step_p50_ms", timing.step_p50_ms),
         ("step_p99_ms", timing.step_p99_ms),
         ("plain_sumo_wall_s", plain_sumo_s),

@@ -4,8 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+
+use crate::cache::{Cache, Kind};
 use indicatif::{ProgressBar, ProgressStyle};
-use scenario_gen::{Family, GeneratedScene, Regulation, Spec, generate_scene};
+use scenario_gen::{Family, GeneratedScene, Regulation, Spec, generate_scene, scene_id};
 use sim_api::install::SumoInstall;
 use sumo_bridge::{SimInput, StartOptions, SumoSession};
 
@@ -55,8 +57,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         }
         (None, None) => anyhow::bail!("give --family or --spec"),
     };
-    let failures = generate_all(&spec, &args.out, |scene| {
-        println!("{}", scene.dir.display())
+    let failures = generate_all(&spec, &args.out, None, |dir, _| {
+        println!("{}", dir.display())
     })?;
     if failures.is_empty() {
         Ok(ExitCode::SUCCESS)
@@ -91,8 +93,8 @@ fn run_suite(path: &Path, set: Option<&str>, out: &Path) -> anyhow::Result<ExitC
             eprintln!("set {}: external scenes, nothing to generate", s.name);
             continue;
         };
-        failures.extend(generate_all(spec, &out.join(&s.name), |scene| {
-            println!("{}", scene.dir.display())
+        failures.extend(generate_all(spec, &out.join(&s.name), None, |dir, _| {
+            println!("{}", dir.display())
         })?);
     }
     for failure in &failures {
@@ -105,11 +107,14 @@ fn run_suite(path: &Path, set: Option<&str>, out: &Path) -> anyhow::Result<ExitC
     })
 }
 
-/// Generates every scene of a spec; returns the failures (each names its check).
+/// Generates every scene of a spec into `out` (scenes `cache` holds are copied from it);
+/// `on_scene` gets each scene's folder, and what generating it took (`None` for a
+/// scene from the cache). Returns the failures (each names its check).
 pub fn generate_all(
     spec: &Spec,
     out: &Path,
-    mut on_scene: impl FnMut(&GeneratedScene),
+    cache: Option<&Cache>,
+    mut on_scene: impl FnMut(&Path, Option<&GeneratedScene>),
 ) -> anyhow::Result<Vec<String>> {
     let install = SumoInstall::locate()?;
     let jobs: Vec<(Regulation, u32)> = spec
@@ -129,8 +134,25 @@ pub fn generate_all(
             SumoSession::start(&StartOptions::new(SimInput::Config(cfg.to_path_buf())))
                 .map_err(|e| e.to_string())
         };
+        let id = scene_id(spec.family, regulation, spec.seed, index);
+        let key = match cache {
+            Some(c) => Some(c.key_of_value(Kind::Scene, &(spec, regulation.name(), index))?),
+            None => None,
+        };
+        if let (Some(c), Some(key)) = (cache, &key)
+            && c.fetch(Kind::Scene, key, &id, &out.join(&id))?
+        {
+            on_scene(&out.join(&id), None);
+            bar.inc(1);
+            continue;
+        }
         match generate_scene(spec, regulation, index, out, &install, start) {
-            Ok(scene) => on_scene(&scene),
+            Ok(scene) => {
+                if let (Some(c), Some(key)) = (cache, &key) {
+                    c.store(Kind::Scene, key, &scene.dir)?;
+                }
+                on_scene(&scene.dir, Some(&scene))
+            }
             Err(e) => failures.push(e.to_string()),
         }
         bar.inc(1);

@@ -114,6 +114,19 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     failed.dedup();
     inputs.failed = failed;
     inputs.shard = None;
+    // Each part's cache facts, summed.
+    inputs.cache = BTreeMap::new();
+    for (_, part) in &parts {
+        for (kind, stats) in &part.cache {
+            let sum = inputs.cache.entry(kind.clone()).or_default();
+            sum.hits += stats.hits;
+            sum.misses += stats.misses;
+            sum.from_cache.extend(stats.from_cache.iter().cloned());
+        }
+    }
+    for stats in inputs.cache.values_mut() {
+        stats.from_cache.sort();
+    }
     let runs: Vec<RunResult> = runs.into_values().collect();
     let report = write_report(&args.out, &inputs, &runs)?;
     eprintln!(

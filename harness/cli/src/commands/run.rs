@@ -48,6 +48,7 @@ fn run_with_predictors(
             // One run: no interval either way.
             min_runs: 1,
             regulation_order: Default::default(),
+            cache: serde_json::Value::Null,
             versions: Default::default(),
             config: serde_json::Value::Null,
             failed: Vec::new(),
