@@ -9,7 +9,7 @@ PY_PACKAGE_STAMP := $(VENV)/.diabench-package-installed
 PY_PACKAGE_SRC := python/pyproject.toml $(wildcard python/diabench/*.py)
 CARGO ?= cargo
 
-.PHONY: build bench test demo lint clean ci-baseline fuzz
+.PHONY: build bench bench-speed test demo lint clean ci-baseline fuzz
 
 build: $(VENV_STAMP) $(PY_PACKAGE_STAMP)
 	$(CARGO) build --release --locked --bin diabench
@@ -33,6 +33,12 @@ $(PY_PACKAGE_STAMP): $(VENV_STAMP) $(PY_PACKAGE_SRC)
 bench: build
 	./target/release/diabench bench --suite scenarios/suites/default.toml --out results/default --jobs 2
 	@echo "report: results/default/report.md (machine-readable: report.json, results.csv)"
+
+# The speed table of the last `make bench` (stages per vehicle-step and against plain
+# SUMO, per-step batch sizes). Runs that came from the cache keep the timing of the run
+# that produced them: `DIABENCH_CACHE=off make bench-speed` measures afresh.
+bench-speed: bench
+	./target/release/diabench speed --report results/default/report.json
 
 # A one-scene demo of the loop: generate one validated roundabout scene, run it with SUMO
 # in the loop and DIA extraction, and print what happened (events by kind, timing).

@@ -13,6 +13,7 @@ pub mod metrics;
 pub mod plots;
 pub mod report;
 pub mod shift;
+pub mod speed;
 
 pub use metric::{Direction, Metric};
 pub use metrics::{Cell, FrameInput, FrameScore, InputRow, RunResult, Sums, horizon_bin};

@@ -24,6 +24,7 @@ mod report;
 mod run;
 mod score;
 mod simulate;
+mod speed;
 mod train;
 mod validate;
 
@@ -68,6 +69,8 @@ pub enum Command {
     Report(report::Args),
     /// The CI gate: compare a report with a baseline; exit 1 listing what regressed.
     Check(check::Args),
+    /// The speed table of a report: stages per vehicle-step and against plain SUMO.
+    Speed(speed::Args),
     /// Train SGN (or an ablation) on labelled samples.
     Train(train::Args),
     /// Benchmark the model: inference graphs/s and training samples/s.
@@ -98,6 +101,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Score(args) => score::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Check(args) => check::run(&args),
+        Command::Speed(args) => speed::run(&args),
         Command::Report(args) => report::run(&args),
         Command::BenchScene(args) => bench_scene::run(&args),
         Command::BenchModel(args) => bench_model::run(&args),
