@@ -218,20 +218,9 @@ mod tests {
             })
             .collect();
         RunResult {
-            scene: format!("{family}-{seed}"),
-            family: family.into(),
-            regulation: "yield".into(),
-            cells: Vec::new(),
-            events: 0,
-            frames: 0,
-            dropped_frames: 0,
-            collisions: 0,
-            teleports: 0,
-            timing: BTreeMap::new(),
-            examples: Vec::new(),
-            layout_seed: None,
             reference,
             inputs,
+            ..RunResult::empty(&format!("{family}-{seed}"), family, "yield")
         }
     }
 

@@ -329,6 +329,29 @@ pub struct RunResult {
     pub inputs: Vec<InputRow>,
 }
 
+impl RunResult {
+    /// A run of `family` with nothing in it yet (tests fill what they need).
+    #[cfg(test)]
+    pub(crate) fn empty(scene: &str, family: &str, regulation: &str) -> Self {
+        Self {
+            scene: scene.into(),
+            family: family.into(),
+            regulation: regulation.into(),
+            cells: Vec::new(),
+            events: 0,
+            frames: 0,
+            dropped_frames: 0,
+            collisions: 0,
+            teleports: 0,
+            timing: BTreeMap::new(),
+            examples: Vec::new(),
+            layout_seed: None,
+            reference: false,
+            inputs: Vec::new(),
+        }
+    }
+}
+
 /// One node of a sampled frame in both representations the domain-shift measure
 /// compares: the Table I features at the current step, and the DIA's boundaries as
 /// positions and velocities relative to the ego in the map's x, y.

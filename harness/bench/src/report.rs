@@ -1225,9 +1225,6 @@ mod tests {
             }));
         }
         RunResult {
-            scene: "s".into(),
-            family: family.into(),
-            regulation: "yield".into(),
             cells: vec![(
                 Cell {
                     predictor: predictor.into(),
@@ -1239,34 +1236,13 @@ mod tests {
             )],
             events: 1,
             frames: 2,
-            dropped_frames: 0,
-            collisions: 0,
-            teleports: 0,
-            timing: BTreeMap::new(),
-            examples: Vec::new(),
-            layout_seed: None,
-            reference: false,
-            inputs: Vec::new(),
+            ..RunResult::empty("s", family, "yield")
         }
     }
 
     #[test]
     fn csv_quotes_fields_that_hold_commas() {
-        let report = build_report(
-            ReportContext {
-                suite: "t",
-                seed: 1,
-                min_runs: 5,
-                regulation_order: BTreeMap::new(),
-                cache: serde_json::Value::Null,
-                versions: BTreeMap::new(),
-                config: serde_json::json!({}),
-                failed: Vec::new(),
-                transfer: None,
-            },
-            &[run("mine,v2", "fam")],
-            &["mine,v2".to_owned()],
-        );
+        let report = report_of(&[run("mine,v2", "fam")], &["mine,v2"]);
         let text = String::from_utf8(report.to_csv().expect("csv")).expect("utf-8");
         let mut lines = text.lines();
         assert_eq!(

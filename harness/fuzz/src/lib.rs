@@ -219,7 +219,12 @@ fn sample_file() -> Vec<u8> {
         features: vec![0.5; usize::from(nodes) * 20],
         mask: vec![1; usize::from(nodes) * 2],
     };
-    let path = std::env::temp_dir().join(format!("diabench-fuzz-{}.diab", std::process::id()));
+    // A name of its own per call: tests on parallel threads build the corpus at once, and
+    // a shared name let one thread read (or delete) the file another was writing.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let path =
+        std::env::temp_dir().join(format!("diabench-fuzz-{}-{call}.diab", std::process::id()));
     let bytes = samples::write(&path, &header, &[sample(1), sample(3), sample(2)])
         .ok()
         .and_then(|()| std::fs::read(&path).ok())

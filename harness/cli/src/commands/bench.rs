@@ -481,7 +481,12 @@ fn plan(
     cache: &Cache,
 ) -> anyhow::Result<Vec<Job>> {
     let mut jobs = Vec::new();
-    for set in suite.sets.iter().filter(|s| s.role == Role::Test) {
+    // Test sets first; then the training family's inputs, for the report's domain shift:
+    // each train scene once more in the loop, without predictors.
+    let sets = suite.sets.iter().filter(|s| s.role == Role::Test);
+    let references = suite.sets.iter().filter(|s| s.role == Role::Train);
+    for set in sets.chain(references) {
+        let reference = set.role == Role::Train;
         let results_dir = out.join("runs").join(&set.name);
         for dir in generate_set(set, out, resume, cache)? {
             let result = results_dir.join(format!("{}.json", scene_name(&dir)));
@@ -489,23 +494,12 @@ fn plan(
                 family: set.name.clone(),
                 scene: dir,
                 result,
-                predictors: models.predictors_for(predictors, &set.name),
-                reference: false,
-            });
-        }
-    }
-    // The training family's inputs, for the report's domain shift: each train scene
-    // once more in the loop, without predictors.
-    for set in suite.sets.iter().filter(|s| s.role == Role::Train) {
-        let results_dir = out.join("runs").join(&set.name);
-        for dir in generate_set(set, out, resume, cache)? {
-            let result = results_dir.join(format!("{}.json", scene_name(&dir)));
-            jobs.push(Job {
-                family: set.name.clone(),
-                scene: dir,
-                result,
-                predictors: String::new(),
-                reference: true,
+                predictors: if reference {
+                    String::new()
+                } else {
+                    models.predictors_for(predictors, &set.name)
+                },
+                reference,
             });
         }
     }
