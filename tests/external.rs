@@ -83,4 +83,27 @@ fn an_external_folder_without_a_runnable_scene_fails_naming_what_is_wrong() {
     );
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("bad.net.xml"), "{}", stderr(&o));
+
+    // A net that parses, with routes SUMO rejects: the scene fails with SUMO's reason
+    // and both files named.
+    let rejected = dir.path().join("rejected");
+    let scene = rejected.join("s1");
+    std::fs::create_dir_all(&scene).expect("mkdir");
+    std::fs::copy(
+        support::repo_root().join("sumo_nets/arterial/arterial.net.xml"),
+        scene.join("arterial.net.xml"),
+    )
+    .expect("net");
+    std::fs::write(
+        scene.join("r.rou.xml"),
+        r#"<routes><vType id="car"/><flow id="f" type="car" from="NO_SUCH_EDGE" to="J2_E" begin="0" end="60" period="2"/></routes>"#,
+    )
+    .expect("routes");
+    let out = dir.path().join("out3");
+    let args = ["--predictors", "cv", "--end", "30"];
+    let o = bench_suite(&external_suite(dir.path(), &rejected), &out, &args);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    for named in ["r.rou.xml", "arterial.net.xml", "NO_SUCH_EDGE"] {
+        assert!(stderr(&o).contains(named), "{named}: {}", stderr(&o));
+    }
 }

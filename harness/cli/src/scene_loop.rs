@@ -61,7 +61,10 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
 fn input_file(input: &SimInput) -> String {
     match input {
         SimInput::Config(cfg) => cfg.display().to_string(),
-        SimInput::NetRoutes { net, .. } => net.display().to_string(),
+        SimInput::NetRoutes { net, routes } => {
+            let routes: Vec<String> = routes.iter().map(|r| r.display().to_string()).collect();
+            format!("{} with {}", net.display(), routes.join(", "))
+        }
     }
 }
 

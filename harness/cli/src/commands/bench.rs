@@ -808,6 +808,21 @@ struct ChildJob {
     cached: Option<(Artefact, PathBuf)>,
 }
 
+/// A failed worker's own message: from its last `error:` line to the end (SUMO's
+/// errors span lines, and the first names the file), else its last line.
+fn worker_error(stderr: &str) -> String {
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    let from = lines
+        .iter()
+        .rposition(|l| l.starts_with("error:"))
+        .unwrap_or(lines.len().saturating_sub(1));
+    lines[from..]
+        .iter()
+        .map(|l| l.trim())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// What a worker left when it ended: its exit status and its stderr (progress lines
 /// taken out).
 type Ended = std::io::Result<(std::process::ExitStatus, String)>;
@@ -913,9 +928,7 @@ fn run_jobs(
         let job = &todo[index];
         let why = match ended {
             Ok((status, _)) if status.success() && job.output.exists() => None,
-            Ok((status, stderr)) => {
-                Some(format!("{status}: {}", stderr.lines().last().unwrap_or("")))
-            }
+            Ok((status, stderr)) => Some(format!("{status}: {}", worker_error(&stderr))),
             Err(e) => Some(e.to_string()),
         };
         if let Some(why) = why {
@@ -954,4 +967,20 @@ fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
         }
     }
     Ok((child.wait()?, kept))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_workers_message_keeps_its_error_lines() {
+        let stderr = "diabench-progress 3\nerror: s1/a.net.xml with s1/r.rou.xml: SUMO did not start the scene: The edge 'X' is not known.\n The route can not be build.\n";
+        assert_eq!(
+            worker_error(stderr),
+            "error: s1/a.net.xml with s1/r.rou.xml: SUMO did not start the scene: The edge 'X' is not known. The route can not be build."
+        );
+        assert_eq!(worker_error("one\ntwo\n"), "two");
+        assert_eq!(worker_error(""), "");
+    }
 }
