@@ -109,6 +109,20 @@ else:
 print(json.dumps({"raw": raw, "graphs": graphs, "names": list(s.feature_names), "scenes": list(s.scene_id), "nodes": s.nodes, "torch": torch_checked}))
 "#;
 
+/// `diabench export --data DATA… --out OUT`.
+fn export(data: &[&Path], out: &Path) -> std::process::Output {
+    let (data, out): (Vec<String>, String) = (
+        data.iter()
+            .map(|p| p.to_string_lossy().into_owned())
+            .collect(),
+        out.to_string_lossy().into_owned(),
+    );
+    let mut args = vec!["export", "--data"];
+    args.extend(data.iter().map(String::as_str));
+    args.extend(["--out", &out]);
+    diabench(&args)
+}
+
 fn out_dir_entries(dir: &Path) -> Vec<PathBuf> {
     let mut names: Vec<PathBuf> = std::fs::read_dir(dir)
         .expect("read_dir")
@@ -158,15 +172,7 @@ fn export_reads_back_in_numpy_and_diabench_data_exactly() {
         &b_samples,
     );
     let out = dir.path().join("sub/all.npz");
-    let output = diabench(&[
-        "export",
-        "--data",
-        &a.to_string_lossy(),
-        &empty.to_string_lossy(),
-        &b.to_string_lossy(),
-        "--out",
-        &out.to_string_lossy(),
-    ]);
+    let output = export(&[&a, &empty, &b], &out);
     assert!(output.status.success(), "export: {}", stderr(&output));
     assert!(
         stderr(&output).contains("5 graphs (12 nodes"),
@@ -276,15 +282,7 @@ fn export_reads_back_in_numpy_and_diabench_data_exactly() {
 
     // The same inputs give the same bytes.
     let again = dir.path().join("again.npz");
-    let output = diabench(&[
-        "export",
-        "--data",
-        &a.to_string_lossy(),
-        &empty.to_string_lossy(),
-        &b.to_string_lossy(),
-        "--out",
-        &again.to_string_lossy(),
-    ]);
+    let output = export(&[&a, &empty, &b], &again);
     assert!(output.status.success(), "export: {}", stderr(&output));
     assert_eq!(
         std::fs::read(&out).expect("out"),
@@ -325,14 +323,7 @@ fn bad_inputs_fail_naming_the_file_and_leave_no_output() {
         (&other, "history 3", &out),
         (&cut, "truncated", &kept),
     ] {
-        let output = diabench(&[
-            "export",
-            "--data",
-            &good.to_string_lossy(),
-            &bad.to_string_lossy(),
-            "--out",
-            &target.to_string_lossy(),
-        ]);
+        let output = export(&[&good, bad], target);
         let err = stderr(&output);
         assert_eq!(output.status.code(), Some(1), "{}: {err}", bad.display());
         assert!(
@@ -353,13 +344,7 @@ fn bad_inputs_fail_naming_the_file_and_leave_no_output() {
         );
     }
     let missing = dir.path().join("missing.diab");
-    let output = diabench(&[
-        "export",
-        "--data",
-        &missing.to_string_lossy(),
-        "--out",
-        &out.to_string_lossy(),
-    ]);
+    let output = export(&[&missing], &out);
     assert_eq!(output.status.code(), Some(1));
     assert!(
         stderr(&output).contains("missing.diab"),

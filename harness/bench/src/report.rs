@@ -310,14 +310,14 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
     // domain shift only; every score comes from the test runs.
     let (references, tested): (Vec<&RunResult>, Vec<&RunResult>) =
         runs.iter().partition(|r| r.reference);
-    let scored: Vec<RunResult> = tested.iter().map(|r| (*r).clone()).collect();
-    let runs = &scored[..];
+    let runs = &tested[..];
     let families: BTreeSet<&str> = runs.iter().map(|r| r.family.as_str()).collect();
     let mut results = Vec::new();
     let mut comparisons = Vec::new();
     for family in families.iter().copied().chain(["all"]) {
         let fam_runs: Vec<&RunResult> = runs
             .iter()
+            .copied()
             .filter(|r| family == "all" || r.family == family)
             .collect();
         results.extend(family_rows(family, &fam_runs, predictors, plan));
@@ -572,7 +572,7 @@ fn macro_rows(results: &[Row], predictors: &[String]) -> Vec<Row> {
 
 /// Stage seconds summed over runs; percentiles (which do not add) averaged; and the
 /// in-the-loop ratio to plain SUMO and the real-time factor.
-fn summed_timing(runs: &[RunResult]) -> BTreeMap<String, f64> {
+fn summed_timing(runs: &[&RunResult]) -> BTreeMap<String, f64> {
     let mut timing = BTreeMap::new();
     for r in runs {
         for (k, v) in &r.timing {
@@ -621,12 +621,16 @@ fn summed_timing(runs: &[RunResult]) -> BTreeMap<String, f64> {
 /// else alphabetically), per predictor, over the scene pairs with equal layout seeds.
 fn regulation_effects(
     family: &str,
-    runs: &[RunResult],
+    runs: &[&RunResult],
     order: &[String],
     predictors: &[String],
     plan: Resampling,
 ) -> Vec<RegulationEffect> {
-    let fam_runs: Vec<&RunResult> = runs.iter().filter(|r| r.family == family).collect();
+    let fam_runs: Vec<&RunResult> = runs
+        .iter()
+        .copied()
+        .filter(|r| r.family == family)
+        .collect();
     let mut regulations: Vec<&str> = order.iter().map(String::as_str).collect();
     let present: BTreeSet<&str> = fam_runs.iter().map(|r| r.regulation.as_str()).collect();
     regulations.retain(|r| present.contains(r));
@@ -681,7 +685,7 @@ fn regulation_effects(
 
 /// Transfer rows for every family where both models were scored (on the same runs).
 fn transfer_rows(
-    runs: &[RunResult],
+    runs: &[&RunResult],
     families: &BTreeSet<&str>,
     results: &[Row],
     pair: TransferPair<'_>,
@@ -701,7 +705,11 @@ fn transfer_rows(
     };
     let mut rows = Vec::new();
     for family in families.iter().copied() {
-        let fam_runs: Vec<&RunResult> = runs.iter().filter(|r| r.family == family).collect();
+        let fam_runs: Vec<&RunResult> = runs
+            .iter()
+            .copied()
+            .filter(|r| r.family == family)
+            .collect();
         let sums = |p: &str| -> Vec<Sums> {
             fam_runs
                 .iter()

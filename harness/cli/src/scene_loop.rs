@@ -2,6 +2,7 @@
 //! consumes the frames, labels and events each step produces.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
@@ -21,6 +22,9 @@ pub struct Scene {
     pub net: PathBuf,
     /// The seed of a generated scene's layout and demand (scenario.json).
     pub layout_seed: Option<u64>,
+    /// The network, where opening the scene already parsed it (an external scene reads
+    /// its regulation from it): [`run`] builds the map from it instead of parsing again.
+    parsed_net: Option<Arc<sumo_net::Net>>,
 }
 
 /// Opens a generated scene (with scenario.json) or an external one (family `external`).
@@ -29,6 +33,7 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
     let net = input.net_file()?;
     let record = dir.join("scenario.json");
     let mut layout_seed = None;
+    let mut parsed_net = None;
     let (id, family, regulation) = if record.is_file() {
         let scene = scenario_gen::SceneIdentity::read(&record)?;
         layout_seed = scene.scene_seed;
@@ -44,7 +49,9 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
             .unwrap_or("external")
             .to_owned();
         // Regulated as its junction types say (e.g. `priority+traffic-light`).
-        let regulation = sumo_net::Net::from_file(&net)?.regulation_label();
+        let parsed = Arc::new(sumo_net::Net::from_file(&net)?);
+        let regulation = parsed.regulation_label();
+        parsed_net = Some(parsed);
         (name, "external".to_owned(), regulation)
     };
     Ok(Scene {
@@ -54,6 +61,7 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
         input,
         net,
         layout_seed,
+        parsed_net,
     })
 }
 
@@ -102,7 +110,10 @@ pub fn run_observed(
         "--end must be a positive number of seconds, got {end}"
     );
     let started = Instant::now();
-    let net = sumo_net::Net::from_file(&scene.net)?;
+    let net = match &scene.parsed_net {
+        Some(net) => Arc::clone(net),
+        None => Arc::new(sumo_net::Net::from_file(&scene.net)?),
+    };
     let map = scene::Map::build(
         &net,
         scene::MapConfig {

@@ -424,7 +424,8 @@ fn generate_set(
     };
     let scenes_dir = out.join("scenes").join(&set.name);
     let mut dirs = Vec::new();
-    let failures = super::generate::generate_all(spec, &scenes_dir, Some(cache), |dir, _| {
+    let cache = Some(cache).filter(|c| c.enabled());
+    let failures = super::generate::generate_all(spec, &scenes_dir, cache, |dir, _| {
         dirs.push(dir.to_path_buf())
     })?;
     anyhow::ensure!(
