@@ -9,7 +9,7 @@ PY_PACKAGE_STAMP := $(VENV)/.diabench-package-installed
 PY_PACKAGE_SRC := python/pyproject.toml $(wildcard python/diabench/*.py)
 CARGO ?= cargo
 
-.PHONY: build bench bench-speed test demo lint clean ci-baseline fuzz
+.PHONY: build bench bench-speed test demo lint clean ci-baseline fuzz ray
 
 build: $(VENV_STAMP) $(PY_PACKAGE_STAMP)
 	$(CARGO) build --release --locked --bin diabench
@@ -28,6 +28,14 @@ $(VENV_STAMP): requirements.txt
 $(PY_PACKAGE_STAMP): $(VENV_STAMP) $(PY_PACKAGE_SRC)
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation --force-reinstall ./python
 	rm -rf python/build python/diabench.egg-info
+	touch $@
+
+# Ray (pinned in requirements-ray.txt) in the venv, for `diabench bench --ray`; `make
+# test` needs it for the local-cluster tests. Every node of a cluster runs this too.
+RAY_STAMP := $(VENV)/.ray-installed
+ray: build $(RAY_STAMP)
+$(RAY_STAMP): $(VENV_STAMP) requirements-ray.txt
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements-ray.txt
 	touch $@
 
 bench: build
@@ -50,7 +58,7 @@ demo:
 	@echo "events by kind:" && cut -d'"' -f12 $(DEMO)/run/events.jsonl | sort | uniq -c
 	@echo "timing and counts: $(DEMO)/run/timing.json"; head -c 1200 $(DEMO)/run/timing.json; echo
 
-test: build
+test: build $(RAY_STAMP)
 	$(CARGO) test --release --locked --workspace
 	# The CI gate: the tiny suite against its golden baseline.
 	./target/release/diabench bench --suite scenarios/suites/ci.toml --out target/ci-suite --jobs 2

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use diabench_tests::support::{self, diabench, stderr, stdout};
 
-fn suite() -> String {
+pub(crate) fn suite() -> String {
     support::repo_root()
         .join("scenarios/suites/ci.toml")
         .to_string_lossy()
@@ -29,7 +29,7 @@ pub(crate) fn report(dir: &Path) -> serde_json::Value {
 }
 
 /// The parts of a report that must not depend on how it was run.
-fn stable(
+pub(crate) fn stable(
     r: &serde_json::Value,
 ) -> (
     serde_json::Value,
@@ -202,7 +202,7 @@ fn bad_suites_predictors_and_models_fail_clearly_without_a_report() {
 }
 
 /// The pids of running `diabench bench-scene` workers whose command line mentions `out`.
-fn workers_of(out: &Path) -> Vec<String> {
+pub(crate) fn workers_of(out: &Path) -> Vec<String> {
     let needle = out.to_string_lossy().into_owned();
     std::fs::read_dir("/proc")
         .map(|dir| {
@@ -219,7 +219,7 @@ fn workers_of(out: &Path) -> Vec<String> {
 }
 
 /// User + system CPU time of a process, in clock ticks (1/100 s on Linux).
-fn cpu_ticks(pid: &str) -> Option<u64> {
+pub(crate) fn cpu_ticks(pid: &str) -> Option<u64> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
     // Fields after the command name (which may hold spaces) start after its ')'.
     let rest = &stat[stat.rfind(')')? + 2..];

@@ -47,3 +47,4 @@ mod model;
 mod net_parser;
 mod oracle;
 mod py_predictor;
+mod ray;

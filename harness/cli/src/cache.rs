@@ -143,25 +143,19 @@ impl Cache {
     /// token of it (split at `,`, `=`, `:`) that names an existing file or folder
     /// replaced by its content's hash — except the value of `--out`, the output.
     pub fn key_of_command(&self, kind: Kind, args: &[OsString]) -> anyhow::Result<Key> {
+        use crate::workers::Piece;
         let mut h = Hasher::new();
         h.write(self.build.0.as_bytes())
             .write(kind.name().as_bytes());
-        let mut skip_next = false;
-        for arg in args {
-            if std::mem::take(&mut skip_next) {
-                continue;
-            }
-            let text = arg.to_string_lossy();
-            if text == "--out" {
-                skip_next = true;
-            }
+        for arg in crate::workers::pieces(args) {
             h.write(b"arg");
-            for token in text.split([',', '=', ':']) {
-                let path = Path::new(token);
-                if !token.is_empty() && path.exists() {
-                    hash_path(&mut h, path)?;
-                } else {
-                    h.write(token.as_bytes());
+            for piece in arg {
+                match piece {
+                    Piece::Input(path) => hash_path(&mut h, &path)?,
+                    Piece::Text(text) => {
+                        h.write(text.as_bytes());
+                    }
+                    Piece::Output(_) => {}
                 }
             }
         }

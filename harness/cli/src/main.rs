@@ -10,8 +10,10 @@ mod cache;
 mod commands;
 mod npz;
 mod predictors;
+mod ray;
 mod scene_dir;
 mod scene_loop;
+mod workers;
 
 /// Simulation-in-the-loop benchmark for interaction-aware behaviour prediction.
 #[derive(Debug, Parser)]

@@ -17,16 +17,14 @@
 use std::collections::BTreeMap;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::ExitCode;
 
 use anyhow::Context;
 use bench::{RunResult, build_report};
-use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
-
-use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
 use scenario_gen::{Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
 use crate::cache::{Cache, Kind as Artefact};
+use crate::workers::{ChildJob, Executor, run_children};
 
 use crate::atomic::write_atomic;
 use crate::predictors::{Kind, PredictorSpec};
@@ -40,6 +38,11 @@ pub struct Args {
     /// Worker processes (each runs one scene with its own SUMO).
     #[arg(long, default_value_t = 1)]
     jobs: usize,
+    /// Run the plan's workers as tasks on a Ray cluster: `auto` (the cluster this
+    /// machine is part of), HOST:PORT of its head, or `local` (a private one-machine
+    /// cluster with `--jobs` CPUs). Needs `make ray`; see README "Running on a Ray cluster".
+    #[arg(long, value_name = "ADDRESS")]
+    ray: Option<String>,
     /// Keep the per-scene results already in OUT and run only the missing scenes.
     #[arg(long)]
     resume: bool,
@@ -62,6 +65,17 @@ pub struct Args {
 }
 
 /// `K/N` with 1 ≤ K ≤ N.
+impl Args {
+    /// Where the workers run; a Ray cluster is connected now, so that a missing Ray or
+    /// an unreachable address stops the run before anything is trained.
+    fn executor(&self) -> anyhow::Result<Executor> {
+        Ok(match &self.ray {
+            Some(address) => Executor::Ray(crate::ray::Cluster::connect(address, self.jobs)?),
+            None => Executor::Local { jobs: self.jobs },
+        })
+    }
+}
+
 fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     let (k, n) = text
         .split_once('/')
@@ -209,7 +223,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         "the label `{IN_DOMAIN}` is reserved for the suite's in-domain models"
     );
     let cache = Cache::open(args.no_cache)?;
-    let models = train_models(&suite, &specs, args, &cache)?;
+    let executor = args.executor()?;
+    let models = train_models(&suite, &specs, args, &executor, &cache)?;
     if !models.in_domain.is_empty() {
         predictor_names.push(IN_DOMAIN.to_owned());
     }
@@ -228,11 +243,14 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .filter(|j| !(args.resume && j.result.is_file()))
         .collect();
     let references = jobs.iter().filter(|j| j.reference).count();
+    let workers = match &args.ray {
+        Some(address) => format!("as Ray tasks ({address})"),
+        None => format!("{} worker(s)", args.jobs.max(1)),
+    };
     eprintln!(
-        "{} test scenes and {references} training-family reference scenes, {} to run, {} worker(s)",
+        "{} test scenes and {references} training-family reference scenes, {} to run, {workers}",
         jobs.len() - references,
         todo.len(),
-        args.jobs.max(1)
     );
     let exe = std::env::current_exe().context("cannot find the diabench binary")?;
     let children: Vec<ChildJob> = todo
@@ -263,7 +281,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             }
         })
         .collect();
-    let failed = run_children(&exe, &children, args.jobs, "scenes", &cache)?;
+    let failed = run_children(&exe, &children, &executor, "scenes", &cache)?;
     let mut runs = Vec::new();
     let mut failed_runs: Vec<String> = failed;
     for job in &jobs {
@@ -570,6 +588,7 @@ fn train_models(
     suite: &Suite,
     predictors: &[PredictorSpec],
     args: &Args,
+    executor: &Executor,
     cache: &Cache,
 ) -> anyhow::Result<Models> {
     let plan = &suite.training;
@@ -587,12 +606,20 @@ fn train_models(
         .iter()
         .flat_map(|t| t.sets.iter().map(|s| (*s).clone()))
         .collect();
-    extract_sets(&sets, args, &exe, &mut data, cache)?;
+    extract_sets(&sets, args, executor, &exe, &mut data, cache)?;
     if plan.match_zero_shot {
         let target_samples = zero_shot_samples(suite, &data)?;
         in_domain_max = Some(target_samples);
         for set in sets.iter().filter(|s| s.role == Role::InDomain) {
-            let set = grow_in_domain(set, target_samples, plan, args, &exe, &mut data, cache)?;
+            let set = grow_in_domain(
+                set,
+                target_samples,
+                plan,
+                (args, executor),
+                &exe,
+                &mut data,
+                cache,
+            )?;
             grown.insert(set.name.clone(), set);
         }
     }
@@ -657,7 +684,7 @@ fn train_models(
             cached: Some((Artefact::Model, dir.clone())),
         });
     }
-    let failed = run_children(&exe, &training, args.jobs, "models trained", cache)?;
+    let failed = run_children(&exe, &training, executor, "models trained", cache)?;
     anyhow::ensure!(
         failed.is_empty(),
         "training failed for {} (see the messages above)",
@@ -671,6 +698,7 @@ fn train_models(
 fn extract_sets(
     sets: &[SuiteSet],
     args: &Args,
+    executor: &Executor,
     exe: &Path,
     data: &mut BTreeMap<String, Vec<PathBuf>>,
     cache: &Cache,
@@ -713,7 +741,7 @@ fn extract_sets(
     let failed = run_children(
         exe,
         &extraction,
-        args.jobs,
+        executor,
         "training scenes extracted",
         cache,
     )?;
@@ -768,7 +796,7 @@ fn grow_in_domain(
     set: &SuiteSet,
     target: usize,
     plan: &TrainingPlan,
-    args: &Args,
+    (args, executor): (&Args, &Executor),
     exe: &Path,
     data: &mut BTreeMap<String, Vec<PathBuf>>,
     cache: &Cache,
@@ -796,192 +824,6 @@ fn grow_in_domain(
             spec.count
         );
         spec.count = next;
-        extract_sets(std::slice::from_ref(&set), args, exe, data, cache)?;
-    }
-}
-
-/// One `diabench` child process and the file it leaves when it succeeds.
-struct ChildJob {
-    label: String,
-    args: Vec<OsString>,
-    output: PathBuf,
-    /// The artefact the cache keeps of it (a file or a folder), and its kind.
-    cached: Option<(Artefact, PathBuf)>,
-}
-
-/// A failed worker's own message: from its last `error:` line to the end (SUMO's
-/// errors span lines, and the first names the file), else its last line.
-fn worker_error(stderr: &str) -> String {
-    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
-    let from = lines
-        .iter()
-        .rposition(|l| l.starts_with("error:"))
-        .unwrap_or(lines.len().saturating_sub(1));
-    lines[from..]
-        .iter()
-        .map(|l| l.trim())
-        .collect::<Vec<_>>()
-        .join(" ")
-}
-
-/// What a worker left when it ended: its exit status and its stderr (progress lines
-/// taken out).
-type Ended = std::io::Result<(std::process::ExitStatus, String)>;
-
-/// Runs children, at most `jobs` at a time, starting the next as soon as any one ends;
-/// one progress bar over them all and a line per running worker. Returns the labels of
-/// those that failed (exit status, signal, or no output file), each with a message, in
-/// `todo` order.
-fn run_children(
-    exe: &Path,
-    all: &[ChildJob],
-    jobs: usize,
-    what: &str,
-    cache: &Cache,
-) -> anyhow::Result<Vec<String>> {
-    // What the cache holds is copied, not run; the rest is run and then stored.
-    let mut keys = Vec::new();
-    let mut todo: Vec<&ChildJob> = Vec::new();
-    for job in all {
-        let Some((kind, artefact)) = job.cached.as_ref().filter(|_| cache.enabled()) else {
-            todo.push(job);
-            keys.push(None);
-            continue;
-        };
-        let key = cache.key_of_command(*kind, &job.args)?;
-        if !cache.fetch(*kind, &key, &job.label, artefact)? {
-            todo.push(job);
-            keys.push(Some((*kind, key, artefact.clone())));
-        }
-    }
-    if all.len() > todo.len() {
-        eprintln!(
-            "{} of {} {what} from the cache",
-            all.len() - todo.len(),
-            all.len()
-        );
-    }
-    let failed = run_jobs(exe, &todo, jobs, what)?;
-    for (job, key) in todo.iter().zip(keys) {
-        if let Some((kind, key, artefact)) = key
-            && !failed.contains(&job.label)
-            && job.output.exists()
-        {
-            cache.store(kind, &key, &artefact)?;
-        }
-    }
-    Ok(failed)
-}
-
-/// [`run_children`] without the cache.
-fn run_jobs(
-    exe: &Path,
-    todo: &[&ChildJob],
-    jobs: usize,
-    what: &str,
-) -> anyhow::Result<Vec<String>> {
-    if todo.is_empty() {
-        return Ok(Vec::new());
-    }
-    let bars = MultiProgress::new();
-    let total = bars.add(ProgressBar::new(todo.len() as u64));
-    total.set_style(
-        ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {what} {{msg}}"))
-            .context("progress style")?,
-    );
-    let worker_style = ProgressStyle::with_template("  {spinner} {msg} {pos} s simulated")
-        .context("progress style")?;
-    let (ended_tx, ended_rx) = std::sync::mpsc::channel::<(usize, Ended)>();
-    let (mut next, mut running) = (0, 0);
-    let mut failed = Vec::new();
-    loop {
-        while running < jobs.max(1) && next < todo.len() {
-            let job = &todo[next];
-            if let Some(parent) = job.output.parent() {
-                std::fs::create_dir_all(parent)
-                    .with_context(|| format!("{}: cannot create", parent.display()))?;
-            }
-            let child = Command::new(exe)
-                .args(&job.args)
-                .env(PROGRESS_ENV, "1")
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-                .context("cannot start a worker")?;
-            let line = bars.insert_before(&total, ProgressBar::new_spinner());
-            line.set_style(worker_style.clone());
-            line.set_message(job.label.clone());
-            let ended_tx = ended_tx.clone();
-            let index = next;
-            std::thread::spawn(move || {
-                let ended = watch_worker(child, &line);
-                line.finish_and_clear();
-                let _ = ended_tx.send((index, ended));
-            });
-            next += 1;
-            running += 1;
-        }
-        if running == 0 {
-            break;
-        }
-        let (index, ended) = ended_rx.recv().context("lost a worker")?;
-        running -= 1;
-        let job = &todo[index];
-        let why = match ended {
-            Ok((status, _)) if status.success() && job.output.exists() => None,
-            Ok((status, stderr)) => Some(format!("{status}: {}", worker_error(&stderr))),
-            Err(e) => Some(e.to_string()),
-        };
-        if let Some(why) = why {
-            // `println` on a hidden bar prints nothing: the message must reach logs too.
-            bars.suspend(|| eprintln!("{} failed ({why})", job.label));
-            failed.push(index);
-        }
-        total.set_message(job.label.clone());
-        total.inc(1);
-    }
-    total.finish_and_clear();
-    failed.sort_unstable();
-    Ok(failed.into_iter().map(|i| todo[i].label.clone()).collect())
-}
-
-/// Reads a worker's stderr to its end — progress lines move `line`, the rest is kept —
-/// then waits for it.
-fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
-    use std::io::BufRead;
-    let mut kept = String::new();
-    if let Some(stderr) = child.stderr.take() {
-        for text in std::io::BufReader::new(stderr)
-            .lines()
-            .map_while(Result::ok)
-        {
-            match text
-                .strip_prefix(PROGRESS_PREFIX)
-                .and_then(|v| v.trim().parse::<f64>().ok())
-            {
-                Some(seconds) => line.set_position(seconds as u64),
-                None => {
-                    kept.push_str(&text);
-                    kept.push('\n');
-                }
-            }
-        }
-    }
-    Ok((child.wait()?, kept))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_failed_workers_message_keeps_its_error_lines() {
-        let stderr = "diabench-progress 3\nerror: s1/a.net.xml with s1/r.rou.xml: SUMO did not start the scene: The edge 'X' is not known.\n The route can not be build.\n";
-        assert_eq!(
-            worker_error(stderr),
-            "error: s1/a.net.xml with s1/r.rou.xml: SUMO did not start the scene: The edge 'X' is not known. The route can not be build."
-        );
-        assert_eq!(worker_error("one\ntwo\n"), "two");
-        assert_eq!(worker_error(""), "");
+        extract_sets(std::slice::from_ref(&set), args, executor, exe, data, cache)?;
     }
 }

@@ -1,0 +1,270 @@
+//! `bench`'s worker processes: each step of its plan (extract a scene, train a model,
+//! run a test scene) is one `diabench` child command. They run here, at most `--jobs` at
+//! a time ([`run_local`]), or as tasks on a Ray cluster (`--ray`, [`crate::ray`]); either
+//! way finished artefacts land at the same paths, and the content-addressed cache is
+//! consulted first ([`run_children`]).
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+use anyhow::Context;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+use crate::cache::{Cache, Kind as Artefact};
+use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
+
+/// Where the children run.
+pub enum Executor {
+    /// Child processes on this machine, at most `jobs` at once.
+    Local { jobs: usize },
+    /// Ray tasks on a cluster (connected when `bench` starts).
+    Ray(crate::ray::Cluster),
+}
+
+/// The separators inside one argument that can stand between paths (a predictor list
+/// names model folders: `a=sgn:DIR,cv`).
+const SEPARATORS: [char; 3] = [',', '=', ':'];
+
+/// One piece of a worker command's argument: plain text (separators included), or a
+/// path it reads (a token naming an existing file or folder), or its output (the value
+/// of `--out`). The cache hashes what a command reads by content; a Ray task ships it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Piece {
+    Text(String),
+    Input(PathBuf),
+    Output(PathBuf),
+}
+
+/// A worker command's arguments, each split into [`Piece`]s.
+pub fn pieces(args: &[OsString]) -> Vec<Vec<Piece>> {
+    let mut out = Vec::with_capacity(args.len());
+    let mut next_is_output = false;
+    for arg in args {
+        let text = arg.to_string_lossy();
+        if std::mem::take(&mut next_is_output) {
+            out.push(vec![Piece::Output(PathBuf::from(arg))]);
+            continue;
+        }
+        next_is_output = text == "--out";
+        let mut parts = Vec::new();
+        let mut rest: &str = &text;
+        loop {
+            let (token, sep) = match rest.find(SEPARATORS) {
+                Some(i) => (&rest[..i], Some(&rest[i..i + 1])),
+                None => (rest, None),
+            };
+            if !token.is_empty() && Path::new(token).exists() {
+                parts.push(Piece::Input(PathBuf::from(token)));
+            } else if !token.is_empty() {
+                parts.push(Piece::Text(token.to_owned()));
+            }
+            let Some(sep) = sep else { break };
+            parts.push(Piece::Text(sep.to_owned()));
+            rest = &rest[token.len() + 1..];
+        }
+        out.push(parts);
+    }
+    out
+}
+
+/// One `diabench` child process and the file it leaves when it succeeds.
+pub struct ChildJob {
+    pub label: String,
+    pub args: Vec<OsString>,
+    /// The file whose presence says it succeeded (its `--out`, or a file inside it).
+    pub output: PathBuf,
+    /// The artefact the cache keeps of it (a file or a folder), and its kind.
+    pub cached: Option<(Artefact, PathBuf)>,
+}
+
+/// A failed worker's own message: from its last `error:` line to the end (SUMO's
+/// errors span lines, and the first names the file), else its last line.
+pub fn worker_error(stderr: &str) -> String {
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    let from = lines
+        .iter()
+        .rposition(|l| l.starts_with("error:"))
+        .unwrap_or(lines.len().saturating_sub(1));
+    lines[from..]
+        .iter()
+        .map(|l| l.trim())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// What a worker left when it ended: its exit status and its stderr (progress lines
+/// taken out).
+type Ended = std::io::Result<(std::process::ExitStatus, String)>;
+
+/// Runs children with `executor`, after copying from the cache what it holds (and then
+/// storing what they made). Returns the labels of those that failed (exit status,
+/// signal, or no output file; each was reported with a message), in `all` order.
+pub fn run_children(
+    exe: &Path,
+    all: &[ChildJob],
+    executor: &Executor,
+    what: &str,
+    cache: &Cache,
+) -> anyhow::Result<Vec<String>> {
+    // What the cache holds is copied, not run; the rest is run and then stored.
+    let mut keys = Vec::new();
+    let mut todo: Vec<&ChildJob> = Vec::new();
+    for job in all {
+        let Some((kind, artefact)) = job.cached.as_ref().filter(|_| cache.enabled()) else {
+            todo.push(job);
+            keys.push(None);
+            continue;
+        };
+        let key = cache.key_of_command(*kind, &job.args)?;
+        if !cache.fetch(*kind, &key, &job.label, artefact)? {
+            todo.push(job);
+            keys.push(Some((*kind, key, artefact.clone())));
+        }
+    }
+    if all.len() > todo.len() {
+        eprintln!(
+            "{} of {} {what} from the cache",
+            all.len() - todo.len(),
+            all.len()
+        );
+    }
+    let failed = match executor {
+        Executor::Local { jobs } => run_local(exe, &todo, *jobs, what)?,
+        Executor::Ray(cluster) => cluster.run_tasks(exe, &todo, what)?,
+    };
+    for (job, key) in todo.iter().zip(keys) {
+        if let Some((kind, key, artefact)) = key
+            && !failed.contains(&job.label)
+            && job.output.exists()
+        {
+            cache.store(kind, &key, &artefact)?;
+        }
+    }
+    Ok(failed)
+}
+
+/// [`run_children`] without the cache, on this machine: at most `jobs` at a time,
+/// starting the next as soon as any one ends; one progress bar over them all and a line
+/// per running worker.
+fn run_local(
+    exe: &Path,
+    todo: &[&ChildJob],
+    jobs: usize,
+    what: &str,
+) -> anyhow::Result<Vec<String>> {
+    if todo.is_empty() {
+        return Ok(Vec::new());
+    }
+    let (bars, total, worker_style) = progress_bars(todo.len(), what)?;
+    let (ended_tx, ended_rx) = std::sync::mpsc::channel::<(usize, Ended)>();
+    let (mut next, mut running) = (0, 0);
+    let mut failed = Vec::new();
+    loop {
+        while running < jobs.max(1) && next < todo.len() {
+            let job = &todo[next];
+            if let Some(parent) = job.output.parent() {
+                std::fs::create_dir_all(parent)
+                    .with_context(|| format!("{}: cannot create", parent.display()))?;
+            }
+            let child = Command::new(exe)
+                .args(&job.args)
+                .env(PROGRESS_ENV, "1")
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .context("cannot start a worker")?;
+            let line = bars.insert_before(&total, ProgressBar::new_spinner());
+            line.set_style(worker_style.clone());
+            line.set_message(job.label.clone());
+            let ended_tx = ended_tx.clone();
+            let index = next;
+            std::thread::spawn(move || {
+                let ended = watch_worker(child, &line);
+                line.finish_and_clear();
+                let _ = ended_tx.send((index, ended));
+            });
+            next += 1;
+            running += 1;
+        }
+        if running == 0 {
+            break;
+        }
+        let (index, ended) = ended_rx.recv().context("lost a worker")?;
+        running -= 1;
+        let job = &todo[index];
+        let why = match ended {
+            Ok((status, _)) if status.success() && job.output.exists() => None,
+            Ok((status, stderr)) => Some(format!("{status}: {}", worker_error(&stderr))),
+            Err(e) => Some(e.to_string()),
+        };
+        if let Some(why) = why {
+            // `println` on a hidden bar prints nothing: the message must reach logs too.
+            bars.suspend(|| eprintln!("{} failed ({why})", job.label));
+            failed.push(index);
+        }
+        total.set_message(job.label.clone());
+        total.inc(1);
+    }
+    total.finish_and_clear();
+    failed.sort_unstable();
+    Ok(failed.into_iter().map(|i| todo[i].label.clone()).collect())
+}
+
+/// The bars of a batch of workers: all of them, one overall bar over `n`, and the
+/// style of a running worker's line (its seconds simulated).
+pub fn progress_bars(
+    n: usize,
+    what: &str,
+) -> anyhow::Result<(MultiProgress, ProgressBar, ProgressStyle)> {
+    let bars = MultiProgress::new();
+    let total = bars.add(ProgressBar::new(n as u64));
+    total.set_style(
+        ProgressStyle::with_template(&format!("{{bar:40}} {{pos}}/{{len}} {what} {{msg}}"))
+            .context("progress style")?,
+    );
+    let worker_style = ProgressStyle::with_template("  {spinner} {msg} {pos} s simulated")
+        .context("progress style")?;
+    Ok((bars, total, worker_style))
+}
+
+/// Reads a worker's stderr to its end — progress lines move `line`, the rest is kept —
+/// then waits for it.
+fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
+    use std::io::BufRead;
+    let mut kept = String::new();
+    if let Some(stderr) = child.stderr.take() {
+        for text in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            match text
+                .strip_prefix(PROGRESS_PREFIX)
+                .and_then(|v| v.trim().parse::<f64>().ok())
+            {
+                Some(seconds) => line.set_position(seconds as u64),
+                None => {
+                    kept.push_str(&text);
+                    kept.push('\n');
+                }
+            }
+        }
+    }
+    Ok((child.wait()?, kept))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_workers_message_keeps_its_error_lines() {
+        let stderr = "diabench-progress 3\nerror: s1/a.net.xml with s1/r.rou.xml: SUMO did not start the scene: The edge 'X' is not known.\n The route can not be build.\n";
+        assert_eq!(
+            worker_error(stderr),
+            "error: s1/a.net.xml with s1/r.rou.xml: SUMO did not start the scene: The edge 'X' is not known. The route can not be build."
+        );
+        assert_eq!(worker_error("one\ntwo\n"), "two");
+        assert_eq!(worker_error(""), "");
+    }
+}

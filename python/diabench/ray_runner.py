@@ -1,0 +1,350 @@
+"""Runs `diabench bench`'s worker commands as Ray tasks (`diabench bench --ray ADDRESS`).
+
+The Rust driver (`harness/cli/src/ray.rs`) starts this module as
+`python -m diabench.ray_runner --address ADDRESS [--cpus N]` and talks to it in JSON lines:
+
+* stdin, one line per batch: ``{"what", "binary", "inputs": [PATH…], "tasks": [TASK…]}``;
+  a TASK is ``{"label", "args", "marker"}``, each arg a list of pieces — ``{"text": S}``,
+  ``{"input": K}`` (the K-th path of ``inputs``, a file or folder the command reads) or
+  ``{"output": PATH}`` (the command's ``--out``, a file or folder it makes).
+* stdout, events: ``ready`` (cluster size), then per batch ``started``, ``progress``,
+  ``retry`` and ``ended`` of each task, and ``done``.
+
+No shared file system is assumed. Each input is packed once into Ray's object store; a
+task unpacks what it reads into a private staging folder on its node, runs the
+`diabench` binary there (cwd = that folder, so nothing can resolve against the driver's
+files), and returns its output packed; this driver writes it to the output path
+atomically as soon as it arrives, so results already finished survive a driver that dies
+(``bench --resume`` then reuses them).
+
+Failures: a child killed by a signal (the OOM killer, a node going away, ``kill -9``) is
+retried, at most ``TRIES`` tries in all; a Ray worker process or node that dies is
+retried by Ray the same way. A child that exits with an error is not retried: the same
+inputs give the same error. Either ends the task as failed with the child's own message.
+
+Every node needs the same `diabench` binary at the same path (and the venv it was built
+with); a node whose binary differs from the driver's is refused, so results never mix
+builds. This file is run as ``__main__``, so Ray ships its functions by value: workers
+need Ray and the standard library, not this package.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+TRIES = 3
+"""Tries of a task whose process dies (the first one included)."""
+
+PROGRESS_PREFIX = "diabench-progress "
+"""The line a `bench` worker prints as it simulates (scene_loop.rs)."""
+
+POLL_S = 0.5
+
+
+_EVENTS = sys.stdout
+"""Where events go: the original stdout (`main` points fd 1 at stderr, so that what Ray
+itself prints there cannot be mistaken for an event)."""
+
+
+def emit(event: str, **fields) -> None:
+    print(json.dumps({"event": event, **fields}), file=_EVENTS, flush=True)
+
+
+def fail(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr, flush=True)
+    sys.exit(1)
+
+
+# --- packing: a file or a folder as bytes ------------------------------------------
+
+
+def pack(path: Path) -> bytes:
+    """A tar of `path` (file or folder) under the name "x"."""
+    buffer = io.BytesIO()
+    with tarfile.open(fileobj=buffer, mode="w") as tar:
+        tar.add(str(path), arcname="x")
+    return buffer.getvalue()
+
+
+def unpack(blob: bytes, target: Path) -> None:
+    """Writes what `pack` packed at `target` (which must not exist)."""
+    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".unpack-") as tmp:
+        with tarfile.open(fileobj=io.BytesIO(blob), mode="r") as tar:
+            tar.extractall(tmp, filter="data")
+        os.replace(Path(tmp) / "x", target)
+
+
+def place(blob: bytes, target: Path) -> None:
+    """Puts an output at `target` atomically, replacing a stale one (a half-written
+    folder of an earlier, killed run)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.ray-"))
+    try:
+        unpack(blob, staging / "x")
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        os.replace(staging / "x", target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def digest(path: str) -> str:
+    hasher = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            hasher.update(block)
+    return hasher.hexdigest()
+
+
+# --- the task, on a worker node ----------------------------------------------------
+
+_DIGESTS: dict = {}
+
+
+def binary_digest(path: str) -> str:
+    """The binary's sha256, once per worker process and file version."""
+    stat = os.stat(path)
+    key = (path, stat.st_size, stat.st_mtime_ns)
+    if key not in _DIGESTS:
+        _DIGESTS[key] = digest(path)
+    return _DIGESTS[key]
+
+
+def assemble(args: list, inputs: dict, output: Path) -> list:
+    """The command line with every input and the output at their staged paths."""
+    line = []
+    for pieces in args:
+        text = []
+        for piece in pieces:
+            if "text" in piece:
+                text.append(piece["text"])
+            elif "input" in piece:
+                text.append(str(inputs[piece["input"]]))
+            else:
+                text.append(str(output))
+        line.append("".join(text))
+    return line
+
+
+def worker_error(stderr: str) -> str:
+    """The child's own message: from its last `error:` line on (as workers.rs keeps it)."""
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    starts = [i for i, line in enumerate(lines) if line.startswith("error:")]
+    start = starts[-1] if starts else max(len(lines) - 1, 0)
+    return " ".join(lines[start:])
+
+
+def run_task(index, task, binary, expected_digest, progress, input_ids, *blobs):
+    """Runs one worker command on this node; returns (ok, packed output or message)."""
+    import ray
+
+    node = ray.get_runtime_context().get_node_id()[:8]
+    host = os.uname().nodename
+    where = f"{host}/{node}"
+    if not os.path.isfile(binary):
+        return False, f"node {where} has no diabench binary at {binary} (every node needs the same build at the same path)"
+    if binary_digest(binary) != expected_digest:
+        return False, f"node {where}: {binary} is another diabench build than the driver's (rebuild the same checkout on every node)"
+    stage = Path(tempfile.mkdtemp(prefix="diabench-ray-"))
+    try:
+        inputs = {}
+        for k, (input_id, blob) in enumerate(zip(input_ids, blobs)):
+            slot = stage / "in" / str(k)
+            slot.mkdir(parents=True)
+            name = Path(task["input_names"][k]).name or "input"
+            unpack(blob, slot / name)
+            inputs[input_id] = slot / name
+        out_name = Path(task["output"]).name or "output"
+        (stage / "out").mkdir()
+        output = stage / "out" / out_name
+        argv = assemble(task["args"], inputs, output)
+        env = dict(os.environ, DIABENCH_CACHE="off", DIABENCH_PROGRESS="1")
+        progress.started.remote(index, where)
+        child = subprocess.Popen(
+            [binary, *argv],
+            cwd=stage,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            errors="replace",
+        )
+        kept = []
+        last_report = 0.0
+        for line in child.stderr:
+            if line.startswith(PROGRESS_PREFIX):
+                now = time.monotonic()
+                if now - last_report >= POLL_S:
+                    last_report = now
+                    try:
+                        seconds = float(line[len(PROGRESS_PREFIX) :])
+                    except ValueError:
+                        continue
+                    progress.advanced.remote(index, seconds)
+            else:
+                kept.append(line)
+        code = child.wait()
+        if code < 0:
+            why = f"killed by {signal.Signals(-code).name} on {where}"
+            progress.died.remote(index, why)
+            raise ChildProcessError(why)
+        marker = output / task["marker"] if task["marker"] else output
+        if code != 0 or not marker.exists():
+            message = worker_error("".join(kept)) or f"exit status {code}, no output"
+            return False, f"exit status {code}: {message}"
+        return True, pack(output)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+class Progress:
+    """What the tasks report as they go (a Ray actor; the driver drains it)."""
+
+    def __init__(self):
+        self.events = []
+        self.running = set()
+
+    def started(self, index, where):
+        self.running.add(index)
+        self.events.append({"event": "started", "task": index, "node": where})
+
+    def advanced(self, index, seconds):
+        self.events.append({"event": "progress", "task": index, "seconds": seconds})
+
+    def died(self, index, why):
+        self.running.discard(index)
+        self.events.append({"event": "retry", "task": index, "why": why})
+
+    def finished(self, index):
+        self.running.discard(index)
+
+    def drain(self):
+        events, self.events = self.events, []
+        return events, len(self.running)
+
+
+# --- the driver ------------------------------------------------------------------
+
+
+def connect(address: str, cpus: int):
+    try:
+        import ray
+    except ImportError:
+        fail(f"Ray is not installed in {sys.prefix} (run `make ray`)")
+    options = dict(log_to_driver=False, logging_level="WARNING", configure_logging=True)
+    if address not in ("local", "auto"):
+        check_reachable(address)
+    try:
+        if address == "local":
+            ray.init(num_cpus=max(cpus, 1), include_dashboard=False, **options)
+        else:
+            ray.init(address=address, **options)
+    except Exception as error:  # Ray raises ConnectionError, RuntimeError, ValueError …
+        fail(f"cannot reach a Ray cluster at {address}: {str(error).splitlines()[0] if str(error) else type(error).__name__}")
+    return ray
+
+
+def check_reachable(address: str) -> None:
+    """Fails fast on a head that does not answer (`ray.init` would retry for minutes)."""
+    import socket
+
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        fail(f"a Ray address is HOST:PORT, `auto` or `local`, not `{address}`")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=10).close()
+    except OSError as error:
+        fail(f"cannot reach a Ray cluster at {address}: {error.strerror or error} (is `ray start --head --port {port}` running there?)")
+
+
+class Inputs:
+    """Each input packed into the object store once per version of it on disk."""
+
+    def __init__(self, ray):
+        self.ray = ray
+        self.refs = {}
+
+    def ref(self, path: str):
+        stat = os.stat(path)
+        key = (path, stat.st_size, stat.st_mtime_ns)
+        if key not in self.refs:
+            self.refs[key] = self.ray.put(pack(Path(path)))
+        return self.refs[key]
+
+
+def run_batch(ray, batch, remote, progress, inputs) -> None:
+    binary = batch["binary"]
+    expected = digest(binary)
+    pending = {}
+    for index, task in enumerate(batch["tasks"]):
+        ids = sorted(
+            {p["input"] for arg in task["args"] for p in arg if "input" in p}
+        )
+        task = dict(task, input_names=[batch["inputs"][k] for k in ids])
+        blobs = [inputs.ref(batch["inputs"][k]) for k in ids]
+        ref = remote.remote(index, task, binary, expected, progress, ids, *blobs)
+        pending[ref] = (index, task)
+    tries = {}
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
+        events, busy = ray.get(progress.drain.remote())
+        for event in events:
+            if event["event"] == "started":
+                tries[event["task"]] = tries.get(event["task"], 0) + 1
+                event["try"] = tries[event["task"]]
+            emit(event.pop("event"), **event, busy=busy)
+        for ref in ready:
+            index, task = pending.pop(ref)
+            progress.finished.remote(index)
+            try:
+                ok, value = ray.get(ref)
+            except ray.exceptions.RayTaskError as error:
+                cause = error.cause if isinstance(error.cause, ChildProcessError) else error
+                ok, value = False, f"{str(cause).splitlines()[-1]} ({TRIES} tries)"
+            except ray.exceptions.RayError as error:
+                ok, value = False, f"{type(error).__name__}: {str(error).splitlines()[0]}"
+            if ok:
+                try:
+                    place(value, Path(task["output"]))
+                except OSError as error:
+                    ok, value = False, f"cannot write {task['output']}: {error}"
+            emit("ended", task=index, ok=ok, error=None if ok else value, busy=busy)
+    emit("done")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--address", required=True)
+    parser.add_argument("--cpus", type=int, default=1, help="CPUs of a `local` cluster")
+    options = parser.parse_args()
+    global _EVENTS
+    _EVENTS = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)
+    ray = connect(options.address, options.cpus)
+    remote = ray.remote(num_cpus=1, max_retries=TRIES - 1, retry_exceptions=[ChildProcessError])(run_task)
+    progress = ray.remote(num_cpus=0)(Progress).remote()
+    resources = ray.cluster_resources()
+    nodes = sum(1 for node in ray.nodes() if node.get("Alive"))
+    emit("ready", cpus=int(resources.get("CPU", 0)), nodes=nodes)
+    inputs = Inputs(ray)
+    for line in sys.stdin:
+        if line.strip():
+            run_batch(ray, json.loads(line), remote, progress, inputs)
+    ray.shutdown()
+
+
+if __name__ == "__main__":
+    main()
