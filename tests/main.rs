@@ -26,6 +26,9 @@
 //!   scene naming what was expected (bench exits 3); an unimportable class exits 1
 //!   before any scene; a suite's `[[predictor]]` table reaches every worker with its
 //!   keyword arguments.
+//! - `ray`        — `bench --ray` on a head and a worker node started on 127.0.0.1 and on
+//!   `--ray local`: the local run's report and run results; a task whose worker is
+//!   killed mid-run is retried; a second driver resumes; an unreachable head fails fast.
 //! - `export`     — `diabench export` on sample files written without SUMO: plain
 //!   `numpy.load` and `diabench.data.load_npz` read every array back exactly; a
 //!   truncated or mismatched input fails naming it and leaves no output.

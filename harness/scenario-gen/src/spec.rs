@@ -147,7 +147,9 @@ struct SpecFile {
 }
 
 /// A checked spec: known family and regulations, ranges inside what the recipes support.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// (Serialized as JSON it is what a `generate-scene` worker gets; read back, run
+/// [`Spec::check`] again.)
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Spec {
     pub family: Family,
     pub regulations: Vec<Regulation>,

@@ -228,7 +228,13 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     if !models.in_domain.is_empty() {
         predictor_names.push(IN_DOMAIN.to_owned());
     }
-    let mut jobs = plan(&suite, &args.out, args.resume, &models, &specs, &cache)?;
+    let mut jobs = plan(
+        &suite,
+        (&args.out, args.resume),
+        &models,
+        &specs,
+        (&executor, &cache),
+    )?;
     if let Some((k, n)) = args.shard {
         // Deterministic parts: the plan's order (set, then scene) dealt round-robin.
         jobs = jobs
@@ -428,12 +434,15 @@ fn scene_name(p: &Path) -> String {
         .to_owned()
 }
 
-/// Generates (deterministically) a set's scenes under OUT/scenes/SET; their folders.
+/// Generates (deterministically) a set's scenes under OUT/scenes/SET, one
+/// `generate-scene` worker each (the spec goes to OUT/scenes/SET.spec.json); their
+/// folders. With `resume`, scenes that failed are left out instead of stopping the run.
 /// An external set's scenes are its folder's subfolders, run in place.
 fn generate_set(
     set: &SuiteSet,
     out: &Path,
     resume: bool,
+    executor: &Executor,
     cache: &Cache,
 ) -> anyhow::Result<Vec<PathBuf>> {
     let spec = match &set.source {
@@ -441,18 +450,53 @@ fn generate_set(
         SetSource::External(dir) => return external_scenes(&set.name, dir),
     };
     let scenes_dir = out.join("scenes").join(&set.name);
-    let mut dirs = Vec::new();
-    let cache = Some(cache).filter(|c| c.enabled());
-    let failures = super::generate::generate_all(spec, &scenes_dir, cache, |dir, _| {
-        dirs.push(dir.to_path_buf())
-    })?;
+    // The count only says how many scenes there are, never what one holds: written as 1,
+    // a grown set's first scenes keep their cache keys.
+    let spec_file = out.join("scenes").join(format!("{}.spec.json", set.name));
+    let one = scenario_gen::Spec {
+        count: 1,
+        ..(**spec).clone()
+    };
+    write_atomic(&spec_file, serde_json::to_string_pretty(&one)?.as_bytes())?;
+    let jobs: Vec<ChildJob> = spec
+        .regulations
+        .iter()
+        .flat_map(|&r| (0..spec.count).map(move |i| (r, i)))
+        .map(|(regulation, index)| {
+            let id = scenario_gen::scene_id(spec.family, regulation, spec.seed, index);
+            let dir = scenes_dir.join(&id);
+            ChildJob {
+                label: id,
+                args: vec![
+                    "generate-scene".into(),
+                    "--spec".into(),
+                    spec_file.clone().into_os_string(),
+                    "--regulation".into(),
+                    regulation.name().into(),
+                    "--index".into(),
+                    index.to_string().into(),
+                    "--out".into(),
+                    dir.clone().into_os_string(),
+                ],
+                output: dir.clone(),
+                cached: Some((Artefact::Scene, dir)),
+            }
+        })
+        .collect();
+    let exe = std::env::current_exe().context("cannot find the diabench binary")?;
+    let what = format!("{} scenes generated", set.name);
+    let failed = run_children(&exe, &jobs, executor, &what, cache)?;
     anyhow::ensure!(
-        failures.is_empty() || resume,
-        "set {}: scene generation failed: {}",
+        failed.is_empty() || resume,
+        "set {}: scene generation failed for {} (see the messages above)",
         set.name,
-        failures.join("; ")
+        failed.join(", ")
     );
-    Ok(dirs)
+    Ok(jobs
+        .into_iter()
+        .filter(|j| !failed.contains(&j.label))
+        .map(|j| j.output)
+        .collect())
 }
 
 /// The scene folders of an external set, sorted: the subfolders that hold SUMO inputs
@@ -493,11 +537,10 @@ fn external_scenes(set: &str, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// Every test set's scenes, one job each.
 fn plan(
     suite: &Suite,
-    out: &Path,
-    resume: bool,
+    (out, resume): (&Path, bool),
     models: &Models,
     predictors: &[PredictorSpec],
-    cache: &Cache,
+    (executor, cache): (&Executor, &Cache),
 ) -> anyhow::Result<Vec<Job>> {
     let mut jobs = Vec::new();
     // Test sets first; then the training family's inputs, for the report's domain shift:
@@ -507,7 +550,7 @@ fn plan(
     for set in sets.chain(references) {
         let reference = set.role == Role::Train;
         let results_dir = out.join("runs").join(&set.name);
-        for dir in generate_set(set, out, resume, cache)? {
+        for dir in generate_set(set, out, resume, executor, cache)? {
             let result = results_dir.join(format!("{}.json", scene_name(&dir)));
             jobs.push(Job {
                 family: set.name.clone(),
@@ -710,7 +753,7 @@ fn extract_sets(
             continue;
         }
         let mut files = Vec::new();
-        for scene in generate_set(set, &args.out, false, cache)? {
+        for scene in generate_set(set, &args.out, false, executor, cache)? {
             let file = args
                 .out
                 .join("train")

@@ -17,6 +17,7 @@ mod export;
 mod export_model;
 mod extract;
 mod generate;
+mod generate_scene;
 mod map;
 mod net;
 mod render;
@@ -52,6 +53,9 @@ pub enum Command {
     Simulate(simulate::Args),
     /// Generate validated scenes from a family's defaults or a spec file.
     Generate(generate::Args),
+    /// One scene of a spec (a worker process of `bench`).
+    #[command(hide = true)]
+    GenerateScene(generate_scene::Args),
     /// Benchmark scene generation: seconds per scene by family and regulation.
     BenchGenerate(bench_generate::Args),
     /// Benchmark the map: Frenet projection ns per call, map build time on the largest shipped net.
@@ -107,6 +111,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::BenchModel(args) => bench_model::run(&args),
         Command::BenchExtract(args) => bench_extract::run(&args),
         Command::Generate(args) => generate::run(&args),
+        Command::GenerateScene(args) => generate_scene::run(&args),
         Command::BenchGenerate(args) => bench_generate::run(&args),
         Command::BenchMap(args) => bench_map::run(&args),
     }
