@@ -271,35 +271,46 @@ def check_reachable(address: str) -> None:
 
 
 class Inputs:
-    """Each input packed into the object store once per version of it on disk."""
+    """Each input packed into the object store once per batch and version of it on disk,
+    and released when the last task of the batch that reads it has ended (a scene
+    folder is read by one task: 10,000 scenes must not all sit in the store)."""
 
     def __init__(self, ray):
         self.ray = ray
         self.refs = {}
+        self.readers = {}
 
     def ref(self, path: str):
         stat = os.stat(path)
         key = (path, stat.st_size, stat.st_mtime_ns)
         if key not in self.refs:
             self.refs[key] = self.ray.put(pack(Path(path)))
-        return self.refs[key]
+            self.readers[key] = 0
+        self.readers[key] += 1
+        return key, self.refs[key]
+
+    def release(self, keys) -> None:
+        for key in keys:
+            self.readers[key] -= 1
+            if self.readers[key] == 0:
+                del self.refs[key], self.readers[key]
 
 
 def run_batch(ray, batch, remote, progress, inputs) -> None:
     binary = batch["binary"]
-    expected = digest(binary)
+    expected = binary_digest(binary)
     pending = {}
     for index, task in enumerate(batch["tasks"]):
-        ids = sorted(
-            {p["input"] for arg in task["args"] for p in arg if "input" in p}
-        )
+        ids = sorted({p["input"] for arg in task["args"] for p in arg if "input" in p})
         task = dict(task, input_names=[batch["inputs"][k] for k in ids])
-        blobs = [inputs.ref(batch["inputs"][k]) for k in ids]
+        keys, blobs = zip(*(inputs.ref(batch["inputs"][k]) for k in ids)) if ids else ((), ())
         ref = remote.remote(index, task, binary, expected, progress, ids, *blobs)
-        pending[ref] = (index, task)
+        pending[ref] = (index, task, keys)
     tries = {}
     while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
+        # Everything that is ready within the poll interval, in one call (a call per
+        # task would cost O(tasks²) over a run of 10,000).
+        ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=POLL_S)
         events, busy = ray.get(progress.drain.remote())
         for event in events:
             if event["event"] == "started":
@@ -307,7 +318,7 @@ def run_batch(ray, batch, remote, progress, inputs) -> None:
                 event["try"] = tries[event["task"]]
             emit(event.pop("event"), **event, busy=busy)
         for ref in ready:
-            index, task = pending.pop(ref)
+            index, task, keys = pending.pop(ref)
             progress.finished.remote(index)
             try:
                 ok, value = ray.get(ref)
@@ -316,6 +327,7 @@ def run_batch(ray, batch, remote, progress, inputs) -> None:
                 ok, value = False, f"{str(cause).splitlines()[-1]} ({TRIES} tries)"
             except ray.exceptions.RayError as error:
                 ok, value = False, f"{type(error).__name__}: {str(error).splitlines()[0]}"
+            inputs.release(keys)
             if ok:
                 try:
                     place(value, Path(task["output"]))

@@ -244,10 +244,13 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             .map(|(_, j)| j)
             .collect();
     }
-    let todo: Vec<&Job> = jobs
+    let mut todo: Vec<&Job> = jobs
         .iter()
         .filter(|j| !(args.resume && j.result.is_file()))
         .collect();
+    // Longest first: a long run started last would leave the other workers idle. The
+    // order of running changes no result (each run is its own process and file).
+    todo.sort_by_key(|j| std::cmp::Reverse(expected_work(&j.scene)));
     let references = jobs.iter().filter(|j| j.reference).count();
     let workers = match &args.ray {
         Some(address) => format!("as Ray tasks ({address})"),
@@ -458,10 +461,18 @@ fn generate_set(
         ..(**spec).clone()
     };
     write_atomic(&spec_file, serde_json::to_string_pretty(&one)?.as_bytes())?;
+    let mut done = generated_this_run();
+    let mut dirs = Vec::new();
     let jobs: Vec<ChildJob> = spec
         .regulations
         .iter()
         .flat_map(|&r| (0..spec.count).map(move |i| (r, i)))
+        .filter_map(|(regulation, index)| {
+            let id = scenario_gen::scene_id(spec.family, regulation, spec.seed, index);
+            let dir = scenes_dir.join(&id);
+            dirs.push(dir.clone());
+            (!done.contains(&dir)).then_some((regulation, index))
+        })
         .map(|(regulation, index)| {
             let id = scenario_gen::scene_id(spec.family, regulation, spec.seed, index);
             let dir = scenes_dir.join(&id);
@@ -485,6 +496,7 @@ fn generate_set(
         .collect();
     let exe = std::env::current_exe().context("cannot find the diabench binary")?;
     let what = format!("{} scenes generated", set.name);
+    drop(done);
     let failed = run_children(&exe, &jobs, executor, &what, cache)?;
     anyhow::ensure!(
         failed.is_empty() || resume,
@@ -492,11 +504,22 @@ fn generate_set(
         set.name,
         failed.join(", ")
     );
-    Ok(jobs
-        .into_iter()
-        .filter(|j| !failed.contains(&j.label))
-        .map(|j| j.output)
-        .collect())
+    done = generated_this_run();
+    for job in jobs.iter().filter(|j| !failed.contains(&j.label)) {
+        done.insert(job.output.clone());
+    }
+    Ok(dirs.into_iter().filter(|d| done.contains(d)).collect())
+}
+
+/// The scene folders this `bench` run has generated: an in-domain set grown to more
+/// scenes, or a train set run again for the domain-shift reference, generates only the
+/// scenes it does not have yet (a scene depends on its spec's seed and its index only).
+fn generated_this_run() -> std::sync::MutexGuard<'static, std::collections::BTreeSet<PathBuf>> {
+    static GENERATED: std::sync::Mutex<std::collections::BTreeSet<PathBuf>> =
+        std::sync::Mutex::new(std::collections::BTreeSet::new());
+    GENERATED
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// The scene folders of an external set, sorted: the subfolders that hold SUMO inputs
@@ -566,6 +589,30 @@ fn plan(
         }
     }
     Ok(jobs)
+}
+
+/// Roughly how long a scene's run takes, to start the longest first: its vehicles times
+/// its conflict junctions (+1), from the generator's scenario.json (on the default
+/// suite this correlates 0.58 with the runs' wall time, against 0.34 for vehicles
+/// alone); a scene without one (an external scene) counts as the longest.
+fn expected_work(scene: &Path) -> u64 {
+    #[derive(serde::Deserialize)]
+    struct Demand {
+        vehicles: u64,
+    }
+    #[derive(serde::Deserialize)]
+    struct Scenario {
+        demand: Demand,
+        conflict_junctions: Vec<serde::de::IgnoredAny>,
+    }
+    std::fs::read_to_string(scene.join("scenario.json"))
+        .ok()
+        .and_then(|text| serde_json::from_str::<Scenario>(&text).ok())
+        .map_or(u64::MAX, |s| {
+            s.demand
+                .vehicles
+                .saturating_mul(s.conflict_junctions.len() as u64 + 1)
+        })
 }
 
 /// A model `bench` trains.
