@@ -362,22 +362,28 @@ fn family_rows(
     predictors: &[String],
     plan: Resampling,
 ) -> Vec<Row> {
+    use rayon::prelude::*;
     let regulations: BTreeSet<&str> = fam_runs.iter().map(|r| r.regulation.as_str()).collect();
-    let mut rows = Vec::new();
+    let mut cells = Vec::new();
     for predictor in predictors {
         for regulation in std::iter::once("all").chain(regulations.iter().copied()) {
             for horizon in std::iter::once("all").chain(crate::metrics::HORIZON_BINS) {
-                let cell = Cell {
+                cells.push(Cell {
                     predictor,
                     family,
                     regulation,
                     horizon,
-                };
-                rows.extend(cell_row(cell, fam_runs, plan));
+                });
             }
         }
     }
-    rows
+    // Rows in parallel (the bootstraps are most of a large report's time); each row's
+    // resampling is seeded by its own key and the collect keeps the order, so the report
+    // does not depend on the thread count.
+    cells
+        .into_par_iter()
+        .filter_map(|cell| cell_row(cell, fam_runs, plan))
+        .collect()
 }
 
 /// Which slice of the runs a row describes.
