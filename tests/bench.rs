@@ -229,12 +229,40 @@ pub(crate) fn cpu_ticks(pid: &str) -> Option<u64> {
     Some(utime + stime)
 }
 
+/// A suite whose two test scenes run long enough (several seconds each) to be killed
+/// mid-run, and no training set (so no reference runs).
+pub(crate) fn long_scenes_suite(dir: &Path) -> String {
+    let spec = support::repo_root().join("scenarios/t-intersection.toml");
+    let text = format!(
+        r#"name = "long-scenes"
+seed = 11
+
+[report]
+min_runs = 1
+
+[[set]]
+role = "test"
+name = "t-intersection"
+spec = "{}"
+regulations = ["yield"]
+count = 2
+duration_s = 900.0
+validate_s = 120.0
+min_interactions = 5
+"#,
+        spec.display()
+    );
+    let path = dir.join("long-scenes.toml");
+    std::fs::write(&path, text).expect("suite");
+    path.to_string_lossy().into_owned()
+}
+
 #[test]
 fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("killed");
     let out_s = out.to_string_lossy().into_owned();
-    let s = suite();
+    let s = long_scenes_suite(dir.path());
     let bench_run = std::process::Command::new(support::diabench_bin())
         .args(["bench", "--suite", &s, "--out", &out_s, "--jobs", "1"])
         .env("DIABENCH_CACHE", "off")
@@ -243,7 +271,7 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
         .spawn()
         .expect("spawn bench");
     // Kill the first worker in the middle of its simulation: once it has spent 0.4 s of
-    // CPU (starting Python and libsumo takes ~0.2 s; a CI scene takes over a second).
+    // CPU (starting Python and libsumo takes ~0.2 s; these scenes take several seconds).
     let started = std::time::Instant::now();
     let victim = loop {
         if let Some(pid) = workers_of(&out)
@@ -275,7 +303,7 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
         .collect();
     assert_eq!(runs.len(), 1, "the other scene's result is intact");
     let kept = std::fs::read(&runs[0]).expect("kept");
-    let o = bench(&out, &["--jobs", "1", "--resume"]);
+    let o = bench_suite(Path::new(&s), &out, &["--jobs", "1", "--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("1 to run"), "{}", stderr(&o));
     assert_eq!(std::fs::read(&runs[0]).expect("kept"), kept);
@@ -283,7 +311,11 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     assert_eq!(r["failed_runs"].as_array().map(Vec::len), Some(0));
     // The same report as an uninterrupted run.
     let clean = dir.path().join("clean");
-    assert!(bench(&clean, &["--jobs", "2"]).status.success());
+    assert!(
+        bench_suite(Path::new(&s), &clean, &["--jobs", "2"])
+            .status
+            .success()
+    );
     assert_eq!(stable(&r), stable(&report(&clean)));
 }
 

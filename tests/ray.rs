@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 use diabench_tests::support::{self, stderr};
 
-use crate::bench::{cpu_ticks, report, suite};
+use crate::bench::{cpu_ticks, long_scenes_suite, report, suite};
 
 /// The environment every Ray process of the test shares: token authentication with a
 /// token of the test's own (Ray 2.60's default for clusters started by `ray start`).
@@ -89,33 +89,6 @@ fn free_port() -> u16 {
         .and_then(|l| l.local_addr())
         .map(|a| a.port())
         .expect("a free port")
-}
-
-/// A suite whose scenes run long enough (several seconds each) to be killed mid-run.
-fn long_scenes_suite(dir: &Path) -> String {
-    let spec = support::repo_root().join("scenarios/t-intersection.toml");
-    let text = format!(
-        r#"name = "ray-kill"
-seed = 11
-
-[report]
-min_runs = 1
-
-[[set]]
-role = "test"
-name = "t-intersection"
-spec = "{}"
-regulations = ["yield"]
-count = 2
-duration_s = 900.0
-validate_s = 120.0
-min_interactions = 5
-"#,
-        spec.display()
-    );
-    let path = dir.join("ray-kill.toml");
-    std::fs::write(&path, text).expect("suite");
-    path.to_string_lossy().into_owned()
 }
 
 fn bench_command(suite: &str, out: &Path, extra: &[&str]) -> Command {

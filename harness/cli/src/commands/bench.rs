@@ -332,9 +332,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             // where the checkout lives.
             "zero_shot": models.zero_shot.as_ref().map_or_else(
                 || "models/sgn-roundabout (shipped)".to_owned(),
-                |p| p.display().to_string(),
+                |p| inside_out(p, &args.out),
             ),
-            "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), v.display().to_string())).collect::<BTreeMap<_, _>>(),
+            "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), inside_out(v, &args.out))).collect::<BTreeMap<_, _>>(),
             "training_samples": {
                 "zero_shot": samples_of(&zero_shot_dir),
                 "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), samples_of(v))).collect::<BTreeMap<_, _>>(),
@@ -383,6 +383,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         args.out.join("report.md").display()
     );
     Ok(exit_for(&report.failed_runs))
+}
+
+/// A path inside OUT as it is inside it (`models/cross-train`): the report must not
+/// depend on where OUT lives, so that runs in two places give the same report.
+fn inside_out(path: &Path, out: &Path) -> String {
+    path.strip_prefix(out).unwrap_or(path).display().to_string()
 }
 
 /// Exit 3 when some scene run failed (the report lists it), else success.
