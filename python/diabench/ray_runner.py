@@ -17,7 +17,8 @@ files), and returns its output packed; this driver writes it to the output path
 atomically as soon as it arrives, so results already finished survive a driver that dies
 (``bench --resume`` then reuses them).
 
-Failures: a child killed by a signal (the OOM killer, a node going away, ``kill -9``) is
+Failures (how `bench` words them is up to it: a failed child's exit status and stderr
+come back as they are): a child killed by a signal (the OOM killer, a node going away, ``kill -9``) is
 retried, at most ``TRIES`` tries in all; a Ray worker process or node that dies is
 retried by Ray the same way. A child that exits with an error is not retried: the same
 inputs give the same error. Either ends the task as failed with the child's own message.
@@ -138,16 +139,10 @@ def assemble(args: list, inputs: dict, output: Path) -> list:
     return line
 
 
-def worker_error(stderr: str) -> str:
-    """The child's own message: from its last `error:` line on (as workers.rs keeps it)."""
-    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
-    starts = [i for i, line in enumerate(lines) if line.startswith("error:")]
-    start = starts[-1] if starts else max(len(lines) - 1, 0)
-    return " ".join(lines[start:])
-
-
 def run_task(index, task, binary, expected_digest, progress, input_ids, *blobs):
-    """Runs one worker command on this node; returns (ok, packed output or message)."""
+    """Runs one worker command on this node; returns (True, packed output), or (False,
+    a message), or (False, {"status", "stderr"}) of a child that failed (`bench` words
+    that as it words a local worker's failure)."""
     import ray
 
     node = ray.get_runtime_context().get_node_id()[:8]
@@ -203,8 +198,7 @@ def run_task(index, task, binary, expected_digest, progress, input_ids, *blobs):
             raise ChildProcessError(why)
         marker = output / task["marker"] if task["marker"] else output
         if code != 0 or not marker.exists():
-            message = worker_error("".join(kept)) or f"exit status {code}, no output"
-            return False, f"exit status {code}: {message}"
+            return False, {"status": code, "stderr": "".join(kept)}
         return True, pack(output)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
@@ -333,7 +327,8 @@ def run_batch(ray, batch, remote, progress, inputs) -> None:
                     place(value, Path(task["output"]))
                 except OSError as error:
                     ok, value = False, f"cannot write {task['output']}: {error}"
-            emit("ended", task=index, ok=ok, error=None if ok else value, busy=busy)
+            failure = {} if ok else value if isinstance(value, dict) else {"error": value}
+            emit("ended", task=index, ok=ok, **failure, busy=busy)
     emit("done")
 
 
@@ -350,7 +345,7 @@ def main() -> None:
     progress = ray.remote(num_cpus=0)(Progress).remote()
     resources = ray.cluster_resources()
     nodes = sum(1 for node in ray.nodes() if node.get("Alive"))
-    emit("ready", cpus=int(resources.get("CPU", 0)), nodes=nodes)
+    emit("ready", cpus=int(resources.get("CPU", 0)), nodes=nodes, tries=TRIES)
     inputs = Inputs(ray)
     for line in sys.stdin:
         if line.strip():

@@ -162,16 +162,6 @@ impl Cache {
         Ok(h.key())
     }
 
-    /// The key of a value that determines an artefact (a scene's spec, regulation and
-    /// index), with the binary's hash.
-    pub fn key_of_value(&self, kind: Kind, value: &impl Serialize) -> anyhow::Result<Key> {
-        let mut h = Hasher::new();
-        h.write(self.build.0.as_bytes())
-            .write(kind.name().as_bytes())
-            .write(serde_json::to_string(value)?.as_bytes());
-        Ok(h.key())
-    }
-
     fn entry(&self, kind: Kind, key: &Key) -> Option<PathBuf> {
         self.root.as_ref().map(|r| r.join(kind.name()).join(&key.0))
     }
@@ -326,7 +316,9 @@ mod tests {
         let art = dir.path().join("model");
         std::fs::create_dir_all(art.join("sub")).expect("mkdir");
         std::fs::write(art.join("sub/w.bin"), [1u8, 2, 3]).expect("write");
-        let key = c.key_of_value(Kind::Model, &"recipe").expect("key");
+        let key = c
+            .key_of_command(Kind::Model, &["train".into()])
+            .expect("key");
         let target = dir.path().join("out/model");
         assert!(!c.fetch(Kind::Model, &key, "m", &target).expect("fetch"));
         c.store(Kind::Model, &key, &art).expect("store");

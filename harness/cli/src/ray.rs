@@ -13,17 +13,14 @@ use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Lines, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 
 use anyhow::Context;
 use indicatif::ProgressBar;
 use serde::Deserialize;
 use serde_json::json;
 
-use crate::workers::{ChildJob, Piece, pieces, progress_bars};
-
-/// How many tries a task whose process dies gets (ray_runner.py's `TRIES`).
-const TRIES: usize = 3;
+use crate::workers::{ChildJob, Piece, pieces, progress_bars, worker_error};
 
 /// A connection to a Ray cluster, opened on first use and closed when dropped.
 pub struct Cluster {
@@ -38,9 +35,11 @@ struct Session {
     child: Child,
     stdin: Option<ChildStdin>,
     events: Lines<BufReader<ChildStdout>>,
-    /// Its stderr (Ray's own log lines and its error messages), kept for errors.
-    stderr: Arc<Mutex<String>>,
+    /// Collects its stderr (Ray's own log lines and its error messages) for errors.
+    stderr: Option<std::thread::JoinHandle<String>>,
     cpus: usize,
+    /// Tries a task whose process dies gets (the runner says).
+    tries: usize,
 }
 
 /// One line the runner prints.
@@ -50,6 +49,7 @@ enum Event {
     Ready {
         cpus: usize,
         nodes: usize,
+        tries: usize,
     },
     Started {
         task: usize,
@@ -68,10 +68,14 @@ enum Event {
         why: String,
         busy: usize,
     },
+    /// A failed task has `error` (the runner's own words) or the child's exit `status`
+    /// and `stderr`.
     Ended {
         task: usize,
         ok: bool,
         error: Option<String>,
+        status: Option<i32>,
+        stderr: Option<String>,
         busy: usize,
     },
     Done,
@@ -146,17 +150,16 @@ impl Session {
             .stderr(Stdio::piped())
             .spawn()
             .with_context(|| format!("cannot start {} for the Ray driver", python.display()))?;
-        let stderr = Arc::new(Mutex::new(String::new()));
-        if let Some(pipe) = child.stderr.take() {
-            let sink = Arc::clone(&stderr);
+        let stderr = child.stderr.take().map(|pipe| {
             std::thread::spawn(move || {
+                let mut text = String::new();
                 for line in BufReader::new(pipe).lines().map_while(Result::ok) {
-                    let mut text = sink.lock().unwrap_or_else(|p| p.into_inner());
                     text.push_str(&line);
                     text.push('\n');
                 }
-            });
-        }
+                text
+            })
+        });
         let stdout = child
             .stdout
             .take()
@@ -167,11 +170,13 @@ impl Session {
             events: BufReader::new(stdout).lines(),
             stderr,
             cpus: 0,
+            tries: 0,
         };
         match session.next_event()? {
-            Event::Ready { cpus, nodes } => {
+            Event::Ready { cpus, nodes, tries } => {
                 eprintln!("Ray cluster at {address}: {nodes} node(s), {cpus} CPU(s)");
                 session.cpus = cpus;
+                session.tries = tries;
                 Ok(session)
             }
             other => anyhow::bail!("the Ray driver began with {other:?}, not `ready`"),
@@ -186,13 +191,12 @@ impl Session {
             Some(Err(e)) => Err(e).context("cannot read the Ray driver's output"),
             None => {
                 let status = self.child.wait().ok();
-                // The stderr thread may still be reading the last lines.
-                std::thread::sleep(std::time::Duration::from_millis(100));
+                // Its stderr ends with it.
                 let stderr = self
                     .stderr
-                    .lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .clone();
+                    .take()
+                    .and_then(|collector| collector.join().ok())
+                    .unwrap_or_default();
                 anyhow::bail!(
                     "the Ray driver ended ({}): {}",
                     status.map_or("?".into(), |s| s.to_string()),
@@ -242,7 +246,7 @@ impl Session {
                         line
                     });
                     let tries = if attempt > 1 {
-                        format!(", try {attempt} of {TRIES}")
+                        format!(", try {attempt} of {}", self.tries)
                     } else {
                         String::new()
                     };
@@ -263,7 +267,10 @@ impl Session {
                     total.set_message(busy_message(busy));
                     if let Some(job) = todo.get(task) {
                         bars.suspend(|| {
-                            eprintln!("{}: {why}; retried (at most {TRIES} tries)", job.label)
+                            eprintln!(
+                                "{}: {why}; retried (at most {} tries)",
+                                job.label, self.tries
+                            )
                         });
                     }
                 }
@@ -271,6 +278,8 @@ impl Session {
                     task,
                     ok,
                     error,
+                    status,
+                    stderr,
                     busy,
                 } => {
                     total.set_message(busy_message(busy));
@@ -282,6 +291,12 @@ impl Session {
                     let why = match (ok, error) {
                         (true, _) if job.output.exists() => None,
                         (true, _) => Some(format!("no {} after the task", job.output.display())),
+                        // Worded as a local worker's failure is.
+                        (false, _) if status.is_some() => Some(format!(
+                            "exit status: {}: {}",
+                            status.unwrap_or_default(),
+                            worker_error(stderr.as_deref().unwrap_or_default())
+                        )),
                         (false, e) => Some(e.unwrap_or_else(|| "failed".into())),
                     };
                     if let Some(why) = why {

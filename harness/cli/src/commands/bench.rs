@@ -21,7 +21,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use bench::{RunResult, build_report};
-use scenario_gen::{Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
+use scenario_gen::{Regulation, Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
 use crate::cache::{Cache, Kind as Artefact};
 use crate::workers::{ChildJob, Executor, run_children};
@@ -64,7 +64,6 @@ pub struct Args {
     shard: Option<(usize, usize)>,
 }
 
-/// `K/N` with 1 ≤ K ≤ N.
 impl Args {
     /// Where the workers run; a Ray cluster is connected now, so that a missing Ray or
     /// an unreachable address stops the run before anything is trained.
@@ -76,6 +75,7 @@ impl Args {
     }
 }
 
+/// `K/N` with 1 ≤ K ≤ N.
 fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     let (k, n) = text
         .split_once('/')
@@ -250,7 +250,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .collect();
     // Longest first: a long run started last would leave the other workers idle. The
     // order of running changes no result (each run is its own process and file).
-    todo.sort_by_key(|j| std::cmp::Reverse(expected_work(&j.scene)));
+    todo.sort_by_cached_key(|j| std::cmp::Reverse(expected_work(&j.scene)));
     let references = jobs.iter().filter(|j| j.reference).count();
     let workers = match &args.ray {
         Some(address) => format!("as Ray tasks ({address})"),
@@ -467,42 +467,38 @@ fn generate_set(
         ..(**spec).clone()
     };
     write_atomic(&spec_file, serde_json::to_string_pretty(&one)?.as_bytes())?;
-    let mut done = generated_this_run();
-    let mut dirs = Vec::new();
-    let jobs: Vec<ChildJob> = spec
+    let scenes: Vec<(Regulation, u32, PathBuf)> = spec
         .regulations
         .iter()
         .flat_map(|&r| (0..spec.count).map(move |i| (r, i)))
-        .filter_map(|(regulation, index)| {
-            let id = scenario_gen::scene_id(spec.family, regulation, spec.seed, index);
-            let dir = scenes_dir.join(&id);
-            dirs.push(dir.clone());
-            (!done.contains(&dir)).then_some((regulation, index))
+        .map(|(r, i)| {
+            let id = scenario_gen::scene_id(spec.family, r, spec.seed, i);
+            (r, i, scenes_dir.join(id))
         })
-        .map(|(regulation, index)| {
-            let id = scenario_gen::scene_id(spec.family, regulation, spec.seed, index);
-            let dir = scenes_dir.join(&id);
-            ChildJob {
-                label: id,
-                args: vec![
-                    "generate-scene".into(),
-                    "--spec".into(),
-                    spec_file.clone().into_os_string(),
-                    "--regulation".into(),
-                    regulation.name().into(),
-                    "--index".into(),
-                    index.to_string().into(),
-                    "--out".into(),
-                    dir.clone().into_os_string(),
-                ],
-                output: dir.clone(),
-                cached: Some((Artefact::Scene, dir)),
-            }
+        .collect();
+    let mut done = generated_this_run();
+    let jobs: Vec<ChildJob> = scenes
+        .iter()
+        .filter(|(_, _, dir)| !done.contains(dir))
+        .map(|(regulation, index, dir)| ChildJob {
+            label: scene_name(dir),
+            args: vec![
+                "generate-scene".into(),
+                "--spec".into(),
+                spec_file.clone().into_os_string(),
+                "--regulation".into(),
+                regulation.name().into(),
+                "--index".into(),
+                index.to_string().into(),
+                "--out".into(),
+                dir.clone().into_os_string(),
+            ],
+            output: dir.clone(),
+            cached: Some((Artefact::Scene, dir.clone())),
         })
         .collect();
     let exe = std::env::current_exe().context("cannot find the diabench binary")?;
     let what = format!("{} scenes generated", set.name);
-    drop(done);
     let failed = run_children(&exe, &jobs, executor, &what, cache)?;
     anyhow::ensure!(
         failed.is_empty() || resume,
@@ -510,11 +506,16 @@ fn generate_set(
         set.name,
         failed.join(", ")
     );
-    done = generated_this_run();
-    for job in jobs.iter().filter(|j| !failed.contains(&j.label)) {
-        done.insert(job.output.clone());
-    }
-    Ok(dirs.into_iter().filter(|d| done.contains(d)).collect())
+    done.extend(
+        jobs.into_iter()
+            .filter(|j| !failed.contains(&j.label))
+            .map(|j| j.output),
+    );
+    Ok(scenes
+        .into_iter()
+        .map(|(_, _, dir)| dir)
+        .filter(|dir| done.contains(dir))
+        .collect())
 }
 
 /// The scene folders this `bench` run has generated: an in-domain set grown to more

@@ -29,9 +29,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 .join("../../scenarios/bench/dense-merge.toml");
             let spec = Spec::load(&spec_path)?;
             let mut dirs = Vec::new();
-            let failures = super::generate::generate_all(&spec, &tmp, None, |dir, _| {
-                dirs.push(dir.to_path_buf())
-            })?;
+            let failures =
+                super::generate::generate_all(&spec, &tmp, |dir, _| dirs.push(dir.to_path_buf()))?;
             anyhow::ensure!(
                 failures.is_empty(),
                 "the benchmark scene failed: {failures:?}"

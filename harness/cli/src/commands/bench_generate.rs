@@ -25,12 +25,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         for &regulation in family.regulations() {
             let spec = Spec::for_family(family, vec![regulation], args.seed, args.count)?;
             let (mut netconvert, mut total, mut scenes) = (0.0, 0.0, 0u32);
-            let failures = generate_all(&spec, &dir, None, |_, generated| {
-                if let Some(s) = generated {
-                    netconvert += s.netconvert_s;
-                    total += s.total_s;
-                    scenes += 1;
-                }
+            let failures = generate_all(&spec, &dir, |_, s| {
+                netconvert += s.netconvert_s;
+                total += s.total_s;
+                scenes += 1;
             })?;
             let per = |x: f64| {
                 if scenes > 0 {

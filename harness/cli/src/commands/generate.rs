@@ -5,9 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use crate::cache::{Cache, Kind};
 use indicatif::{ProgressBar, ProgressStyle};
-use scenario_gen::{Family, GeneratedScene, Regulation, Spec, generate_scene, scene_id};
+use scenario_gen::{Family, GeneratedScene, Regulation, Spec, generate_scene};
 use sim_api::install::SumoInstall;
 use sumo_bridge::{SimInput, StartOptions, SumoSession};
 
@@ -57,9 +56,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         }
         (None, None) => anyhow::bail!("give --family or --spec"),
     };
-    let failures = generate_all(&spec, &args.out, None, |dir, _| {
-        println!("{}", dir.display())
-    })?;
+    let failures = generate_all(&spec, &args.out, |dir, _| println!("{}", dir.display()))?;
     if failures.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
@@ -93,7 +90,7 @@ fn run_suite(path: &Path, set: Option<&str>, out: &Path) -> anyhow::Result<ExitC
             eprintln!("set {}: external scenes, nothing to generate", s.name);
             continue;
         };
-        failures.extend(generate_all(spec, &out.join(&s.name), None, |dir, _| {
+        failures.extend(generate_all(spec, &out.join(&s.name), |dir, _| {
             println!("{}", dir.display())
         })?);
     }
@@ -107,14 +104,29 @@ fn run_suite(path: &Path, set: Option<&str>, out: &Path) -> anyhow::Result<ExitC
     })
 }
 
-/// Generates every scene of a spec into `out` (scenes `cache` holds are copied from it);
-/// `on_scene` gets each scene's folder, and what generating it took (`None` for a
-/// scene from the cache). Returns the failures (each names its check).
+/// Generates scene `index` of `regulation` under `out_dir` (in `<out_dir>/<scene-id>`),
+/// validated in a libsumo session of this process.
+pub fn generate_one(
+    spec: &Spec,
+    regulation: Regulation,
+    index: u32,
+    out_dir: &Path,
+    install: &SumoInstall,
+) -> Result<GeneratedScene, scenario_gen::GenError> {
+    let start = |cfg: &Path| {
+        SumoSession::start(&StartOptions::new(SimInput::Config(cfg.to_path_buf())))
+            .map_err(|e| e.to_string())
+    };
+    generate_scene(spec, regulation, index, out_dir, install, start)
+}
+
+/// Generates every scene of a spec into `out`, one after another in this process;
+/// `on_scene` gets each scene's folder and what generating it took. Returns the failures
+/// (each names its check). (`bench` generates in worker processes instead.)
 pub fn generate_all(
     spec: &Spec,
     out: &Path,
-    cache: Option<&Cache>,
-    mut on_scene: impl FnMut(&Path, Option<&GeneratedScene>),
+    mut on_scene: impl FnMut(&Path, &GeneratedScene),
 ) -> anyhow::Result<Vec<String>> {
     let install = SumoInstall::locate()?;
     let jobs: Vec<(Regulation, u32)> = spec
@@ -130,29 +142,8 @@ pub fn generate_all(
     let mut failures = Vec::new();
     for (regulation, index) in jobs {
         bar.set_message(format!("{} {}", spec.family.name(), regulation.name()));
-        let start = |cfg: &Path| {
-            SumoSession::start(&StartOptions::new(SimInput::Config(cfg.to_path_buf())))
-                .map_err(|e| e.to_string())
-        };
-        let id = scene_id(spec.family, regulation, spec.seed, index);
-        let key = match cache {
-            Some(c) => Some(c.key_of_value(Kind::Scene, &(spec, regulation.name(), index))?),
-            None => None,
-        };
-        if let (Some(c), Some(key)) = (cache, &key)
-            && c.fetch(Kind::Scene, key, &id, &out.join(&id))?
-        {
-            on_scene(&out.join(&id), None);
-            bar.inc(1);
-            continue;
-        }
-        match generate_scene(spec, regulation, index, out, &install, start) {
-            Ok(scene) => {
-                if let (Some(c), Some(key)) = (cache, &key) {
-                    c.store(Kind::Scene, key, &scene.dir)?;
-                }
-                on_scene(&scene.dir, Some(&scene))
-            }
+        match generate_one(spec, regulation, index, out, &install) {
+            Ok(scene) => on_scene(&scene.dir, &scene),
             Err(e) => failures.push(e.to_string()),
         }
         bar.inc(1);

@@ -7,9 +7,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use scenario_gen::{Spec, generate_scene, scene_id};
+use scenario_gen::{Spec, scene_id};
 use sim_api::install::SumoInstall;
-use sumo_bridge::{SimInput, StartOptions, SumoSession};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -48,11 +47,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         args.index,
         regulation.name()
     );
-    let install = SumoInstall::locate()?;
-    let start = |cfg: &std::path::Path| {
-        SumoSession::start(&StartOptions::new(SimInput::Config(cfg.to_path_buf())))
-            .map_err(|e| e.to_string())
-    };
-    generate_scene(&spec, regulation, args.index, parent, &install, start)?;
+    super::generate::generate_one(
+        &spec,
+        regulation,
+        args.index,
+        parent,
+        &SumoInstall::locate()?,
+    )?;
     Ok(ExitCode::SUCCESS)
 }
