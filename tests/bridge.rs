@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use diabench_tests::support;
-use sim_api::{Fingerprint, Simulation, VehicleId};
-use sumo_bridge::{BridgeError, SimInput, StartOptions, SumoSession};
+use sim_api::{Fingerprint, Simulation, StepSnapshot, VehicleId};
+use sumo_bridge::{BridgeError, SimInput, StartOptions, StateFields, StateReader, SumoSession};
 
 fn t_scene() -> StartOptions {
     StartOptions::new(SimInput::Config(support::fixture(
@@ -226,4 +226,96 @@ fn a_session_that_failed_refuses_further_steps() {
         .expect("a fresh start works")
         .close()
         .expect("close");
+}
+
+/// Every snapshot of `steps` steps, read by `reader` with `fields`.
+fn record(
+    options: &StartOptions,
+    reader: StateReader,
+    fields: StateFields,
+    steps: usize,
+) -> Vec<StepSnapshot> {
+    let options = options.clone().with_reader(reader).with_fields(fields);
+    let mut session = SumoSession::start(&options).expect("start");
+    assert_eq!(
+        session.state_reader(),
+        (reader, None),
+        "the {reader:?} reader must be the one in use"
+    );
+    let steps = (0..steps)
+        .map(|_| session.step().expect("step").clone())
+        .collect();
+    session.close().expect("close");
+    steps
+}
+
+/// The native reader calls the same libsumo getters as `diabench_bridge.read()`, so it
+/// must give the same snapshot, bit for bit, at every step: with all values, and with
+/// extraction's (where position, angle and next signal are left out, and the rest equal).
+#[test]
+fn the_native_reader_reads_what_the_python_reader_reads() {
+    let _sumo = support::sumo_lock();
+    let scenes = support::scenes();
+    let picked: Vec<_> = scenes
+        .iter()
+        .filter(|s| {
+            let name = s.to_string_lossy();
+            name.contains("traffic-light") || name.contains("merge-zipper")
+        })
+        .collect();
+    assert!(picked.len() >= 3, "{scenes:?}");
+    for scene in picked {
+        let options = StartOptions::new(SimInput::Config(scene.join("scene.sumocfg")));
+        let python = record(&options, StateReader::Python, StateFields::ALL, 900);
+        let native = record(&options, StateReader::Native, StateFields::ALL, 900);
+        let vehicles: usize = native.iter().map(|s| s.vehicles.len()).sum();
+        let signals = native
+            .iter()
+            .flat_map(|s| &s.vehicles)
+            .filter(|v| v.next_signal.is_some())
+            .count();
+        assert!(
+            vehicles > 1000,
+            "{}: {vehicles} vehicle-steps",
+            scene.display()
+        );
+        if scene.to_string_lossy().contains("traffic-light") {
+            assert!(signals > 100, "{}: {signals} next signals", scene.display());
+        }
+        for (step, (p, n)) in python.iter().zip(&native).enumerate() {
+            assert_eq!(p, n, "{} step {step}", scene.display());
+        }
+        assert_eq!(python.len(), native.len());
+
+        let lean = record(&options, StateReader::Native, StateFields::EXTRACTION, 900);
+        let lean_python = record(&options, StateReader::Python, StateFields::EXTRACTION, 900);
+        for (step, ((full, n), p)) in native.iter().zip(&lean).zip(&lean_python).enumerate() {
+            let mut expected = full.clone();
+            for v in &mut expected.vehicles {
+                (v.x, v.y, v.heading_deg, v.next_signal) = (0.0, 0.0, 0.0, None);
+            }
+            for lean in [n, p] {
+                assert!(lean.vehicles.iter().all(|v| v.x.is_nan()
+                    && v.y.is_nan()
+                    && v.heading_deg.is_nan()
+                    && v.next_signal.is_none()));
+                let mut lean = lean.clone();
+                for v in &mut lean.vehicles {
+                    (v.x, v.y, v.heading_deg) = (0.0, 0.0, 0.0);
+                }
+                assert_eq!(lean, expected, "{} step {step}", scene.display());
+            }
+        }
+    }
+}
+
+/// A session reads with the reader DIABENCH_STATE_READER names (native when unset) and
+/// never falls back in silence with the pinned libsumo.
+#[test]
+fn a_session_uses_the_reader_the_environment_names() {
+    let _sumo = support::sumo_lock();
+    let session = SumoSession::start(&t_scene()).expect("start");
+    let wanted = StateReader::from_env().expect("DIABENCH_STATE_READER");
+    assert_eq!(session.state_reader(), (wanted, None));
+    session.close().expect("close");
 }

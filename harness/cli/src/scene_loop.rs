@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::Context;
 use extract::{ExtractConfig, Extractor, StepOutput};
 use sim_api::StepSnapshot;
-use sumo_bridge::{SimInput, StartOptions, SumoSession};
+use sumo_bridge::{SimInput, StartOptions, StateFields, SumoSession};
 
 use crate::scene_dir;
 
@@ -25,6 +25,9 @@ pub struct Scene {
     /// The network, where opening the scene already parsed it (an external scene reads
     /// its regulation from it): [`run`] builds the map from it instead of parsing again.
     parsed_net: Option<Arc<sumo_net::Net>>,
+    /// The values each step reads: extraction's by default (no position, angle or next
+    /// signal, which it does not use: two to three libsumo calls fewer per vehicle).
+    pub fields: StateFields,
 }
 
 /// Opens a generated scene (with scenario.json) or an external one (family `external`).
@@ -62,6 +65,7 @@ pub fn open(dir: &Path) -> anyhow::Result<Scene> {
         net,
         layout_seed,
         parsed_net,
+        fields: StateFields::EXTRACTION,
     })
 }
 
@@ -122,11 +126,15 @@ pub fn run_observed(
         },
     );
     let mut extractor = Extractor::new(map, config);
-    let mut session =
-        SumoSession::start(&StartOptions::new(scene.input.clone()).with_optional_seed(seed))
-            .with_context(|| {
-                format!("{}: SUMO did not start the scene", input_file(&scene.input))
-            })?;
+    let mut session = SumoSession::start(
+        &StartOptions::new(scene.input.clone())
+            .with_optional_seed(seed)
+            .with_fields(scene.fields),
+    )
+    .with_context(|| format!("{}: SUMO did not start the scene", input_file(&scene.input)))?;
+    if let (_, Some(why)) = session.state_reader() {
+        eprintln!("warning: the native state reader is not in use ({why}); reading through Python");
+    }
     // Under `bench`, tell the parent how far the simulation is (its per-worker line).
     let report_progress = std::env::var_os(PROGRESS_ENV).is_some();
     let (mut timing, counts) = arena::drive(

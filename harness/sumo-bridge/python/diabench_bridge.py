@@ -45,6 +45,11 @@ def start(args):
     return len(_signals)
 
 
+def libsumo_path():
+    """The loaded `_libsumo.so`, whose C++ API the native state reader calls."""
+    return _L.__file__
+
+
 def step():
     libsumo.simulationStep()
 
@@ -57,20 +62,21 @@ def _first_tls(v):
     return None
 
 
-def read():
-    """Everything the harness needs after one step, as columns."""
+def read(pose=True, next_signal=True):
+    """Everything the harness needs after one step, as columns. Without `pose` the
+    position and angle columns are None, without `next_signal` the next-TLS column."""
     ids = _ids()
     vehicles = (
         ids,
-        [_pos(v) for v in ids],
-        [_angle(v) for v in ids],
+        [_pos(v) for v in ids] if pose else None,
+        [_angle(v) for v in ids] if pose else None,
         [_speed(v) for v in ids],
         [_accel(v) for v in ids],
         [_lane(v) for v in ids],
         [_lanepos(v) for v in ids],
         [_lat(v) for v in ids],
         [_routeidx(v) for v in ids],
-        [_first_tls(v) for v in ids] if _signals else None,
+        [_first_tls(v) for v in ids] if _signals and next_signal else None,
     )
     departed = [(v, _type(v), _length(v), _route(v)) for v in _departed()]
     signals = [(t, _tls_state(t)) for t in _signals]

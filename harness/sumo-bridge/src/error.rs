@@ -24,6 +24,11 @@ pub enum BridgeError {
     },
     #[error("SUMO returned unexpected data from {call}: {message}")]
     Protocol { call: &'static str, message: String },
+    #[error("{option}: {message}")]
+    BadOption {
+        option: &'static str,
+        message: String,
+    },
     #[error("the session failed earlier ({0}); start a new one")]
     Failed(String),
 }

@@ -1,10 +1,13 @@
 //! sumo-bridge: libsumo and Python predictors embedded with pyo3 — the only crate that
 //! names Python or libsumo.
 //!
-//! A [`SumoSession`] starts SUMO in-process, steps it, and reads the whole dynamic state
-//! once per step through one call into `python/diabench_bridge.py` (plain getters: in
-//! libsumo, subscriptions are slower; notes §5.3). The rest of the harness sees it only
-//! as a [`sim_api::Simulation`].
+//! A [`SumoSession`] starts and steps SUMO in-process through `python/diabench_bridge.py`,
+//! and reads the dynamic state once per step with plain getters (in libsumo,
+//! subscriptions are slower; notes §5.3): natively by default (`native/state_reader.cpp`
+//! calls libsumo's C++ API inside the `_libsumo.so` Python loaded, ~4× cheaper), or
+//! through that module's `read()` ([`StateReader::Python`], the fallback; both give the
+//! same snapshot, tested). [`StateFields`] leaves out values a caller does not use. The
+//! rest of the harness sees it only as a [`sim_api::Simulation`].
 //!
 //! A [`PyPredictor`] is a predictor written in Python (`--predictors py:PATH.py:CLASS`),
 //! run in the same embedded interpreter, behind [`predict_api::Predictor`].
@@ -13,13 +16,14 @@
 //! exists per process, enforced here, and every call holds the GIL.
 
 mod error;
+mod native;
 mod options;
 mod py_predictor;
 mod python;
 mod session;
 
 pub use error::BridgeError;
-pub use options::{SimInput, StartOptions};
+pub use options::{SimInput, StartOptions, StateFields, StateReader};
 pub use py_predictor::contract::SUM_TOLERANCE;
 pub use py_predictor::{
     ContractError, LayoutError, PyPredictor, PyPredictorError, PySource, PythonTrace,

@@ -33,6 +33,58 @@ impl SimInput {
     }
 }
 
+/// Which optional per-vehicle values each step reads. Values left out are NaN (`x`, `y`,
+/// `heading_deg`) or `None` (`next_signal`); each costs one libsumo call per vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StateFields {
+    /// `x`, `y`, `heading_deg`: drawing and scene validation need them, extraction does
+    /// not (it works in the map's Frenet frame from lane and lane position).
+    pub pose: bool,
+    /// `next_signal`: no stage of the harness reads it; kept for `simulate`'s traces.
+    pub next_signal: bool,
+}
+
+impl StateFields {
+    /// Everything: the default.
+    pub const ALL: Self = Self {
+        pose: true,
+        next_signal: true,
+    };
+    /// What extraction reads: ids, lanes, lane positions, lateral offsets, speeds,
+    /// accelerations and route indices.
+    pub const EXTRACTION: Self = Self {
+        pose: false,
+        next_signal: false,
+    };
+}
+
+/// How the per-step state is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StateReader {
+    /// libsumo's C++ getters, called natively (`native/state_reader.cpp`); falls back to
+    /// [`StateReader::Python`] when the loaded libsumo lacks them.
+    Native,
+    /// The getters called from `diabench_bridge.read()` through Python.
+    Python,
+}
+
+impl StateReader {
+    /// The environment variable that picks the reader: `python` or `native` (default).
+    pub const ENV: &'static str = "DIABENCH_STATE_READER";
+
+    /// The reader the environment asks for.
+    pub fn from_env() -> Result<Self, BridgeError> {
+        match std::env::var(Self::ENV).as_deref() {
+            Err(_) | Ok("") | Ok("native") => Ok(Self::Native),
+            Ok("python") => Ok(Self::Python),
+            Ok(other) => Err(BridgeError::BadOption {
+                option: Self::ENV,
+                message: format!("`{other}` is not a state reader (use `native` or `python`)"),
+            }),
+        }
+    }
+}
+
 /// Start options. `Default` is the harness's deterministic set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StartOptions {
@@ -44,6 +96,10 @@ pub struct StartOptions {
     pub step_length: f64,
     /// Extra SUMO arguments, appended last.
     pub extra_args: Vec<String>,
+    /// The optional values each step reads.
+    pub fields: StateFields,
+    /// The per-step reader (`None`: [`StateReader::from_env`]).
+    pub reader: Option<StateReader>,
 }
 
 impl StartOptions {
@@ -53,7 +109,21 @@ impl StartOptions {
             seed: None,
             step_length: sim_api::STEP_LENGTH,
             extra_args: Vec::new(),
+            fields: StateFields::ALL,
+            reader: None,
         }
+    }
+
+    /// Reads only the values in `fields` each step.
+    pub fn with_fields(mut self, fields: StateFields) -> Self {
+        self.fields = fields;
+        self
+    }
+
+    /// Reads through `reader` whatever the environment says.
+    pub fn with_reader(mut self, reader: StateReader) -> Self {
+        self.reader = Some(reader);
+        self
     }
 
     pub fn with_seed(mut self, seed: u64) -> Self {

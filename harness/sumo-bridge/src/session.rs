@@ -10,8 +10,9 @@ use sim_api::{
     Simulation, StepSnapshot, StepTiming, VehicleId, VehicleState,
 };
 
+use crate::native::NativeReader;
 use crate::python::{bridge_module, describe};
-use crate::{BridgeError, StartOptions};
+use crate::{BridgeError, StartOptions, StateFields, StateReader};
 
 /// Set while a session exists: libsumo silently *replaces* a running simulation on a
 /// second start (notes §3), so the bridge refuses instead.
@@ -25,10 +26,20 @@ enum Health {
     Closed,
 }
 
+/// How this session reads each step's state.
+#[derive(Debug)]
+enum Reader {
+    Native(NativeReader),
+    Python(StateFields),
+}
+
 /// A running libsumo simulation. At most one exists per process.
 #[derive(Debug)]
 pub struct SumoSession {
     module: Py<PyModule>,
+    reader: Reader,
+    /// Why the native reader is not in use, when it was asked for.
+    fallback: Option<String>,
     snapshot: StepSnapshot,
     health: Health,
     pending: bool,
@@ -45,10 +56,13 @@ impl SumoSession {
         {
             return Err(BridgeError::AlreadyRunning);
         }
-        let started = Python::attach(|py| -> Result<Py<PyModule>, BridgeError> {
+        let started = Python::attach(|py| -> Result<(Py<PyModule>, String), BridgeError> {
             let module = bridge_module(py)?;
-            match module.call_method1("start", (options.to_args(),)) {
-                Ok(_) => Ok(module.unbind()),
+            let started = module
+                .call_method1("start", (options.to_args(),))
+                .and_then(|_| module.call_method0("libsumo_path")?.extract::<String>());
+            match started {
+                Ok(libsumo) => Ok((module.unbind(), libsumo)),
                 Err(e) => {
                     // A failed start may leave libsumo half-loaded; close it so the next
                     // start begins clean (errors from that close carry no news).
@@ -57,18 +71,39 @@ impl SumoSession {
                 }
             }
         });
-        match started {
-            Ok(module) => Ok(Self {
-                module,
-                snapshot: StepSnapshot::default(),
-                health: Health::Running,
-                pending: true,
-                timing: StepTiming::default(),
-            }),
+        let wanted = options.reader.map_or_else(StateReader::from_env, Ok);
+        match started.and_then(|started| Ok((started, wanted?))) {
+            Ok(((module, libsumo), wanted)) => {
+                let (reader, fallback) = match wanted {
+                    StateReader::Python => (Reader::Python(options.fields), None),
+                    StateReader::Native => match NativeReader::open(&libsumo, options.fields) {
+                        Ok(native) => (Reader::Native(native), None),
+                        Err(why) => (Reader::Python(options.fields), Some(why)),
+                    },
+                };
+                Ok(Self {
+                    module,
+                    reader,
+                    fallback,
+                    snapshot: StepSnapshot::default(),
+                    health: Health::Running,
+                    pending: true,
+                    timing: StepTiming::default(),
+                })
+            }
             Err(e) => {
                 SESSION_ACTIVE.store(false, Ordering::Release);
                 Err(e)
             }
+        }
+    }
+
+    /// The reader in use, and why it is not the native one when that was asked for
+    /// (a libsumo that does not export the C++ API the reader was built against).
+    pub fn state_reader(&self) -> (StateReader, Option<&str>) {
+        match &self.reader {
+            Reader::Native(_) => (StateReader::Native, None),
+            Reader::Python(_) => (StateReader::Python, self.fallback.as_deref()),
         }
     }
 
@@ -251,10 +286,15 @@ impl SumoSession {
                 .call_method0("step")
                 .map_err(|e| sumo_error(py, "simulationStep", &e))?;
             let t1 = Instant::now();
-            let state = module
-                .call_method0("read")
-                .map_err(|e| sumo_error(py, "read", &e))?;
-            self.pending = fill_snapshot(&state, &mut self.snapshot)?;
+            self.pending = match &self.reader {
+                Reader::Native(native) => native.read(&mut self.snapshot)?,
+                Reader::Python(fields) => {
+                    let state = module
+                        .call_method1("read", (fields.pose, fields.next_signal))
+                        .map_err(|e| sumo_error(py, "read", &e))?;
+                    fill_snapshot(&state, &mut self.snapshot)?
+                }
+            };
             let t2 = Instant::now();
             self.timing = StepTiming {
                 sim_step_ns: nanos(t1 - t0),
@@ -384,8 +424,8 @@ fn fill_snapshot(state: &Bound<'_, PyAny>, out: &mut StepSnapshot) -> Result<boo
     let columns = item(1)?;
     let col = |i: usize| columns.get_item(i).map_err(protocol);
     let ids: Vec<String> = col(0)?.extract().map_err(protocol)?;
-    let positions: Vec<(f64, f64)> = col(1)?.extract().map_err(protocol)?;
-    let angles: Vec<f64> = col(2)?.extract().map_err(protocol)?;
+    let positions: Option<Vec<(f64, f64)>> = col(1)?.extract().map_err(protocol)?;
+    let angles: Option<Vec<f64>> = col(2)?.extract().map_err(protocol)?;
     let speeds: Vec<f64> = col(3)?.extract().map_err(protocol)?;
     let accels: Vec<f64> = col(4)?.extract().map_err(protocol)?;
     let lanes: Vec<String> = col(5)?.extract().map_err(protocol)?;
@@ -397,7 +437,7 @@ fn fill_snapshot(state: &Bound<'_, PyAny>, out: &mut StepSnapshot) -> Result<boo
     out.vehicles.clear();
     out.vehicles.reserve(ids.len());
     for (i, id) in ids.into_iter().enumerate() {
-        let (x, y) = positions[i];
+        let (x, y) = positions.as_ref().map_or((f64::NAN, f64::NAN), |p| p[i]);
         let next_signal = next_tls.as_ref().and_then(|n| n[i].clone()).map(
             |(tls_id, link_index, distance, state)| NextSignal {
                 tls_id,
@@ -410,7 +450,7 @@ fn fill_snapshot(state: &Bound<'_, PyAny>, out: &mut StepSnapshot) -> Result<boo
             id: VehicleId::new(id),
             x,
             y,
-            heading_deg: angles[i],
+            heading_deg: angles.as_ref().map_or(f64::NAN, |a| a[i]),
             speed: speeds[i],
             accel: accels[i],
             lane: LaneId::new(lanes[i].clone()),

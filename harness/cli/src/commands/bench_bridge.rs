@@ -1,8 +1,10 @@
 //! `diabench bench-bridge`: what the bridge costs per vehicle, next to libsumo driven from
 //! plain Python on the same scene (issue: "aim to add nothing on top of it").
 //!
-//! Both paths run the same `diabench_bridge.py` reads; rounds alternate (Python, Rust,
-//! Python, Rust) and the best round of each counts, since this machine is shared and noisy.
+//! The plain-Python path runs `diabench_bridge.py`'s own read; the bridge runs it too
+//! (Python reader) or the native reader, each with all values or extraction's. Rounds
+//! alternate over every path and the best round of each counts, since this machine is
+//! shared and noisy.
 
 use std::path::PathBuf;
 use std::process::{Command, ExitCode};
@@ -11,7 +13,7 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use sim_api::Simulation;
 use sim_api::install::SumoInstall;
-use sumo_bridge::{BRIDGE_PY, StartOptions, SumoSession};
+use sumo_bridge::{BRIDGE_PY, StartOptions, StateFields, StateReader, SumoSession};
 
 use crate::scene_dir;
 
@@ -54,19 +56,44 @@ impl Window {
     }
 }
 
+/// The bridge's variants, timed in the same rounds: reader × the values read.
+const VARIANTS: [(&str, StateReader, StateFields); 4] = [
+    (
+        "bridge, native reader, all values",
+        StateReader::Native,
+        StateFields::ALL,
+    ),
+    (
+        "bridge, native reader, extraction's values",
+        StateReader::Native,
+        StateFields::EXTRACTION,
+    ),
+    (
+        "bridge, Python reader (pyo3), all values",
+        StateReader::Python,
+        StateFields::ALL,
+    ),
+    (
+        "bridge, Python reader (pyo3), extraction's values",
+        StateReader::Python,
+        StateFields::EXTRACTION,
+    ),
+];
+
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let options =
         StartOptions::new(scene_dir::sim_input(&args.scenario)?).with_optional_seed(args.seed);
-    let (mut rust, mut python): (Option<Window>, Option<Window>) = (None, None);
+    let mut rust: [Option<Window>; VARIANTS.len()] = [None; VARIANTS.len()];
+    let mut python: Option<Window> = None;
     for _ in 0..args.rounds.max(1) {
         python = best(python, python_window(&options, args)?);
-        rust = best(rust, rust_window(&options, args)?);
+        for (slot, (_, reader, fields)) in rust.iter_mut().zip(VARIANTS) {
+            let options = options.clone().with_reader(reader).with_fields(fields);
+            *slot = best(*slot, rust_window(&options, args)?);
+        }
     }
-    let (rust, python) = (
-        rust.context("no Rust round ran")?,
-        python.context("no Python round ran")?,
-    );
-    let vehicles = rust.vehicle_steps as f64 / args.steps.max(1) as f64;
+    let python = python.context("no Python round ran")?;
+    let vehicles = python.vehicle_steps as f64 / args.steps.max(1) as f64;
     println!(
         "scene {} · {} timed steps after {} warm-up · mean {vehicles:.1} vehicles · best of {} rounds",
         args.scenario.display(),
@@ -74,24 +101,23 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         args.warmup,
         args.rounds
     );
-    println!("| path | SUMO step µs/veh | state read µs/veh | total µs/veh |");
-    println!("|---|---|---|---|");
-    for (name, w) in [
-        ("diabench bridge (Rust, pyo3)", rust),
-        ("libsumo from plain Python", python),
-    ] {
+    println!(
+        "| path | SUMO step µs/veh | state read µs/veh | total µs/veh | read × plain Python |"
+    );
+    println!("|---|---|---|---|---|");
+    let mut rows = vec![("libsumo from plain Python, all values", python)];
+    for ((name, _, _), w) in VARIANTS.iter().zip(rust) {
+        rows.push((name, w.context("no Rust round ran")?));
+    }
+    for (name, w) in rows {
         println!(
-            "| {name} | {:.3} | {:.3} | {:.3} |",
+            "| {name} | {:.3} | {:.3} | {:.3} | {:.2} |",
             w.step_us(),
             w.read_us(),
-            w.step_us() + w.read_us()
+            w.step_us() + w.read_us(),
+            w.read_us() / python.read_us()
         );
     }
-    println!(
-        "read ratio bridge/python: {:.3} · bridge adds {:+.3} µs/veh to the read",
-        rust.read_us() / python.read_us(),
-        rust.read_us() - python.read_us()
-    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -105,6 +131,11 @@ fn best(current: Option<Window>, new: Window) -> Option<Window> {
 
 fn rust_window(options: &StartOptions, args: &Args) -> anyhow::Result<Window> {
     let mut session = SumoSession::start(options)?;
+    if let (StateReader::Python, Some(why)) = session.state_reader()
+        && options.reader == Some(StateReader::Native)
+    {
+        anyhow::bail!("the native state reader is not available: {why}");
+    }
     for _ in 0..args.warmup {
         session.step()?;
     }

@@ -8,7 +8,7 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 use scenario_gen::{Family, GeneratedScene, Regulation, Spec, generate_scene};
 use sim_api::install::SumoInstall;
-use sumo_bridge::{SimInput, StartOptions, SumoSession};
+use sumo_bridge::{SimInput, StartOptions, StateFields, SumoSession};
 
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["family", "spec", "suite"])))]
@@ -113,9 +113,17 @@ pub fn generate_one(
     out_dir: &Path,
     install: &SumoInstall,
 ) -> Result<GeneratedScene, scenario_gen::GenError> {
+    // Validation measures interactions by distance, so it reads positions; nothing in it
+    // reads the next signal.
+    let fields = StateFields {
+        pose: true,
+        next_signal: false,
+    };
     let start = |cfg: &Path| {
-        SumoSession::start(&StartOptions::new(SimInput::Config(cfg.to_path_buf())))
-            .map_err(|e| e.to_string())
+        SumoSession::start(
+            &StartOptions::new(SimInput::Config(cfg.to_path_buf())).with_fields(fields),
+        )
+        .map_err(|e| e.to_string())
     };
     generate_scene(spec, regulation, index, out_dir, install, start)
 }

@@ -47,7 +47,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 /// One frame like the paper's Fig. all_scene: the DIAs shaded along their paths, the
 /// active point, the ego highlighted, every other vehicle as a dot.
 fn frame_svg(dir: &std::path::Path, time: f64, vehicle: &str) -> anyhow::Result<String> {
-    let scene = crate::scene_loop::open(dir)?;
+    let mut scene = crate::scene_loop::open(dir)?;
+    // The vehicles are drawn where SUMO says they are.
+    scene.fields = sumo_bridge::StateFields::ALL;
     let mut picture: Option<String> = None;
     let mut seen_vehicle = false;
     let (_, _, _) =

@@ -1,0 +1,208 @@
+//! The native state reader: `native/state_reader.cpp` calls libsumo's C++ getters inside
+//! the `_libsumo.so` that the embedded Python loaded, and hands back one byte buffer per
+//! step, decoded here into the same [`StepSnapshot`] the Python read gives (tested equal,
+//! step by step). About 60 ns a getter against ~250 ns through Python (issue 15).
+//!
+//! The only `unsafe` in the workspace: four C calls, each with its contract stated.
+#![allow(unsafe_code)]
+
+use std::ffi::{CStr, CString, c_char, c_int};
+
+use sim_api::{
+    DepartedVehicle, LaneId, NextSignal, SignalState, StepSnapshot, VehicleId, VehicleState,
+};
+
+use crate::BridgeError;
+use crate::options::StateFields;
+
+unsafe extern "C" {
+    fn diabench_reader_open(path: *const c_char) -> c_int;
+    fn diabench_reader_start() -> c_int;
+    fn diabench_reader_read(fields: c_int, data: *mut *const u8, len: *mut usize) -> c_int;
+    fn diabench_reader_error() -> *const c_char;
+}
+
+// Bits of `fields`, as in state_reader.cpp.
+const POSE: c_int = 1;
+const NEXT_SIGNAL: c_int = 2;
+
+/// The reader, bound to the running simulation. Not `Send`: libsumo is single-threaded.
+#[derive(Debug)]
+pub struct NativeReader {
+    fields: c_int,
+    _not_send: std::marker::PhantomData<*const ()>,
+}
+
+impl NativeReader {
+    /// Binds to the loaded `_libsumo.so` at `libsumo_path` for a simulation that has just
+    /// started. Fails (and the bridge reads through Python) if that library does not
+    /// export the API the reader was built against.
+    pub fn open(libsumo_path: &str, fields: StateFields) -> Result<Self, String> {
+        let path = CString::new(libsumo_path).map_err(|e| e.to_string())?;
+        // SAFETY: both functions only read the NUL-terminated path and libsumo's state.
+        unsafe {
+            if diabench_reader_open(path.as_ptr()) != 0 || diabench_reader_start() != 0 {
+                return Err(last_error());
+            }
+        }
+        let mut bits = 0;
+        if fields.pose {
+            bits |= POSE;
+        }
+        if fields.next_signal {
+            bits |= NEXT_SIGNAL;
+        }
+        Ok(Self {
+            fields: bits,
+            _not_send: std::marker::PhantomData,
+        })
+    }
+
+    /// Reads the state after a step into `out` (reusing its buffers). Returns whether
+    /// vehicles are still running or pending.
+    pub fn read(&self, out: &mut StepSnapshot) -> Result<bool, BridgeError> {
+        let mut data: *const u8 = std::ptr::null();
+        let mut len = 0usize;
+        // SAFETY: on success the C++ side points `data` at `len` bytes it owns, which stay
+        // valid and unchanged until the next call into the reader; we copy out of them
+        // before returning.
+        let bytes = unsafe {
+            if diabench_reader_read(self.fields, &mut data, &mut len) != 0 {
+                return Err(BridgeError::Sumo {
+                    call: "read",
+                    kind: "libsumo error".into(),
+                    message: last_error(),
+                });
+            }
+            std::slice::from_raw_parts(data, len)
+        };
+        decode(bytes, out).map_err(|message| BridgeError::Protocol {
+            call: "read",
+            message,
+        })
+    }
+}
+
+fn last_error() -> String {
+    // SAFETY: the C++ side returns a NUL-terminated string it owns.
+    unsafe { CStr::from_ptr(diabench_reader_error()) }
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// A cursor over the reader's buffer (layout: `read_step` in state_reader.cpp).
+struct Cursor<'a> {
+    bytes: &'a [u8],
+}
+
+impl<'a> Cursor<'a> {
+    fn take<const N: usize>(&mut self) -> Result<[u8; N], String> {
+        let (head, rest) = self
+            .bytes
+            .split_first_chunk::<N>()
+            .ok_or("the native read ended early")?;
+        self.bytes = rest;
+        Ok(*head)
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        self.take().map(f64::from_le_bytes)
+    }
+    fn i32(&mut self) -> Result<i32, String> {
+        self.take().map(i32::from_le_bytes)
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        self.take().map(u32::from_le_bytes)
+    }
+    fn len(&mut self) -> Result<usize, String> {
+        self.u32().map(|n| n as usize)
+    }
+    fn flag(&mut self) -> Result<bool, String> {
+        self.take::<1>().map(|[b]| b != 0)
+    }
+    fn str(&mut self) -> Result<&'a str, String> {
+        let n = self.len()?;
+        if self.bytes.len() < n {
+            return Err("the native read ended inside a string".into());
+        }
+        let (head, rest) = self.bytes.split_at(n);
+        self.bytes = rest;
+        std::str::from_utf8(head).map_err(|e| format!("an id is not UTF-8: {e}"))
+    }
+    fn strings(&mut self) -> Result<Vec<String>, String> {
+        (0..self.len()?)
+            .map(|_| self.str().map(str::to_string))
+            .collect()
+    }
+}
+
+fn decode(bytes: &[u8], out: &mut StepSnapshot) -> Result<bool, String> {
+    let mut c = Cursor { bytes };
+    out.time = c.f64()?;
+    let vehicles = c.len()?;
+    let (pose, next_signal) = (c.flag()?, c.flag()?);
+    out.vehicles.clear();
+    out.vehicles.reserve(vehicles);
+    for _ in 0..vehicles {
+        let id = VehicleId::new(c.str()?);
+        let (x, y, heading_deg) = if pose {
+            (c.f64()?, c.f64()?, c.f64()?)
+        } else {
+            (f64::NAN, f64::NAN, f64::NAN)
+        };
+        let (speed, accel) = (c.f64()?, c.f64()?);
+        let lane = LaneId::new(c.str()?);
+        let (lane_pos, lateral_offset, route_index) = (c.f64()?, c.f64()?, c.i32()?);
+        let next_signal = if next_signal && c.flag()? {
+            Some(NextSignal {
+                tls_id: c.str()?.to_string(),
+                link_index: c.i32()?,
+                distance: c.f64()?,
+                state: char::from(c.take::<1>()?[0]),
+            })
+        } else {
+            None
+        };
+        out.vehicles.push(VehicleState {
+            id,
+            x,
+            y,
+            heading_deg,
+            speed,
+            accel,
+            lane,
+            lane_pos,
+            lateral_offset,
+            route_index,
+            next_signal,
+        });
+    }
+    out.departed = (0..c.len()?)
+        .map(|_| {
+            Ok(DepartedVehicle {
+                id: VehicleId::new(c.str()?),
+                type_id: c.str()?.to_string(),
+                length: c.f64()?,
+                route: c.strings()?,
+            })
+        })
+        .collect::<Result<_, String>>()?;
+    out.arrived = c.strings()?.into_iter().map(VehicleId::new).collect();
+    out.signals = (0..c.len()?)
+        .map(|_| {
+            Ok(SignalState {
+                tls_id: c.str()?.to_string(),
+                state: c.str()?.to_string(),
+            })
+        })
+        .collect::<Result<_, String>>()?;
+    out.collisions = u32::try_from(c.i32()?).map_err(|e| e.to_string())?;
+    out.teleports = u32::try_from(c.i32()?).map_err(|e| e.to_string())?;
+    let pending = c.i32()?;
+    if !c.bytes.is_empty() {
+        return Err(format!(
+            "{} bytes left over after the native read",
+            c.bytes.len()
+        ));
+    }
+    Ok(pending > 0)
+}
