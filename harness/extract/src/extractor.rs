@@ -1,6 +1,8 @@
 //! The per-step loop: world update, passages, active points, DIAs, graphs, labels.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
+
+use rustc_hash::FxHashMap as HashMap;
 use std::sync::Arc;
 
 use rayon::prelude::*;
@@ -16,7 +18,12 @@ use crate::labels::{Detector, LaneChange, Passage};
 use crate::world::{VehIx, World, follows_route};
 
 /// A past frame's time and DIA features, by DIA key.
-type PastFrame = (f64, HashMap<DiaKey, Features>);
+/// Egos per step from which frames are built on the rayon pool.
+const PARALLEL_FRAMES_FROM: usize = 64;
+
+/// A past step's DIAs of one ego: (time, [(key, features)]). A frame has a handful of
+/// DIAs, so a list searched in order beats a hash map (one per frame and step).
+type PastFrame = (f64, Vec<(DiaKey, Features)>);
 
 /// The ego's lanes along its route through the next junctions.
 #[derive(Debug, Clone)]
@@ -57,12 +64,12 @@ impl Extractor {
             index,
             config,
             world: World::default(),
-            signals: HashMap::new(),
+            signals: HashMap::default(),
             two_stage_yield,
-            chains: HashMap::new(),
+            chains: HashMap::default(),
             path_occupancy: vec![Vec::new(); paths],
             touched_paths: Vec::new(),
-            history: HashMap::new(),
+            history: HashMap::default(),
         }
     }
 
@@ -118,13 +125,18 @@ impl Extractor {
             self.refresh_chain(v);
         }
         // Frames only read the world: build them in parallel; `collect` keeps the order,
-        // so the output is the same whatever the thread count.
+        // so the output is the same whatever the thread count. A step with few egos (most
+        // steps: 14 vehicles on average in the default suite) is built on this thread:
+        // handing it to the pool and waiting costs more than the frames.
         let this = &*self;
-        let built: Vec<Frame> = egos
-            .par_iter()
-            .with_min_len(32)
-            .filter_map(|&v| this.frame(v))
-            .collect();
+        let built: Vec<Frame> = if egos.len() < PARALLEL_FRAMES_FROM {
+            egos.iter().filter_map(|&v| this.frame(v)).collect()
+        } else {
+            egos.par_iter()
+                .with_min_len(PARALLEL_FRAMES_FROM / 2)
+                .filter_map(|&v| this.frame(v))
+                .collect()
+        };
         let frames = self.attach_history(built);
         for v in snapshot
             .arrived
@@ -830,6 +842,8 @@ impl Extractor {
             .into_iter()
             .map(|mut frame| {
                 let past = self.history.entry(frame.vehicle).or_default();
+                frame.history.reserve_exact(frame.dias.len());
+                frame.history_mask.reserve_exact(frame.dias.len());
                 for dia in &frame.dias {
                     let mut seq = vec![dia.features(); h];
                     let mut mask = vec![false; h];
@@ -839,7 +853,13 @@ impl Extractor {
                         let found = past
                             .iter()
                             .find(|(t, _)| (t - target).abs() < 0.25 * dt)
-                            .and_then(|(_, m)| m.get(&dia.key));
+                            .and_then(|(_, past)| {
+                                // The last entry of a key, as a map collected from the list keeps.
+                                past.iter()
+                                    .rev()
+                                    .find(|(key, _)| *key == dia.key)
+                                    .map(|(_, f)| f)
+                            });
                         match found {
                             Some(features) => {
                                 seq[k] = *features;
@@ -852,10 +872,15 @@ impl Extractor {
                     frame.history_mask.push(mask);
                 }
                 if h > 1 {
-                    past.push_back((
-                        now,
-                        frame.dias.iter().map(|d| (d.key, d.features())).collect(),
-                    ));
+                    // The oldest entry's list, reused when it falls out of the window.
+                    let mut entry = if past.len() >= h - 1 {
+                        past.pop_front().map(|(_, list)| list).unwrap_or_default()
+                    } else {
+                        Vec::new()
+                    };
+                    entry.clear();
+                    entry.extend(frame.dias.iter().map(|d| (d.key, d.features())));
+                    past.push_back((now, entry));
                     while past.len() > h - 1 {
                         past.pop_front();
                     }
@@ -896,14 +921,14 @@ fn on_route_prefix<'a>(
 
 /// Keeps the first DIA of each key (a path seen both through the point and beside the ego).
 fn dedup_keys(dias: &mut Vec<Dia>) {
-    let mut seen = std::collections::HashSet::new();
+    let mut seen = rustc_hash::FxHashSet::default();
     dias.retain(|d| seen.insert(d.key));
 }
 
 /// A yield line is two-stage when the yielding path's approach is slower than the paths it
 /// yields to there (paper §IV-C, "Traffic signs").
 fn yield_points_two_stage(index: &MapIndex) -> HashMap<PointId, bool> {
-    let mut out = HashMap::new();
+    let mut out = HashMap::default();
     for point in index
         .map
         .points

@@ -1,7 +1,7 @@
 //! Integer-indexed views of the map for the per-step hot loop: lanes and paths by u32,
 //! each path's normal edges, and its points by kind.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use scene::{Map, PathId, PointId, PointKind};
 

@@ -1,7 +1,9 @@
 //! The streaming event detector: passages at topological points, insertion events, and
 //! labels for the buffered frames (DESIGN.md, "Insertion event" and "Labels").
 
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::{BTreeMap, VecDeque};
+
+use rustc_hash::FxHashMap as HashMap;
 use std::sync::Arc;
 
 use scene::{PathId, PointId, PointKind};
@@ -140,8 +142,8 @@ impl Detector {
     pub fn new(config: ExtractConfig) -> Self {
         Self {
             config,
-            logs: HashMap::new(),
-            buffers: HashMap::new(),
+            logs: HashMap::default(),
+            buffers: HashMap::default(),
             pending: Vec::new(),
             dropped: BTreeMap::new(),
         }
@@ -204,7 +206,7 @@ impl Detector {
                 continue;
             }
             let ego = world.vehicle(p.vehicle);
-            let mut distances = HashMap::new();
+            let mut distances = HashMap::default();
             for &(y, s_y) in &index.map.point(p.point).paths {
                 for &(s, u) in &occupancy[y.0 as usize] {
                     distances
@@ -243,8 +245,9 @@ impl Detector {
         let current: HashMap<VehIx, &Arc<Frame>> = frames.iter().map(|f| (f.vehicle, f)).collect();
         for &v in &world.present {
             let active_now = current.get(&v).map(|f| f.active.kind);
-            // Stage one ends when the active point moves on (DESIGN.md, case 4 first stage).
-            let waiting: Vec<PointId> = self
+            // Stage one ends when the active point moves on (DESIGN.md, case 4 first stage):
+            // the buffered frames' stop lines other than the one active now, in order.
+            let mut ended: Vec<PointId> = self
                 .buffers
                 .get(&v)
                 .map(|b| {
@@ -253,13 +256,10 @@ impl Detector {
                             ActiveKind::Regulatory(p) => Some(p),
                             _ => None,
                         })
+                        .filter(|p| active_now != Some(ActiveKind::Regulatory(*p)))
                         .collect()
                 })
                 .unwrap_or_default();
-            let mut ended: Vec<PointId> = waiting
-                .into_iter()
-                .filter(|p| active_now != Some(ActiveKind::Regulatory(*p)))
-                .collect();
             ended.dedup();
             for point in ended {
                 let taken = self.take_frames(v, |a| *a == ActiveKind::Regulatory(point));
@@ -311,9 +311,13 @@ impl Detector {
     /// went by without one.
     fn resolve_ready(&mut self, world: &World, now: f64, out: &mut StepOutput) {
         let t_max = self.config.t_max;
+        let is_ready = |e: &PendingEvent| e.foe_follower_path.is_some() || now - e.time > t_max;
+        if !self.pending.iter().any(is_ready) {
+            return;
+        }
         let (ready, waiting): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
             .into_iter()
-            .partition(|e| e.foe_follower_path.is_some() || now - e.time > t_max);
+            .partition(is_ready);
         self.pending = waiting;
         for event in ready {
             self.resolve(event, world, out);

@@ -1,7 +1,7 @@
 //! The per-step world: interned vehicles with their lanes, path memberships (route-aware),
 //! odometers, and lane occupancy.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 use scene::PathId;
 use sim_api::{StepSnapshot, VehicleState};
@@ -34,6 +34,11 @@ pub struct Vehicle {
     /// The same for the previous step (for passage detection).
     pub prev_on_paths: Vec<(PathId, f64)>,
     pub prev_lane: Option<LaneIx>,
+    /// `on_paths` less the lane position: (path, s of the lane's start). They depend only
+    /// on the lane, the route index and the route, so they are found again only when
+    /// `paths_of` (the lane and route index they were found for) changes.
+    path_starts: Vec<(PathId, f64)>,
+    paths_of: Option<(LaneIx, i32)>,
 }
 
 #[derive(Debug, Default)]
@@ -75,14 +80,31 @@ impl World {
             v.length = d.length;
             v.route.clone_from(&d.route);
             v.odometer = 0.0;
+            v.paths_of = None;
+            v.path_starts.clear();
         }
         for &v in &self.present {
             self.vehicles[v as usize].present = false;
         }
-        self.present.clear();
-        self.lane_occupancy.clear();
+        let previous = std::mem::take(&mut self.present);
+        // Emptied, not dropped: a lane's list keeps its buffer from step to step.
+        for list in self.lane_occupancy.values_mut() {
+            list.clear();
+        }
+        // SUMO lists vehicles in id order, so a vehicle is mostly where it was in the last
+        // step's list, or one further on (one left before it): found by comparing names,
+        // without hashing.
+        let mut hint = 0;
         for state in &snapshot.vehicles {
-            let ix = self.intern(state.id.as_str());
+            let id = state.id.as_str();
+            let near = previous.get(hint..hint + 2).or(previous.get(hint..));
+            let ix = match near.and_then(|n| n.iter().position(|&p| self.name(p) == id)) {
+                Some(k) => {
+                    hint += k + 1;
+                    previous[hint - 1]
+                }
+                None => self.intern(id),
+            };
             self.present.push(ix);
             let dt = self.dt;
             let vehicle = &mut self.vehicles[ix as usize];
@@ -98,9 +120,22 @@ impl World {
             list.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         }
         for &ix in &self.present {
-            let paths = route_paths(index, &self.vehicles[ix as usize]);
             let vehicle = &mut self.vehicles[ix as usize];
-            vehicle.prev_on_paths = std::mem::replace(&mut vehicle.on_paths, paths);
+            let key = vehicle.lane.map(|lane| (lane, vehicle.route_index));
+            if key != vehicle.paths_of {
+                vehicle.path_starts = route_path_starts(index, vehicle);
+                vehicle.paths_of = key;
+            }
+            // Last step's paths become the previous ones; their buffer is refilled.
+            std::mem::swap(&mut vehicle.on_paths, &mut vehicle.prev_on_paths);
+            let lane_pos = vehicle.lane_pos;
+            vehicle.on_paths.clear();
+            vehicle.on_paths.extend(
+                vehicle
+                    .path_starts
+                    .iter()
+                    .map(|&(path, s0)| (path, s0 + lane_pos)),
+            );
         }
     }
 
@@ -126,6 +161,8 @@ impl World {
             on_paths: Vec::new(),
             prev_on_paths: Vec::new(),
             prev_lane: None,
+            path_starts: Vec::new(),
+            paths_of: None,
         });
         self.by_name.insert(name.to_owned(), ix);
         ix
@@ -156,7 +193,11 @@ impl World {
 fn apply_state(vehicle: &mut Vehicle, state: &VehicleState, index: &MapIndex, dt: f64) {
     vehicle.present = true;
     vehicle.prev_lane = vehicle.lane;
-    vehicle.lane = index.lane_ix.get(state.lane.as_str()).copied();
+    // Mostly the lane of the last step: compared by name before it is looked up.
+    let same_lane = vehicle
+        .lane
+        .filter(|&l| index.lane(l).id == state.lane.as_str());
+    vehicle.lane = same_lane.or_else(|| index.lane_ix.get(state.lane.as_str()).copied());
     vehicle.lane_pos = state.lane_pos;
     vehicle.speed = state.speed;
     vehicle.accel = state.accel;
@@ -167,8 +208,9 @@ fn apply_state(vehicle: &mut Vehicle, state: &VehicleState, index: &MapIndex, dt
     vehicle.odometer += state.speed * dt;
 }
 
-/// Paths through the vehicle's lane that its route follows up to the path's junction exit.
-fn route_paths(index: &MapIndex, vehicle: &Vehicle) -> Vec<(PathId, f64)> {
+/// Paths through the vehicle's lane that its route follows up to the path's junction exit,
+/// with the s of the lane's start on each.
+fn route_path_starts(index: &MapIndex, vehicle: &Vehicle) -> Vec<(PathId, f64)> {
     let Some(lane) = vehicle.lane else {
         return Vec::new();
     };
@@ -178,7 +220,7 @@ fn route_paths(index: &MapIndex, vehicle: &Vehicle) -> Vec<(PathId, f64)> {
     info.on_paths
         .iter()
         .filter(|(path, _)| follows_route(index, *path, lane, route))
-        .map(|&(path, s0)| (path, s0 + vehicle.lane_pos))
+        .copied()
         .collect()
 }
 

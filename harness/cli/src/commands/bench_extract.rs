@@ -1,12 +1,18 @@
 //! `diabench bench-extract`: extraction cost per vehicle-step on a dense scene, next to
-//! SUMO's own step and the state read, with 1 and 2 rayon threads.
+//! SUMO's own step and the state read, with 1 and 2 rayon threads; then the extractor
+//! alone, replayed over the recorded snapshots (best of `--replays`: the in-loop figure
+//! moves with whatever else the machine runs), with a digest of everything it produced,
+//! so two builds can be checked to extract the same.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use std::time::Instant;
+
 use anyhow::Context;
-use extract::ExtractConfig;
+use extract::{ExtractConfig, Extractor};
 use scenario_gen::Spec;
+use sim_api::{Fnv1a, StepSnapshot};
 
 use crate::scene_loop;
 
@@ -18,6 +24,9 @@ pub struct Args {
     /// Simulated seconds.
     #[arg(long, default_value_t = 600.0)]
     end: f64,
+    /// Replays of the recorded snapshots through a fresh extractor (1 thread).
+    #[arg(long, default_value_t = 5)]
+    replays: u32,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
@@ -64,6 +73,56 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             timing.step_p99_ms
         );
     }
+    replay(&scene, args)?;
     std::fs::remove_dir_all(&tmp).ok();
     Ok(ExitCode::SUCCESS)
+}
+
+/// Records the scene's snapshots once, then times the extractor alone over them.
+fn replay(scene: &scene_loop::Scene, args: &Args) -> anyhow::Result<()> {
+    let mut snapshots: Vec<StepSnapshot> = Vec::new();
+    let (_, _, recorded) = scene_loop::run_observed(
+        scene,
+        args.end,
+        None,
+        ExtractConfig::default(),
+        |_, snapshot, _| {
+            snapshots.push(snapshot.clone());
+            Ok(())
+        },
+        |_, _| Ok(()),
+    )?;
+    let map = recorded.map().clone();
+    let vehicle_steps: usize = snapshots.iter().map(|s| s.vehicles.len()).sum();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let mut best = f64::INFINITY;
+    let mut digest = None;
+    for _ in 0..args.replays.max(1) {
+        let mut extractor = Extractor::new(map.clone(), ExtractConfig::default());
+        let mut outputs = Vec::with_capacity(snapshots.len() + 1);
+        let started = Instant::now();
+        pool.install(|| {
+            for snapshot in &snapshots {
+                outputs.push(extractor.step(snapshot));
+            }
+            outputs.push(extractor.finish());
+        });
+        best = best.min(started.elapsed().as_secs_f64());
+        let mut hash = Fnv1a::default();
+        for out in &outputs {
+            hash.write(format!("{out:?}").as_bytes());
+        }
+        anyhow::ensure!(
+            digest.is_none_or(|d| d == hash.finish()),
+            "two replays of the same snapshots extracted differently"
+        );
+        digest = Some(hash.finish());
+    }
+    println!(
+        "extractor alone, replayed (1 thread, best of {}): {:.3} µs/veh-step over {vehicle_steps} vehicle-steps · output digest {:016x}",
+        args.replays.max(1),
+        best * 1e6 / vehicle_steps.max(1) as f64,
+        digest.unwrap_or_default()
+    );
+    Ok(())
 }
