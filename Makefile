@@ -9,7 +9,7 @@ PY_PACKAGE_STAMP := $(VENV)/.diabench-package-installed
 PY_PACKAGE_SRC := python/pyproject.toml $(wildcard python/diabench/*.py)
 CARGO ?= cargo
 
-.PHONY: build bench bench-speed test demo lint clean ci-baseline fuzz ray
+.PHONY: build bench bench-speed bench-harness test demo lint clean ci-baseline fuzz ray
 
 build: $(VENV_STAMP) $(PY_PACKAGE_STAMP)
 	$(CARGO) build --release --locked --bin diabench
@@ -47,6 +47,20 @@ bench: build
 # that produced them: `DIABENCH_CACHE=off make bench-speed` measures afresh.
 bench-speed: bench
 	./target/release/diabench speed --report results/default/report.json
+
+# The harness alone: every test scene of the last `make bench` in a `bench-scene` worker
+# without predictors (two at a time, like `make bench`), then the speed table of those
+# runs. In `make bench` the predictors' per-step work also slows SUMO's own step (it
+# evicts SUMO's data from the caches), so this is where target 1 is measured.
+HARNESS_ALONE := target/harness-alone
+bench-harness: build
+	@test -d results/default/scenes || { echo "error: run make bench first (its scenes are measured)"; exit 1; }
+	rm -rf $(HARNESS_ALONE)
+	for d in results/default/scenes/*/; do set=$$(basename $$d); \
+	  case $$set in *-train) continue;; esac; \
+	  for s in $$d*/; do echo "$$set $$s $(HARNESS_ALONE)/runs/$$set/$$(basename $$s).json"; done; \
+	done | xargs -P 2 -L 1 sh -c './target/release/diabench bench-scene --reference --family "$$0" --scenario "$$1" --out "$$2" >/dev/null'
+	./target/release/diabench speed --runs $(HARNESS_ALONE)
 
 # A one-scene demo of the loop: generate one validated roundabout scene, run it with SUMO
 # in the loop and DIA extraction, and print what happened (events by kind, timing).

@@ -350,9 +350,39 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         domain_shift,
         failed_runs: failed,
         cache,
-        timing: summed_timing(runs),
+        timing: with_no_predictor_timing(summed_timing(runs), &references),
     }
 }
+
+/// Adds `no_predictors.<key>`: the stages of the runs without predictors (the reference
+/// runs) summed apart, where the harness is measured alone — in the test runs, the
+/// predictors' per-step work also slows SUMO's step by evicting its data from the caches.
+fn with_no_predictor_timing(
+    mut timing: BTreeMap<String, f64>,
+    references: &[&RunResult],
+) -> BTreeMap<String, f64> {
+    if references.is_empty() {
+        return timing;
+    }
+    let alone = summed_timing(references);
+    for key in NO_PREDICTOR_KEYS {
+        if let Some(v) = alone.get(key) {
+            timing.insert(format!("no_predictors.{key}"), *v);
+        }
+    }
+    timing.insert("no_predictors.runs".into(), references.len() as f64);
+    timing
+}
+
+/// The stages [`with_no_predictor_timing`] keeps.
+const NO_PREDICTOR_KEYS: [&str; 6] = [
+    "sumo_step_s",
+    "state_read_s",
+    "extraction_s",
+    "plain_sumo_wall_s",
+    "vehicle_steps",
+    "wall_s",
+];
 
 /// Every (predictor, regulation, horizon) row of one family ("all" included) that has
 /// frames, in report order.
@@ -578,7 +608,7 @@ fn macro_rows(results: &[Row], predictors: &[String]) -> Vec<Row> {
 
 /// Stage seconds summed over runs; percentiles (which do not add) averaged; and the
 /// in-the-loop ratio to plain SUMO and the real-time factor.
-fn summed_timing(runs: &[&RunResult]) -> BTreeMap<String, f64> {
+pub fn summed_timing(runs: &[&RunResult]) -> BTreeMap<String, f64> {
     let mut timing = BTreeMap::new();
     for r in runs {
         for (k, v) in &r.timing {

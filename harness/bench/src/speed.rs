@@ -27,24 +27,13 @@ pub fn table(timing: &BTreeMap<String, f64>) -> String {
     }));
     rows.push(("in-the-loop wall".into(), get("wall_s")));
     let mut out = String::new();
-    let _ = writeln!(
-        out,
-        "| stage | seconds | µs per vehicle-step | × plain sumo |"
-    );
-    let _ = writeln!(out, "|---|---|---|---|");
-    for (stage, seconds) in rows {
-        let _ = writeln!(
-            out,
-            "| {stage} | {seconds:.1} | {:.2} | {:.2} |",
-            seconds * 1e6 / vehicle_steps,
-            seconds / plain
-        );
-    }
+    stage_table(&rows, vehicle_steps, plain, &mut out);
     let _ = writeln!(
         out,
         "\n{vehicle_steps:.0} vehicle-steps over {:.0} steps.",
         get("steps")
     );
+    no_predictor_table(timing, &mut out);
     let bins: Vec<(&String, &f64)> = timing
         .iter()
         .filter(|(k, _)| k.starts_with("batch_frames."))
@@ -73,6 +62,54 @@ pub fn table(timing: &BTreeMap<String, f64>) -> String {
         }
     }
     out
+}
+
+/// The harness measured alone: the stages of the runs without predictors (the report's
+/// `no_predictors.*`, its training-family reference runs).
+fn no_predictor_table(timing: &BTreeMap<String, f64>, out: &mut String) {
+    let Some(runs) = timing.get("no_predictors.runs") else {
+        return;
+    };
+    let get = |k: &str| {
+        timing
+            .get(&format!("no_predictors.{k}"))
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let (vehicle_steps, plain) = (get("vehicle_steps"), get("plain_sumo_wall_s"));
+    let _ = writeln!(
+        out,
+        "\nThe harness alone, in the {runs:.0} runs without predictors (the reference runs, \
+         {vehicle_steps:.0} vehicle-steps):\n"
+    );
+    let harness = get("sumo_step_s") + get("state_read_s") + get("extraction_s");
+    let rows = [
+        ("plain `sumo` binary, same scenes and time", plain),
+        ("libsumo step (in the loop)", get("sumo_step_s")),
+        ("state read through the bridge", get("state_read_s")),
+        ("extraction (and labelling)", get("extraction_s")),
+        ("harness alone (step + read + extraction)", harness),
+        ("in-the-loop wall", get("wall_s")),
+    ]
+    .map(|(stage, seconds)| (stage.to_owned(), seconds));
+    stage_table(&rows, vehicle_steps, plain, out);
+}
+
+/// Rows of (stage, seconds) in seconds, µs per vehicle-step and × plain sumo.
+fn stage_table(rows: &[(String, f64)], vehicle_steps: f64, plain: f64, out: &mut String) {
+    let _ = writeln!(
+        out,
+        "| stage | seconds | µs per vehicle-step | × plain sumo |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|");
+    for (stage, seconds) in rows {
+        let _ = writeln!(
+            out,
+            "| {stage} | {seconds:.1} | {:.2} | {:.2} |",
+            seconds * 1e6 / vehicle_steps,
+            seconds / plain
+        );
+    }
 }
 
 #[cfg(test)]
@@ -111,5 +148,35 @@ mod tests {
         assert_eq!(order.len(), 3);
         assert!(order.windows(2).all(|w| w[0] < w[1]), "{t}");
         assert!(t.contains("| 2-4 | 60 | 60.0 % |"), "{t}");
+        assert!(!t.contains("without predictors"), "{t}");
+    }
+
+    #[test]
+    fn the_runs_without_predictors_get_a_table_of_their_own() {
+        let timing: BTreeMap<String, f64> = [
+            ("plain_sumo_wall_s", 2.0),
+            ("vehicle_steps", 1e6),
+            ("no_predictors.runs", 3.0),
+            ("no_predictors.plain_sumo_wall_s", 1.0),
+            ("no_predictors.sumo_step_s", 1.0),
+            ("no_predictors.state_read_s", 0.25),
+            ("no_predictors.extraction_s", 0.25),
+            ("no_predictors.wall_s", 2.5),
+            ("no_predictors.vehicle_steps", 5e5),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_owned(), v))
+        .collect();
+        let t = table(&timing);
+        assert!(t.contains("in the 3 runs without predictors"), "{t}");
+        let alone = t.split("without predictors").nth(1).unwrap_or_default();
+        assert!(
+            alone.contains("| harness alone (step + read + extraction) | 1.5 | 3.00 | 1.50 |"),
+            "{t}"
+        );
+        assert!(
+            alone.contains("| in-the-loop wall | 2.5 | 5.00 | 2.50 |"),
+            "{t}"
+        );
     }
 }

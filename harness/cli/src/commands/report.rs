@@ -53,7 +53,7 @@ fn identity(i: &ReportInputs) -> Vec<(&'static str, serde_json::Value)> {
 }
 
 /// Every finished result file under DIR/runs.
-fn results_in(dir: &Path) -> anyhow::Result<Vec<RunResult>> {
+pub(crate) fn results_in(dir: &Path) -> anyhow::Result<Vec<RunResult>> {
     let mut out = Vec::new();
     let runs = dir.join("runs");
     let Ok(sets) = std::fs::read_dir(&runs) else {
