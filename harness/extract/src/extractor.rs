@@ -742,7 +742,9 @@ impl Extractor {
     fn frame(&self, v: VehIx) -> Option<Frame> {
         let chain = self.chains.get(&v)?.2.as_ref()?;
         let (active, point_s, point_path) = self.active_point(v, chain)?;
-        let mut dias = vec![self.reference_dia(v, chain, &active, point_s)];
+        // Room for the usual count, so the pushes below do not regrow it.
+        let mut dias = Vec::with_capacity(8);
+        dias.push(self.reference_dia(v, chain, &active, point_s));
         let ego_path = chain.segments[0].0;
         let ego_from = self.approach_lane(point_path);
         let mut through: Vec<PathId> = Vec::new();
@@ -921,8 +923,15 @@ fn on_route_prefix<'a>(
 
 /// Keeps the first DIA of each key (a path seen both through the point and beside the ego).
 fn dedup_keys(dias: &mut Vec<Dia>) {
-    let mut seen = rustc_hash::FxHashSet::default();
-    dias.retain(|d| seen.insert(d.key));
+    // A frame has a handful of DIAs: a list beats a hash set.
+    let mut seen: Vec<DiaKey> = Vec::with_capacity(dias.len());
+    dias.retain(|d| {
+        let new = !seen.contains(&d.key);
+        if new {
+            seen.push(d.key);
+        }
+        new
+    });
 }
 
 /// A yield line is two-stage when the yielding path's approach is slower than the paths it

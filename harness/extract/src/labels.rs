@@ -102,6 +102,15 @@ struct PendingEvent {
     frames: Vec<Arc<Frame>>,
 }
 
+/// A frame waiting for its label, with what the per-step checks read of it kept inline
+/// (every step reads every buffered frame's active point: no pointer chase for that).
+#[derive(Debug)]
+struct Buffered {
+    kind: ActiveKind,
+    time: f64,
+    frame: Arc<Frame>,
+}
+
 /// What one step produced.
 #[derive(Debug, Default)]
 pub struct StepOutput {
@@ -133,7 +142,8 @@ const LOG_KEEP: usize = 64;
 pub struct Detector {
     config: ExtractConfig,
     logs: HashMap<PointId, VecDeque<Passage>>,
-    buffers: HashMap<VehIx, VecDeque<Arc<Frame>>>,
+    /// Per ego, its frames still waiting for a label, oldest first.
+    buffers: HashMap<VehIx, VecDeque<Buffered>>,
     pending: Vec<PendingEvent>,
     dropped: BTreeMap<DropReason, u64>,
 }
@@ -168,9 +178,9 @@ impl Detector {
         let Some(buffer) = self.buffers.get_mut(&v) else {
             return Vec::new();
         };
-        let (taken, kept): (Vec<_>, Vec<_>) = buffer.drain(..).partition(|f| matches(f));
+        let (taken, kept): (Vec<_>, Vec<_>) = buffer.drain(..).partition(|b| matches(&b.frame));
         buffer.extend(kept);
-        taken
+        taken.into_iter().map(|b| b.frame).collect()
     }
 
     /// Logs this step's passages (in time order), sets followers of waiting events, and
@@ -252,7 +262,7 @@ impl Detector {
                 .get(&v)
                 .map(|b| {
                     b.iter()
-                        .filter_map(|f| match f.active.kind {
+                        .filter_map(|f| match f.kind {
                             ActiveKind::Regulatory(p) => Some(p),
                             _ => None,
                         })
@@ -278,7 +288,11 @@ impl Detector {
             self.buffers
                 .entry(frame.vehicle)
                 .or_default()
-                .push_back(Arc::clone(frame));
+                .push_back(Buffered {
+                    kind: frame.active.kind,
+                    time: frame.time,
+                    frame: Arc::clone(frame),
+                });
         }
         for gone in arrived.iter().filter_map(|a| world.lookup(a.as_str())) {
             let n = self.buffers.remove(&gone).map_or(0, |b| b.len());
