@@ -14,6 +14,7 @@ fn doctor_passes_on_the_built_tree() {
         "libsumo",
         "sumo",
         "netconvert",
+        "state reader",
     ] {
         assert!(
             text.lines()

@@ -206,3 +206,44 @@ fn decode(bytes: &[u8], out: &mut StepSnapshot) -> Result<bool, String> {
     }
     Ok(pending > 0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A library that is not loaded (or lacks the API) is refused with the loader's
+    /// reason, and the bridge then reads through Python (`SumoSession::state_reader`).
+    #[test]
+    fn a_library_that_is_not_loaded_is_refused_with_the_reason() {
+        let err = NativeReader::open("/nonexistent/_libsumo.so", StateFields::ALL)
+            .expect_err("nothing is loaded at that path");
+        assert!(err.contains("/nonexistent/_libsumo.so"), "{err}");
+    }
+
+    #[test]
+    fn a_truncated_buffer_is_a_protocol_error_not_a_panic() {
+        let mut out = StepSnapshot::default();
+        // time, then a vehicle count of 3 with nothing after it.
+        let mut bytes = 1.5f64.to_le_bytes().to_vec();
+        bytes.extend(3u32.to_le_bytes());
+        let err = decode(&bytes, &mut out).expect_err("truncated");
+        assert!(err.contains("ended early"), "{err}");
+    }
+
+    #[test]
+    fn an_empty_step_decodes() {
+        let mut bytes = 2.0f64.to_le_bytes().to_vec();
+        bytes.extend(0u32.to_le_bytes()); // vehicles
+        bytes.extend([1, 0]); // pose, next signal
+        bytes.extend(0u32.to_le_bytes()); // departed
+        bytes.extend(0u32.to_le_bytes()); // arrived
+        bytes.extend(0u32.to_le_bytes()); // signals
+        for n in [0i32, 0, 4] {
+            bytes.extend(n.to_le_bytes()); // collisions, teleports, pending
+        }
+        let mut out = StepSnapshot::default();
+        assert!(decode(&bytes, &mut out).expect("decodes"), "4 pending");
+        assert_eq!(out.time, 2.0);
+        assert!(out.vehicles.is_empty());
+    }
+}

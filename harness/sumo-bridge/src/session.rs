@@ -33,6 +33,20 @@ enum Reader {
     Python(StateFields),
 }
 
+impl Reader {
+    /// The reader `wanted` asks for, bound to the loaded `libsumo` library; the Python
+    /// one (with the reason) where the native one cannot bind.
+    fn bind(wanted: StateReader, libsumo: &str, fields: StateFields) -> (Self, Option<String>) {
+        match wanted {
+            StateReader::Python => (Self::Python(fields), None),
+            StateReader::Native => match NativeReader::open(libsumo, fields) {
+                Ok(native) => (Self::Native(native), None),
+                Err(why) => (Self::Python(fields), Some(why)),
+            },
+        }
+    }
+}
+
 /// A running libsumo simulation. At most one exists per process.
 #[derive(Debug)]
 pub struct SumoSession {
@@ -50,6 +64,8 @@ impl SumoSession {
     /// Starts SUMO. Fails with [`BridgeError::AlreadyRunning`] while another session lives.
     pub fn start(options: &StartOptions) -> Result<Self, BridgeError> {
         options.check_inputs()?;
+        // Before SUMO starts: a bad choice must not leave a simulation behind.
+        let wanted = options.reader.map_or_else(StateReader::from_env, Ok)?;
         if SESSION_ACTIVE
             .compare_exchange(false, true, Ordering::AcqRel, Ordering::Acquire)
             .is_err()
@@ -71,16 +87,9 @@ impl SumoSession {
                 }
             }
         });
-        let wanted = options.reader.map_or_else(StateReader::from_env, Ok);
-        match started.and_then(|started| Ok((started, wanted?))) {
-            Ok(((module, libsumo), wanted)) => {
-                let (reader, fallback) = match wanted {
-                    StateReader::Python => (Reader::Python(options.fields), None),
-                    StateReader::Native => match NativeReader::open(&libsumo, options.fields) {
-                        Ok(native) => (Reader::Native(native), None),
-                        Err(why) => (Reader::Python(options.fields), Some(why)),
-                    },
-                };
+        match started {
+            Ok((module, libsumo)) => {
+                let (reader, fallback) = Reader::bind(wanted, &libsumo, options.fields);
                 Ok(Self {
                     module,
                     reader,

@@ -58,10 +58,41 @@ fn checks() -> Vec<Check> {
         outcome: binary_version(&install.netconvert()),
     });
     checks.push(Check {
+        name: "state reader",
+        outcome: state_reader(),
+    });
+    checks.push(Check {
         name: "model backend",
         outcome: model_backend(),
     });
     checks
+}
+
+/// Which reader a SUMO session reads each step with, proven on the shipped fixture.
+fn state_reader() -> Result<String, String> {
+    use sumo_bridge::{SimInput, StartOptions, StateReader, SumoSession};
+    let cfg = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../sumo_nets/t_priority_stop/scene.sumocfg"
+    );
+    let session = SumoSession::start(&StartOptions::new(SimInput::Config(cfg.into()))).map_err(
+        |e| match e {
+            sumo_bridge::BridgeError::BadOption { .. } => e.to_string(),
+            _ => format!("{e} — fix: `make build` (the SUMO fixture must be there)"),
+        },
+    )?;
+    let (reader, fallback) = session.state_reader();
+    let fallback = fallback.map(str::to_owned);
+    session.close().map_err(|e| e.to_string())?;
+    match (reader, fallback) {
+        (StateReader::Native, _) => {
+            Ok("native (libsumo's C++ getters in the loaded _libsumo.so)".into())
+        }
+        (StateReader::Python, None) => Ok(format!("Python (pyo3), as {} asks", StateReader::ENV)),
+        (StateReader::Python, Some(why)) => Err(format!(
+            "the native reader cannot bind ({why}); steps are read through Python, ~4× slower — fix: `make build` against the pinned libsumo"
+        )),
+    }
 }
 
 /// burn's CPU backend, proven by loading the shipped model and predicting once.
