@@ -116,9 +116,13 @@ fn stage_table(rows: &[(String, f64)], vehicle_steps: f64, plain: f64, out: &mut
 mod tests {
     use super::*;
 
+    fn timing_of(pairs: &[(&str, f64)]) -> BTreeMap<String, f64> {
+        pairs.iter().map(|&(k, v)| (k.to_owned(), v)).collect()
+    }
+
     #[test]
     fn stages_are_given_per_vehicle_step_and_against_plain_sumo() {
-        let timing: BTreeMap<String, f64> = [
+        let timing = timing_of(&[
             ("plain_sumo_wall_s", 2.0),
             ("sumo_step_s", 3.0),
             ("state_read_s", 1.0),
@@ -130,10 +134,7 @@ mod tests {
             ("batch_frames.1", 30.0),
             ("batch_frames.17-64", 10.0),
             ("batch_frames.2-4", 60.0),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_owned(), v))
-        .collect();
+        ]);
         let t = table(&timing);
         assert!(
             t.contains("| harness alone (step + read + extraction) | 6.0 | 6.00 | 3.00 |"),
@@ -153,7 +154,7 @@ mod tests {
 
     #[test]
     fn the_runs_without_predictors_get_a_table_of_their_own() {
-        let timing: BTreeMap<String, f64> = [
+        let timing = timing_of(&[
             ("plain_sumo_wall_s", 2.0),
             ("vehicle_steps", 1e6),
             ("no_predictors.runs", 3.0),
@@ -163,10 +164,7 @@ mod tests {
             ("no_predictors.extraction_s", 0.25),
             ("no_predictors.wall_s", 2.5),
             ("no_predictors.vehicle_steps", 5e5),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_owned(), v))
-        .collect();
+        ]);
         let t = table(&timing);
         assert!(t.contains("in the 3 runs without predictors"), "{t}");
         let alone = t.split("without predictors").nth(1).unwrap_or_default();
