@@ -19,20 +19,32 @@ fn main() {
     build_state_reader(config.executable());
 }
 
+/// Without a C++ compiler the build goes on without the native reader (cfg
+/// `diabench_no_native_reader`): sessions then read through Python, and `diabench
+/// doctor` says why.
 fn build_state_reader(python: Option<&str>) {
     println!("cargo:rerun-if-changed=native/state_reader.cpp");
+    println!("cargo:rustc-check-cfg=cfg(diabench_no_native_reader)");
     let include = sumo_include_dir(python);
     println!("cargo:rerun-if-changed={}", include.display());
-    cc::Build::new()
+    let built = cc::Build::new()
         .cpp(true)
         .std("c++17")
         .file("native/state_reader.cpp")
         .include(&include)
         .warnings(true)
         .extra_warnings(true)
-        .compile("diabench_state_reader");
-    // dlopen/dlsym: in libc since glibc 2.34, in libdl before.
-    println!("cargo:rustc-link-lib=dl");
+        .try_compile("diabench_state_reader");
+    match built {
+        // dlopen/dlsym: in libc since glibc 2.34, in libdl before.
+        Ok(()) => println!("cargo:rustc-link-lib=dl"),
+        Err(e) => {
+            println!(
+                "cargo:warning=the native state reader was not built ({e}); SUMO's state will be read through Python, ~4x slower (install g++ and rebuild)"
+            );
+            println!("cargo:rustc-cfg=diabench_no_native_reader");
+        }
+    }
 }
 
 /// `SITE/sumo/include` of the venv's eclipse-sumo wheel, found without importing it.

@@ -15,12 +15,34 @@ use sim_api::{
 use crate::BridgeError;
 use crate::options::StateFields;
 
+#[cfg(not(diabench_no_native_reader))]
 unsafe extern "C" {
     fn diabench_reader_open(path: *const c_char) -> c_int;
     fn diabench_reader_start() -> c_int;
     fn diabench_reader_read(fields: c_int, data: *mut *const u8, len: *mut usize) -> c_int;
     fn diabench_reader_error() -> *const c_char;
 }
+
+/// Stand-ins when the build had no C++ compiler (see build.rs): opening fails, saying so.
+#[cfg(diabench_no_native_reader)]
+mod absent {
+    use std::ffi::{c_char, c_int};
+
+    pub(super) unsafe fn diabench_reader_open(_: *const c_char) -> c_int {
+        1
+    }
+    pub(super) unsafe fn diabench_reader_start() -> c_int {
+        1
+    }
+    pub(super) unsafe fn diabench_reader_read(_: c_int, _: *mut *const u8, _: *mut usize) -> c_int {
+        1
+    }
+    pub(super) unsafe fn diabench_reader_error() -> *const c_char {
+        c"diabench was built without a C++ compiler, so without the native state reader".as_ptr()
+    }
+}
+#[cfg(diabench_no_native_reader)]
+use absent::*;
 
 // Bits of `fields`, as in state_reader.cpp.
 const POSE: c_int = 1;
