@@ -1,11 +1,10 @@
 //! The per-step loop: world update, passages, active points, DIAs, graphs, labels.
 
 use std::collections::VecDeque;
-
-use rustc_hash::FxHashMap as HashMap;
 use std::sync::Arc;
 
 use rayon::prelude::*;
+use rustc_hash::FxHashMap as HashMap;
 use scene::{Map, PathId, PointId, PointKind};
 use sim_api::StepSnapshot;
 
@@ -17,7 +16,6 @@ pub use crate::labels::StepOutput;
 use crate::labels::{Detector, LaneChange, Passage};
 use crate::world::{VehIx, World, follows_route};
 
-/// A past frame's time and DIA features, by DIA key.
 /// Egos per step from which frames are built on the rayon pool.
 const PARALLEL_FRAMES_FROM: usize = 64;
 
@@ -874,18 +872,16 @@ impl Extractor {
                     frame.history_mask.push(mask);
                 }
                 if h > 1 {
-                    // The oldest entry's list, reused when it falls out of the window.
-                    let mut entry = if past.len() >= h - 1 {
-                        past.pop_front().map(|(_, list)| list).unwrap_or_default()
-                    } else {
-                        Vec::new()
-                    };
+                    // The window keeps h − 1 steps; the list of the one leaving it is reused.
+                    let mut entry = Vec::new();
+                    while past.len() >= h - 1 {
+                        if let Some((_, list)) = past.pop_front() {
+                            entry = list;
+                        }
+                    }
                     entry.clear();
                     entry.extend(frame.dias.iter().map(|d| (d.key, d.features())));
                     past.push_back((now, entry));
-                    while past.len() > h - 1 {
-                        past.pop_front();
-                    }
                 }
                 Arc::new(frame)
             })

@@ -2,10 +2,9 @@
 //! labels for the buffered frames (DESIGN.md, "Insertion event" and "Labels").
 
 use std::collections::{BTreeMap, VecDeque};
-
-use rustc_hash::FxHashMap as HashMap;
 use std::sync::Arc;
 
+use rustc_hash::FxHashMap as HashMap;
 use scene::{PathId, PointId, PointKind};
 use serde::Serialize;
 

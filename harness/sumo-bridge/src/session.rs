@@ -30,18 +30,23 @@ enum Health {
 #[derive(Debug)]
 enum Reader {
     Native(NativeReader),
-    Python(StateFields),
+    /// `fallback`: why the native reader is not in use, when it was asked for.
+    Python {
+        fields: StateFields,
+        fallback: Option<String>,
+    },
 }
 
 impl Reader {
     /// The reader `wanted` asks for, bound to the loaded `libsumo` library; the Python
     /// one (with the reason) where the native one cannot bind.
-    fn bind(wanted: StateReader, libsumo: &str, fields: StateFields) -> (Self, Option<String>) {
+    fn bind(wanted: StateReader, libsumo: &str, fields: StateFields) -> Self {
+        let python = |fallback| Self::Python { fields, fallback };
         match wanted {
-            StateReader::Python => (Self::Python(fields), None),
+            StateReader::Python => python(None),
             StateReader::Native => match NativeReader::open(libsumo, fields) {
-                Ok(native) => (Self::Native(native), None),
-                Err(why) => (Self::Python(fields), Some(why)),
+                Ok(native) => Self::Native(native),
+                Err(why) => python(Some(why)),
             },
         }
     }
@@ -52,8 +57,6 @@ impl Reader {
 pub struct SumoSession {
     module: Py<PyModule>,
     reader: Reader,
-    /// Why the native reader is not in use, when it was asked for.
-    fallback: Option<String>,
     snapshot: StepSnapshot,
     health: Health,
     pending: bool,
@@ -88,18 +91,14 @@ impl SumoSession {
             }
         });
         match started {
-            Ok((module, libsumo)) => {
-                let (reader, fallback) = Reader::bind(wanted, &libsumo, options.fields);
-                Ok(Self {
-                    module,
-                    reader,
-                    fallback,
-                    snapshot: StepSnapshot::default(),
-                    health: Health::Running,
-                    pending: true,
-                    timing: StepTiming::default(),
-                })
-            }
+            Ok((module, libsumo)) => Ok(Self {
+                module,
+                reader: Reader::bind(wanted, &libsumo, options.fields),
+                snapshot: StepSnapshot::default(),
+                health: Health::Running,
+                pending: true,
+                timing: StepTiming::default(),
+            }),
             Err(e) => {
                 SESSION_ACTIVE.store(false, Ordering::Release);
                 Err(e)
@@ -112,7 +111,7 @@ impl SumoSession {
     pub fn state_reader(&self) -> (StateReader, Option<&str>) {
         match &self.reader {
             Reader::Native(_) => (StateReader::Native, None),
-            Reader::Python(_) => (StateReader::Python, self.fallback.as_deref()),
+            Reader::Python { fallback, .. } => (StateReader::Python, fallback.as_deref()),
         }
     }
 
@@ -297,7 +296,7 @@ impl SumoSession {
             let t1 = Instant::now();
             self.pending = match &self.reader {
                 Reader::Native(native) => native.read(&mut self.snapshot)?,
-                Reader::Python(fields) => {
+                Reader::Python { fields, .. } => {
                     let state = module
                         .call_method1("read", (fields.pose, fields.next_signal))
                         .map_err(|e| sumo_error(py, "read", &e))?;

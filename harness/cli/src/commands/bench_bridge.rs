@@ -131,9 +131,7 @@ fn best(current: Option<Window>, new: Window) -> Option<Window> {
 
 fn rust_window(options: &StartOptions, args: &Args) -> anyhow::Result<Window> {
     let mut session = SumoSession::start(options)?;
-    if let (StateReader::Python, Some(why)) = session.state_reader()
-        && options.reader == Some(StateReader::Native)
-    {
+    if let (_, Some(why)) = session.state_reader() {
         anyhow::bail!("the native state reader is not available: {why}");
     }
     for _ in 0..args.warmup {

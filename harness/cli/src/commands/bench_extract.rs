@@ -12,6 +12,7 @@ use std::time::Instant;
 use anyhow::Context;
 use extract::{ExtractConfig, Extractor};
 use scenario_gen::Spec;
+use scene::Map;
 use sim_api::{Fnv1a, StepSnapshot};
 
 use crate::scene_loop;
@@ -53,15 +54,33 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         "| threads | mean vehicles | SUMO step µs/veh | state read µs/veh | extraction µs/veh-step | step p50 ms | step p99 ms |"
     );
     println!("|---|---|---|---|---|---|---|");
+    // The 1-thread run also records its snapshots for the replay (outside the extraction
+    // time: the recording runs in the observer).
+    let mut recorded: Option<(Vec<StepSnapshot>, Map)> = None;
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()?;
-        let (timing, _, _) = pool.install(|| {
-            scene_loop::run(&scene, args.end, None, ExtractConfig::default(), |_, _| {
-                Ok(())
-            })
+        let record = recorded.is_none();
+        let mut snapshots: Vec<StepSnapshot> = Vec::new();
+        let (timing, _, extractor) = pool.install(|| {
+            scene_loop::run_observed(
+                &scene,
+                args.end,
+                None,
+                ExtractConfig::default(),
+                |_, snapshot, _| {
+                    if record {
+                        snapshots.push(snapshot.clone());
+                    }
+                    Ok(())
+                },
+                |_, _| Ok(()),
+            )
         })?;
+        if record {
+            recorded = Some((snapshots, extractor.map().clone()));
+        }
         let per = |s: f64| s * 1e6 / timing.vehicle_steps.max(1) as f64;
         println!(
             "| {threads} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
@@ -73,26 +92,14 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             timing.step_p99_ms
         );
     }
-    replay(&scene, args)?;
+    let (snapshots, map) = recorded.context("no run recorded its snapshots")?;
+    replay(&snapshots, &map, args)?;
     std::fs::remove_dir_all(&tmp).ok();
     Ok(ExitCode::SUCCESS)
 }
 
-/// Records the scene's snapshots once, then times the extractor alone over them.
-fn replay(scene: &scene_loop::Scene, args: &Args) -> anyhow::Result<()> {
-    let mut snapshots: Vec<StepSnapshot> = Vec::new();
-    let (_, _, recorded) = scene_loop::run_observed(
-        scene,
-        args.end,
-        None,
-        ExtractConfig::default(),
-        |_, snapshot, _| {
-            snapshots.push(snapshot.clone());
-            Ok(())
-        },
-        |_, _| Ok(()),
-    )?;
-    let map = recorded.map().clone();
+/// Times the extractor alone over the recorded snapshots.
+fn replay(snapshots: &[StepSnapshot], map: &Map, args: &Args) -> anyhow::Result<()> {
     let vehicle_steps: usize = snapshots.iter().map(|s| s.vehicles.len()).sum();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let mut best = f64::INFINITY;
@@ -102,7 +109,7 @@ fn replay(scene: &scene_loop::Scene, args: &Args) -> anyhow::Result<()> {
         let mut outputs = Vec::with_capacity(snapshots.len() + 1);
         let started = Instant::now();
         pool.install(|| {
-            for snapshot in &snapshots {
+            for snapshot in snapshots {
                 outputs.push(extractor.step(snapshot));
             }
             outputs.push(extractor.finish());
