@@ -108,6 +108,13 @@ torch-example: build $(TORCH_STAMP)
 		--predictors sgn,torch=py:examples/torch-sgn/sgn_torch.py:TorchSgn:$(TORCH_OUT)/torch.kwargs.json
 	$(VENV)/bin/python examples/torch-sgn/compare.py $(TORCH_OUT)/ci-suite/report.json --a sgn --b torch --tolerance 1e-3
 
+# The SGN's inference and training speed next to the PyTorch SGN's (examples/torch-sgn/
+# bench.py: alternating rounds of `diabench bench-model` and PyTorch on the same graphs,
+# one thread each; installs torch like torch-example).
+.PHONY: bench-model
+bench-model: build $(TORCH_STAMP)
+	$(VENV)/bin/python examples/torch-sgn/bench.py --diabench ./target/release/diabench
+
 lint: $(VENV_STAMP)
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --release --locked --all-targets -- -D warnings

@@ -29,6 +29,9 @@ pub(crate) struct Dense {
     pub(crate) output: usize,
     pub(crate) weight: Vec<f32>,
     pub(crate) bias: Vec<f32>,
+    /// W again, column blocks of 32 (then one of 16) each stored [k][32] contiguously,
+    /// for the AVX-512 kernel ([`Dense::pack`]); empty until packed.
+    panels: Vec<f32>,
 }
 
 pub(crate) fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -70,6 +73,7 @@ impl Dense {
             output,
             weight: reader.read(&l.weight),
             bias,
+            panels: Vec::new(),
         }
     }
 
@@ -86,6 +90,7 @@ impl Dense {
             output: to - from,
             weight,
             bias: self.bias[from..to].to_vec(),
+            panels: Vec::new(),
         }
     }
 
@@ -100,7 +105,25 @@ impl Dense {
             } else {
                 vec![0.0; self.output]
             },
+            panels: Vec::new(),
         }
+    }
+
+    /// Fills in [`Dense::panels`].
+    fn pack(&mut self) {
+        let out = self.output;
+        let full = out / 32 * 32;
+        let mut blocks: Vec<(usize, usize)> = (0..full).step_by(32).map(|c0| (c0, 32)).collect();
+        if full + 16 <= out {
+            blocks.push((full, 16));
+        }
+        let mut panels = Vec::with_capacity(self.weight.len());
+        for (c0, width) in blocks {
+            for row in self.weight.chunks_exact(out) {
+                panels.extend_from_slice(&row[c0..c0 + width]);
+            }
+        }
+        self.panels = panels;
     }
 
     /// Layers side by side: one product computes all their outputs.
@@ -119,6 +142,7 @@ impl Dense {
             output,
             weight,
             bias,
+            panels: Vec::new(),
         }
     }
 
@@ -126,11 +150,17 @@ impl Dense {
     /// - `x`: [rows, input] row-major; returns [rows, output] row-major.
     #[inline(always)]
     pub(crate) fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        self.forward_with(Narrow, x, rows)
+    }
+
+    /// [`Dense::forward`] with the products of `kernel`.
+    #[inline(always)]
+    fn forward_with(&self, kernel: impl Kernel, x: &[f32], rows: usize) -> Vec<f32> {
         let mut y: Vec<f32> = Vec::with_capacity(rows * self.output);
         for _ in 0..rows {
             y.extend_from_slice(&self.bias);
         }
-        self.accumulate(x, rows, &mut y);
+        kernel.accumulate(self, x, rows, &mut y);
         y
     }
 
@@ -139,7 +169,6 @@ impl Dense {
     /// step's few graphs — to a register-tiled kernel without packing overhead.
     #[inline(always)]
     pub(crate) fn accumulate(&self, x: &[f32], rows: usize, y: &mut [f32]) {
-        const GEMM_ROWS: usize = 64;
         if rows >= GEMM_ROWS {
             // Row-major [rows, k] read column-major is its transpose: yᵀ += Wᵀ·xᵀ in place.
             let wt = DMatrixView::from_slice(&self.weight, self.output, self.input);
@@ -200,7 +229,13 @@ impl Dense {
     /// The same chains of fused multiply-adds for one row's outputs `cols`, k outermost
     /// so the weights are read contiguously.
     #[inline(always)]
-    fn accumulate_cells(&self, x: &[f32], row: usize, cols: std::ops::Range<usize>, y: &mut [f32]) {
+    pub(crate) fn accumulate_cells(
+        &self,
+        x: &[f32],
+        row: usize,
+        cols: std::ops::Range<usize>,
+        y: &mut [f32],
+    ) {
         let (k_in, out) = (self.input, self.output);
         let xr = &x[row * k_in..(row + 1) * k_in];
         let yr = &mut y[row * out + cols.start..row * out + cols.end];
@@ -236,10 +271,17 @@ impl FastGru {
     /// # Shapes
     /// - `x`: [rows, steps, input] row-major; returns the last hidden state [rows, hidden].
     #[inline(always)]
-    fn last_state(&self, x: &[f32], rows: usize, steps: usize) -> Vec<f32> {
-        let g = self.hidden;
+    fn last_state(&self, kernel: impl Kernel, x: &[f32], rows: usize, steps: usize) -> Vec<f32> {
         // Input products of every step at once: [rows·steps, 3G].
-        let gx = self.input.forward(x, rows * steps);
+        let gx = self.input.forward_with(kernel, x, rows * steps);
+        self.recur(kernel, &gx, rows, steps)
+    }
+
+    /// The recurrence over input products `gx` [rows, steps, 3G] already made (with b_x);
+    /// returns the last hidden state [rows, hidden].
+    #[inline(always)]
+    fn recur(&self, kernel: impl Kernel, gx: &[f32], rows: usize, steps: usize) -> Vec<f32> {
+        let g = self.hidden;
         let mut h = vec![0f32; rows * g];
         let mut gh = vec![0f32; rows * 3 * g];
         for t in 0..steps {
@@ -248,7 +290,7 @@ impl FastGru {
                 row.copy_from_slice(&self.state.bias);
             }
             if t > 0 {
-                self.state.accumulate(&h, rows, &mut gh);
+                kernel.accumulate(&self.state, &h, rows, &mut gh);
             }
             for r in 0..rows {
                 let xg = &gx[(r * steps + t) * 3 * g..(r * steps + t + 1) * 3 * g];
@@ -372,7 +414,7 @@ impl FastSgn {
             Dense::from_linear(&p.insertion),
         ]);
         let enc1 = Dense::from_linear(&p.enc1);
-        Self {
+        let mut fast = Self {
             features,
             hidden,
             encoding: enc1.output,
@@ -391,6 +433,28 @@ impl FastSgn {
             one_plus_epsilon: 1.0 + tensor_values(p.epsilon.val())[0],
             pred: Dense::from_linear(&p.pred),
             heads,
+        };
+        fast.pack();
+        fast
+    }
+
+    /// Lays out every layer's weights for the AVX-512 kernel too.
+    fn pack(&mut self) {
+        let layers = [
+            &mut self.relative_ref,
+            &mut self.relative_node,
+            &mut self.gru_relative.input,
+            &mut self.gru_relative.state,
+            &mut self.gru_reference.input,
+            &mut self.gru_reference.state,
+            &mut self.enc1,
+            &mut self.att_in,
+            &mut self.enc2_reference,
+            &mut self.pred,
+            &mut self.heads,
+        ];
+        for layer in layers.into_iter().chain(self.enc2_relative.as_mut()) {
+            layer.pack();
         }
     }
 
@@ -402,17 +466,32 @@ impl FastSgn {
     /// - `graphs`: B graphs of n_b nodes × H steps × F raw features (all with one H)
     /// - returns, per graph, scores [n_b], mixtures [n_b, M, 10], attention [n_b, n_b]
     pub fn forward(&self, graphs: &[&Graph], norm: &Normalizer) -> Vec<GraphOutput> {
-        // Compiles the (inlined) element-wise loops for the best SIMD level this CPU has,
-        // chosen at run time. No float reassociation happens: results are the same.
+        #[cfg(target_arch = "x86_64")]
+        if let Some(avx512) = wide::Avx512::detect() {
+            return avx512.forward(self, graphs, norm);
+        }
+        self.forward_avx2(graphs, norm)
+    }
+
+    /// [`FastSgn::forward`] compiled for the best SIMD level pulp knows (AVX2 + FMA at
+    /// most), chosen at run time: what runs where AVX-512 is missing. No float
+    /// reassociation happens: results are the same at every level.
+    pub fn forward_avx2(&self, graphs: &[&Graph], norm: &Normalizer) -> Vec<GraphOutput> {
         pulp::Arch::new().dispatch(Forward {
             model: self,
+            kernel: Narrow,
             graphs,
             norm,
         })
     }
 
     #[inline(always)]
-    fn forward_inlined(&self, graphs: &[&Graph], norm: &Normalizer) -> Vec<GraphOutput> {
+    fn forward_inlined(
+        &self,
+        kernel: impl Kernel,
+        graphs: &[&Graph],
+        norm: &Normalizer,
+    ) -> Vec<GraphOutput> {
         let (f, g, e) = (self.features, self.hidden, self.encoding);
         let steps = graphs.first().map_or(1, |gr| gr.history);
         let offsets: Vec<usize> = graphs
@@ -426,8 +505,10 @@ impl FastSgn {
         let rows = graphs.iter().map(|gr| gr.nodes).sum::<usize>();
         let (x, x_ref) = standardised(graphs, norm, steps, f);
         // Eq. 1, split: x_{j→i} = W_a·x_i + W_b·x_j + b.
-        let ref_part = self.relative_ref.forward(&x_ref, graphs.len() * steps); // [B·H, R]
-        let mut rel = self.relative_node.forward(&x, rows * steps); // [ΣN·H, R]
+        let ref_part = self
+            .relative_ref
+            .forward_with(kernel, &x_ref, graphs.len() * steps); // [B·H, R]
+        let mut rel = self.relative_node.forward_with(kernel, &x, rows * steps); // [ΣN·H, R]
         let r = self.relative_node.output;
         for (bi, gr) in graphs.iter().enumerate() {
             for j in 0..gr.nodes {
@@ -441,17 +522,19 @@ impl FastSgn {
             }
         }
         // Eqs. 2–3.
-        let h_rel = self.gru_relative.last_state(&rel, rows, steps); // [ΣN, G]
-        let h_ref = self.gru_reference.last_state(&x_ref, graphs.len(), steps); // [B, G]
+        let h_rel = self.gru_relative.last_state(kernel, &rel, rows, steps); // [ΣN, G]
+        let h_ref = self
+            .gru_reference
+            .last_state(kernel, &x_ref, graphs.len(), steps); // [B, G]
         // Eq. 4.
-        let mut enc = self.enc1.forward(&h_rel, rows); // [ΣN, E]
+        let mut enc = self.enc1.forward_with(kernel, &h_rel, rows); // [ΣN, E]
         tanh_all(&mut enc);
         // Eqs. 5–7 per graph.
         let a = self.attention_width;
         let att_in = if self.uniform_attention {
             Vec::new()
         } else {
-            self.att_in.forward(&enc, rows) // [ΣN, 2A]: left | right
+            self.att_in.forward_with(kernel, &enc, rows) // [ΣN, 2A]: left | right
         };
         let mut aggregated = vec![0f32; rows * e];
         let mut attention = Vec::with_capacity(graphs.len());
@@ -475,7 +558,9 @@ impl FastSgn {
             attention.push(alpha);
         }
         // Eqs. 8–9, split: f_enc2(ĥ_{j→i}) part per node + f_enc2(ĥ_i) part per graph.
-        let ref_enc = self.enc2_reference.forward(&h_ref, graphs.len()); // [B, E]
+        let ref_enc = self
+            .enc2_reference
+            .forward_with(kernel, &h_ref, graphs.len()); // [B, E]
         let mut edge = vec![0f32; rows * e];
         for (bi, gr) in graphs.iter().enumerate() {
             for j in 0..gr.nodes {
@@ -485,17 +570,17 @@ impl FastSgn {
         }
         if let Some(enc2_relative) = &self.enc2_relative {
             debug_assert_eq!(enc2_relative.input, g);
-            enc2_relative.accumulate(&h_rel, rows, &mut edge);
+            kernel.accumulate(enc2_relative, &h_rel, rows, &mut edge);
         }
         tanh_all(&mut edge);
         // Eq. 10.
         for (y, v) in edge.iter_mut().zip(&aggregated) {
             *y += self.one_plus_epsilon * v;
         }
-        let mut o = self.pred.forward(&edge, rows);
+        let mut o = self.pred.forward_with(kernel, &edge, rows);
         tanh_all(&mut o);
         // Eqs. 11–15: the heads.
-        let heads = self.heads.forward(&o, rows); // [ΣN, M·10 + 1]
+        let heads = self.heads.forward_with(kernel, &o, rows); // [ΣN, M·10 + 1]
         let width = self.heads.output;
         graphs
             .iter()
@@ -551,20 +636,220 @@ impl FastSgn {
     }
 }
 
+/// Products of at least this many rows go to matrixmultiply.
+const GEMM_ROWS: usize = 64;
+
+/// How a layer's product y += x·W is computed: the forward pass is generic over it.
+pub(crate) trait Kernel: Copy {
+    fn accumulate(self, layer: &Dense, x: &[f32], rows: usize, y: &mut [f32]);
+}
+
+/// [`Dense::accumulate`]: matrixmultiply for large products, 4 × 16 register tiles
+/// (two AVX2 vectors a row) for small ones.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Narrow;
+
+impl Kernel for Narrow {
+    #[inline(always)]
+    fn accumulate(self, layer: &Dense, x: &[f32], rows: usize, y: &mut [f32]) {
+        layer.accumulate(x, rows, y);
+    }
+}
+
+/// The forward pass compiled for AVX-512, which pulp 0.22 does not dispatch to (its
+/// `x86-v4` feature would also change the `gemm` crate under burn), with products in
+/// AVX-512 register tiles. Each output is the same chain of fused multiply-adds, in the
+/// same order, as in [`Dense::accumulate_tiled`], so small batches give the AVX2 path's
+/// bits (`tests::avx512_path_computes_the_avx2_paths_bits`).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod wide {
+    use std::arch::x86_64::{__m512, _mm512_fmadd_ps, _mm512_set1_ps};
+
+    use super::{Dense, FastSgn, Forward, GEMM_ROWS, Graph, GraphOutput, Kernel, Normalizer};
+
+    /// Proof that this CPU has every feature this module's functions are compiled for:
+    /// the only way to make one is [`Avx512::detect`].
+    #[derive(Debug, Clone, Copy)]
+    pub(crate) struct Avx512(());
+
+    impl Avx512 {
+        pub(crate) fn detect() -> Option<Self> {
+            let has = |f: bool| f.then_some(());
+            has(std::arch::is_x86_feature_detected!("avx512f"))?;
+            has(std::arch::is_x86_feature_detected!("avx512vl"))?;
+            has(std::arch::is_x86_feature_detected!("avx2"))?;
+            has(std::arch::is_x86_feature_detected!("fma"))?;
+            Some(Self(()))
+        }
+
+        pub(crate) fn forward(
+            self,
+            model: &FastSgn,
+            graphs: &[&Graph],
+            norm: &Normalizer,
+        ) -> Vec<GraphOutput> {
+            pulp::Arch::new().dispatch(Forward {
+                model,
+                kernel: self,
+                graphs,
+                norm,
+            })
+        }
+    }
+
+    impl Kernel for Avx512 {
+        #[inline(always)]
+        fn accumulate(self, layer: &Dense, x: &[f32], rows: usize, y: &mut [f32]) {
+            // SAFETY: an `Avx512` exists only where `detect` found avx512f, the feature
+            // `accumulate` is compiled for.
+            #[allow(unsafe_code)]
+            unsafe {
+                accumulate(layer, x, rows, y)
+            }
+        }
+    }
+
+    const LANES: usize = 16;
+
+    /// y += x·W, row-major. Rows go in tiles of 8, then 4, 2 and 1 (8 rows of two
+    /// vectors are 16 accumulators of the 32 registers); columns in blocks of 32, then
+    /// 16, then one by one. Blocks are the outer loop, so a block's weights (K × 32)
+    /// stay in L1 while every tile passes over them.
+    #[target_feature(enable = "avx512f")]
+    fn accumulate(layer: &Dense, x: &[f32], rows: usize, y: &mut [f32]) {
+        // Large products: matrixmultiply's packed AVX-512 kernel was faster (these tiles
+        // ran at 0.87–0.97× its speed at 64–2048 rows, `bench-model`).
+        if rows >= GEMM_ROWS || layer.panels.is_empty() {
+            layer.accumulate(x, rows, y);
+            return;
+        }
+        let (k_in, out) = (layer.input, layer.output);
+        let tiles = tiles(rows);
+        // Each tile's inputs transposed, [k][row]: one base address for its broadcasts.
+        let mut xt = vec![0f32; k_in * rows];
+        for &(r0, r) in &tiles {
+            let t = &mut xt[r0 * k_in..(r0 + r) * k_in];
+            for (row, xs) in x[r0 * k_in..(r0 + r) * k_in].chunks_exact(k_in).enumerate() {
+                for (k, v) in xs.iter().enumerate() {
+                    t[k * r + row] = *v;
+                }
+            }
+        }
+        let full = out / (2 * LANES) * (2 * LANES);
+        let panels = layer.panels.chunks_exact(k_in * 2 * LANES);
+        for (c0, panel) in (0..full).step_by(2 * LANES).zip(panels) {
+            for &(r0, r) in &tiles {
+                let t = &xt[r0 * k_in..(r0 + r) * k_in];
+                let ys = &mut y[r0 * out..(r0 + r) * out];
+                match r {
+                    8 => block::<8, 2>(panel, out, c0, t, ys),
+                    4 => block::<4, 2>(panel, out, c0, t, ys),
+                    2 => block::<2, 2>(panel, out, c0, t, ys),
+                    _ => block::<1, 2>(panel, out, c0, t, ys),
+                }
+            }
+        }
+        let mut c0 = full;
+        if c0 + LANES <= out {
+            let panel = &layer.panels[k_in * full..k_in * (full + LANES)];
+            for &(r0, r) in &tiles {
+                let t = &xt[r0 * k_in..(r0 + r) * k_in];
+                let ys = &mut y[r0 * out..(r0 + r) * out];
+                match r {
+                    8 => block::<8, 1>(panel, out, c0, t, ys),
+                    4 => block::<4, 1>(panel, out, c0, t, ys),
+                    2 => block::<2, 1>(panel, out, c0, t, ys),
+                    _ => block::<1, 1>(panel, out, c0, t, ys),
+                }
+            }
+            c0 += LANES;
+        }
+        if c0 < out {
+            for row in 0..rows {
+                layer.accumulate_cells(x, row, c0..out, y);
+            }
+        }
+    }
+
+    /// Tiles of 8, 4, 2 and 1 rows covering `rows`: (first row, rows).
+    fn tiles(rows: usize) -> Vec<(usize, usize)> {
+        let mut tiles = Vec::with_capacity(rows / 8 + 3);
+        let mut r0 = 0;
+        for size in [8, 4, 2, 1] {
+            while r0 + size <= rows {
+                tiles.push((r0, size));
+                r0 += size;
+            }
+        }
+        tiles
+    }
+
+    /// Columns `c0..c0 + 16V` of a tile's R rows (`ys`, R × out) += xᵀ (`xt`, [k][R])
+    /// · W (`panel`: those columns of W, [k][16V]), in R × V vector accumulators: every
+    /// output a chain of fused multiply-adds over k in order.
+    #[target_feature(enable = "avx512f")]
+    fn block<const R: usize, const V: usize>(
+        panel: &[f32],
+        out: usize,
+        c0: usize,
+        xt: &[f32],
+        ys: &mut [f32],
+    ) {
+        let mut acc = [[_mm512_set1_ps(0.0); V]; R];
+        for (r, a) in acc.iter_mut().enumerate() {
+            for (v, lane) in a.iter_mut().enumerate() {
+                *lane = load(&ys[r * out + c0 + v * LANES..]);
+            }
+        }
+        for (xk, wk) in xt.chunks_exact(R).zip(panel.chunks_exact(V * LANES)) {
+            let mut wv = [_mm512_set1_ps(0.0); V];
+            for (v, lane) in wv.iter_mut().enumerate() {
+                *lane = load(&wk[v * LANES..]);
+            }
+            for (a, xv) in acc.iter_mut().zip(xk) {
+                let xv = _mm512_set1_ps(*xv);
+                for (lane, wl) in a.iter_mut().zip(&wv) {
+                    *lane = _mm512_fmadd_ps(xv, *wl, *lane);
+                }
+            }
+        }
+        for (r, a) in acc.iter().enumerate() {
+            for (v, lane) in a.iter().enumerate() {
+                store(*lane, &mut ys[r * out + c0 + v * LANES..]);
+            }
+        }
+    }
+
+    /// The first 16 values of `s` as one vector.
+    #[inline(always)]
+    fn load(s: &[f32]) -> __m512 {
+        bytemuck::pod_read_unaligned(bytemuck::cast_slice(&s[..LANES]))
+    }
+
+    /// `v` into the first 16 values of `s`.
+    #[inline(always)]
+    fn store(v: __m512, s: &mut [f32]) {
+        s[..LANES].copy_from_slice(&bytemuck::cast::<__m512, [f32; LANES]>(v));
+    }
+}
+
 /// [`FastSgn::forward`] as a pulp operation: `with_simd` is inlined into a function
-/// compiled with the CPU's SIMD features, and everything it calls is `inline(always)`.
-struct Forward<'a> {
+/// compiled with the CPU's SIMD features (AVX2 + FMA at most), and everything it calls
+/// is `inline(always)`; `kernel` makes the products.
+struct Forward<'a, K> {
     model: &'a FastSgn,
+    kernel: K,
     graphs: &'a [&'a Graph],
     norm: &'a Normalizer,
 }
 
-impl pulp::WithSimd for Forward<'_> {
+impl<K: Kernel> pulp::WithSimd for Forward<'_, K> {
     type Output = Vec<GraphOutput>;
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
-        self.model.forward_inlined(self.graphs, self.norm)
+        self.model
+            .forward_inlined(self.kernel, self.graphs, self.norm)
     }
 }
 

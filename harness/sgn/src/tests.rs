@@ -407,7 +407,17 @@ fn fast_path_matches_burn_forward() {
     let _rng = rng_lock();
     let d = device();
     let norm = skewed_norm([0.0; 3], [1.0; 3]);
-    let graphs = ragged_graphs();
+    // Nine ragged graphs (33 nodes: register tiles), then six times as many (198
+    // nodes: two chunks, the first through matrixmultiply).
+    let nine = ragged_graphs();
+    let many: Vec<Graph> = (0..6).flat_map(|_| ragged_graphs()).collect();
+    for graphs in [nine, many] {
+        fast_matches_burn(&graphs, &norm, &d);
+    }
+}
+
+fn fast_matches_burn(graphs: &[Graph], norm: &Normalizer, d: &Device) {
+    let (norm, d) = (norm.clone(), d.clone());
     let refs: Vec<&Graph> = graphs.iter().collect();
     for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
         let model = SgnConfig::new(variant).init(&d);
@@ -442,7 +452,35 @@ fn fast_path_matches_burn_forward() {
                 }
             }
         }
-        assert!(worst < 2e-5, "{variant:?}: max |fast − burn| = {worst}");
+        assert!(
+            worst < 2e-5,
+            "{variant:?}, {} graphs: max |fast − burn| = {worst}",
+            graphs.len()
+        );
+    }
+}
+
+#[test]
+fn avx512_path_computes_the_avx2_paths_bits() {
+    let _rng = rng_lock();
+    let d = device();
+    let norm = skewed_norm([0.0; 3], [1.0; 3]);
+    let graphs: Vec<Graph> = (0..6).flat_map(|_| ragged_graphs()).collect();
+    if crate::fast::wide::Avx512::detect().is_none() {
+        eprintln!("this CPU has no AVX-512: `forward` runs the AVX2 path itself");
+    }
+    for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
+        let fast = crate::fast::FastSgn::from_model(&SgnConfig::new(variant).init(&d));
+        // 1 to 54 graphs, 1 to 198 nodes: register tiles below 64 rows, matrixmultiply
+        // from there.
+        for n in 1..=graphs.len() {
+            let refs: Vec<&Graph> = graphs[..n].iter().collect();
+            assert_eq!(
+                fast.forward(&refs, &norm),
+                fast.forward_avx2(&refs, &norm),
+                "{variant:?}, {n} graphs"
+            );
+        }
     }
 }
 

@@ -23,12 +23,20 @@ pub struct Args {
     hist: usize,
     #[arg(long, default_value_t = 1)]
     threads: usize,
-    /// Timed iterations of each.
+    /// Timed iterations of each, per round.
     #[arg(long, default_value_t = 20)]
     iters: usize,
+    /// Rounds of `iters` iterations; each figure is its best round's (this machine is
+    /// shared: the best round is the least disturbed one).
+    #[arg(long, default_value_t = 5)]
+    rounds: usize,
     /// Measure inference only (e.g. to profile it).
     #[arg(long)]
     skip_training: bool,
+    /// Leave out burn's own forward and autodiff (the slow references), e.g. to profile
+    /// the paths `run` and `train` use.
+    #[arg(long)]
+    skip_burn: bool,
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
@@ -36,23 +44,28 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .num_threads(args.threads.max(1))
         .build()?;
     let m = pool.install(|| measure(args));
+    let finite = |v: f64| (!v.is_nan()).then_some(v);
     println!(
         "{}",
         serde_json::to_string_pretty(&json!({
             "batch": args.batch, "nodes": args.nodes, "hist": args.hist, "threads": args.threads,
             "infer_graphs_per_s": m.infer_fast,
-            "infer_burn_graphs_per_s": m.infer_burn,
-            "train_samples_per_s": (!m.train.is_nan()).then_some(m.train),
-            "train_burn_samples_per_s": (!m.train_burn.is_nan()).then_some(m.train_burn),
+            "infer_avx2_graphs_per_s": m.infer_avx2,
+            "infer_burn_graphs_per_s": finite(m.infer_burn),
+            "train_samples_per_s": finite(m.train),
+            "train_burn_samples_per_s": finite(m.train_burn),
         }))?
     );
     Ok(ExitCode::SUCCESS)
 }
 
-/// Throughputs measured side by side in one process.
+/// Throughputs measured side by side in one process (NaN: not measured).
 struct Measured {
     /// The f32 inference path `SgnPredictor` runs (standardisation included).
     infer_fast: f64,
+    /// The same path held to AVX2 (what a CPU without AVX-512 runs), rounds interleaved
+    /// with `infer_fast`'s.
+    infer_avx2: f64,
     /// burn's forward on the flex backend (batching included).
     infer_burn: f64,
     /// The hand-written reverse pass `diabench train` runs (batching included).
@@ -61,10 +74,46 @@ struct Measured {
     train_burn: f64,
 }
 
-fn measure(args: &Args) -> Measured {
-    let device = Device::flex();
-    device.seed(0);
-    let graphs: Vec<Graph> = (0..args.batch)
+/// Items per second of `f` (each call on `items` items): the best of `rounds` rounds of
+/// `iters` calls, after one untimed warm-up call. The best round is the one least
+/// disturbed by the rest of a shared machine.
+fn throughput(rounds: usize, iters: usize, items: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    (0..rounds.max(1))
+        .map(|_| rate(iters, items, &mut f))
+        .fold(0.0, f64::max)
+}
+
+fn rate(iters: usize, items: usize, f: &mut impl FnMut()) -> f64 {
+    let t = Instant::now();
+    for _ in 0..iters {
+        f();
+    }
+    (iters * items) as f64 / t.elapsed().as_secs_f64()
+}
+
+/// [`throughput`] of two functions, their rounds interleaved, so that both see the same
+/// machine.
+fn throughputs(
+    rounds: usize,
+    iters: usize,
+    items: usize,
+    mut a: impl FnMut(),
+    mut b: impl FnMut(),
+) -> (f64, f64) {
+    a();
+    b();
+    (0..rounds.max(1)).fold((0.0, 0.0), |(best_a, best_b), _| {
+        let ra = rate(iters, items, &mut a);
+        let rb = rate(iters, items, &mut b);
+        (f64::max(best_a, ra), f64::max(best_b, rb))
+    })
+}
+
+/// `batch` graphs of `nodes` × `hist` × 10 features, the same for every run (and for
+/// `examples/torch-sgn/bench.py`, which builds them by the same formula).
+fn synthetic_graphs(args: &Args) -> Vec<Graph> {
+    (0..args.batch)
         .map(|i| Graph {
             nodes: args.nodes,
             history: args.hist,
@@ -73,7 +122,13 @@ fn measure(args: &Args) -> Measured {
                 .map(|k| ((i * 31 + k * 7) % 23) as f32 / 5.0 - 2.0)
                 .collect(),
         })
-        .collect();
+        .collect()
+}
+
+fn measure(args: &Args) -> Measured {
+    let device = Device::flex();
+    device.seed(0);
+    let graphs = synthetic_graphs(args);
     let refs: Vec<&Graph> = graphs.iter().collect();
     let norm = Normalizer {
         feature_mean: vec![0.0; FEATURES.len()],
@@ -85,58 +140,55 @@ fn measure(args: &Args) -> Measured {
     let train_device = device.clone().autodiff();
     let mut model = config.init(&train_device);
     let valid = model.valid();
-    let b = batch(&refs, &norm, &device);
-    let _ = valid
-        .forward(b.x.clone(), b.node_mask.clone())
-        .insertion_score
-        .into_data();
-    let t = Instant::now();
-    for _ in 0..args.iters {
-        let b = batch(&refs, &norm, &device);
-        let _ = valid.forward(b.x, b.node_mask).insertion_score.into_data();
-    }
-    let infer_burn = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
+    let (rounds, iters, items) = (args.rounds, args.iters, args.batch);
+    let infer_burn = if args.skip_burn {
+        f64::NAN
+    } else {
+        throughput(rounds, iters, items, || {
+            let b = batch(&refs, &norm, &device);
+            let _ = valid.forward(b.x, b.node_mask).insertion_score.into_data();
+        })
+    };
     let fast = sgn::fast::FastSgn::from_model(&valid);
-    let _ = fast.forward(&refs, &norm);
-    let t = Instant::now();
-    for _ in 0..args.iters {
-        let _ = fast.forward(&refs, &norm);
-    }
-    let infer_fast = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
+    let (infer_fast, infer_avx2) = throughputs(
+        rounds,
+        iters,
+        items,
+        || {
+            let _ = fast.forward(&refs, &norm);
+        },
+        || {
+            let _ = fast.forward_avx2(&refs, &norm);
+        },
+    );
+    let mut measured = Measured {
+        infer_fast,
+        infer_avx2,
+        infer_burn,
+        train: f64::NAN,
+        train_burn: f64::NAN,
+    };
     if args.skip_training {
-        return Measured {
-            infer_fast,
-            infer_burn,
-            train: f64::NAN,
-            train_burn: f64::NAN,
-        };
+        return measured;
     }
     let classes: Vec<usize> = (0..args.batch).map(|i| i % args.nodes).collect();
     let ys: Vec<[f32; 3]> = (0..args.batch)
         .map(|i| [i as f32 % 7.0, 1.0, 0.5])
         .collect();
-    let mut optim = AdamConfig::new().init();
-    let t = Instant::now();
-    for _ in 0..args.iters {
-        let b = batch(&refs, &norm, &train_device);
-        let (onehot, y) = targets(&classes, &ys, args.nodes, &norm, &train_device);
-        let out = model.forward(b.x, b.node_mask.clone());
-        let terms = loss(&out, &onehot, &b.node_mask, y, 1.0, config.covariance_floor);
-        let grads = GradientsParams::from_grads(terms.total.backward(), &model);
-        model = optim.step(1e-3, model, grads);
+    if !args.skip_burn {
+        let mut optim = AdamConfig::new().init();
+        measured.train_burn = throughput(rounds, iters, items, || {
+            let b = batch(&refs, &norm, &train_device);
+            let (onehot, y) = targets(&classes, &ys, args.nodes, &norm, &train_device);
+            let out = model.forward(b.x, b.node_mask.clone());
+            let terms = loss(&out, &onehot, &b.node_mask, y, 1.0, config.covariance_floor);
+            let grads = GradientsParams::from_grads(terms.total.backward(), &model);
+            model = optim.step(1e-3, model.clone(), grads);
+        });
     }
-    let train_burn = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
     let mut trainer = Trainer::new(&valid, &config, 1e-3, 1.0, 0);
-    let _ = trainer.step(&Batch::new(&refs, &classes, &ys, &norm));
-    let t = Instant::now();
-    for _ in 0..args.iters {
+    measured.train = throughput(rounds, iters, items, || {
         let _ = trainer.step(&Batch::new(&refs, &classes, &ys, &norm));
-    }
-    let train = (args.iters * args.batch) as f64 / t.elapsed().as_secs_f64();
-    Measured {
-        infer_fast,
-        infer_burn,
-        train,
-        train_burn,
-    }
+    });
+    measured
 }
