@@ -322,23 +322,26 @@ fn gru_cell(xg: &[f32], hg: &[f32], h: &mut [f32]) {
 /// few ulp of `f32::tanh`, branch-free, so the loops above vectorise.
 #[inline(always)]
 pub(crate) fn tanh(x: f32) -> f32 {
-    const CLAMP: f32 = 7.905_311;
-    let x = x.clamp(-CLAMP, CLAMP);
+    let x = x.clamp(-TANH_CLAMP, TANH_CLAMP);
     let x2 = x * x;
-    let mut p = -2.760_768_5e-16_f32;
-    p = p * x2 + 2.000_188e-13;
-    p = p * x2 - 8.604_672e-11;
-    p = p * x2 + 5.122_297e-8;
-    p = p * x2 + 1.485_722_4e-5;
-    p = p * x2 + 6.372_619_3e-4;
-    p = p * x2 + 4.893_524_6e-3;
-    p *= x;
-    let mut q = 1.198_258_4e-6_f32;
-    q = q * x2 + 1.185_347e-4;
-    q = q * x2 + 2.268_434_6e-3;
-    q = q * x2 + 4.893_525e-3;
+    // Horner's steps p·x² + c, each product rounded before its sum (no fusing).
+    let p = TANH_P[1..].iter().fold(TANH_P[0], |p, c| p * x2 + c) * x;
+    let q = TANH_Q[1..].iter().fold(TANH_Q[0], |q, c| q * x2 + c);
     p / q
 }
+
+/// [`tanh`]'s clamp and its numerator's and denominator's coefficients, highest first.
+const TANH_CLAMP: f32 = 7.905_311;
+const TANH_P: [f32; 7] = [
+    -2.760_768_5e-16,
+    2.000_188e-13,
+    -8.604_672e-11,
+    5.122_297e-8,
+    1.485_722_4e-5,
+    6.372_619_3e-4,
+    4.893_524_6e-3,
+];
+const TANH_Q: [f32; 4] = [1.198_258_4e-6, 1.185_347e-4, 2.268_434_6e-3, 4.893_525e-3];
 
 #[inline(always)]
 pub(crate) fn sigmoid(x: f32) -> f32 {
@@ -543,7 +546,7 @@ impl FastSgn {
             let alpha = if self.uniform_attention {
                 vec![1.0 / n as f32; n * n]
             } else {
-                self.attention_coefficients(&att_in[o * 2 * a..(o + n) * 2 * a], n)
+                self.attention_coefficients(kernel, &att_in[o * 2 * a..(o + n) * 2 * a], n)
             };
             for j in 0..n {
                 let out = &mut aggregated[(o + j) * e..(o + j + 1) * e];
@@ -607,20 +610,8 @@ impl FastSgn {
     /// Eqs. 5–6 for one graph: a_jk = w·tanh(left_j + right_k), softmax over k.
     /// `att_in`: [n, 2A] (left | right); returns α [n, n].
     #[inline(always)]
-    fn attention_coefficients(&self, att_in: &[f32], n: usize) -> Vec<f32> {
-        let a = self.attention_width;
-        let mut scores = vec![0f32; n * n];
-        let mut sum = vec![0f32; a];
-        for j in 0..n {
-            let left = &att_in[j * 2 * a..j * 2 * a + a];
-            for k in 0..n {
-                let right = &att_in[k * 2 * a + a..(k + 1) * 2 * a];
-                for ((s, l), r) in sum.iter_mut().zip(left).zip(right) {
-                    *s = tanh(l + r);
-                }
-                scores[j * n + k] = sum.iter().zip(&self.att_out).map(|(s, w)| s * w).sum();
-            }
-        }
+    fn attention_coefficients(&self, kernel: impl Kernel, att_in: &[f32], n: usize) -> Vec<f32> {
+        let mut scores = kernel.attention_scores(att_in, &self.att_out, n);
         for row in scores.chunks_exact_mut(n) {
             let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let mut total = 0.0;
@@ -636,12 +627,56 @@ impl FastSgn {
     }
 }
 
+/// Eq. 5's scores a_jk = Σ_i w_i·tanh(left_j,i + right_k,i) of one graph, each summed over
+/// i in order from −0.0 (as `Iterator::sum` does), every product rounded before it is
+/// added. `att_in`: [n, 2A] (left | right); returns [n, n].
+///
+/// Why this shape: one pair's sum is a chain of A dependent additions (4 cycles each), so
+/// a graph of 30 nodes spent ~900 × 128 × 4 cycles waiting on them. Here 8 pairs (j, k..k
+/// + 8) run their chains side by side in one vector, each lane the very chain it was, so
+/// the scores keep their bits (`tests::attention_scores_keep_the_pairwise_sums_bits`).
+#[inline(always)]
+pub(crate) fn attention_scores(att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> {
+    const PAIRS: usize = 8;
+    let a = w.len();
+    let padded = n.div_ceil(PAIRS) * PAIRS;
+    // right transposed, [i][k], padded with zeros to whole vectors of k.
+    let mut right = vec![0f32; a * padded];
+    for k in 0..n {
+        for (i, v) in att_in[k * 2 * a + a..(k + 1) * 2 * a].iter().enumerate() {
+            right[i * padded + k] = *v;
+        }
+    }
+    let mut scores = vec![0f32; n * n];
+    for j in 0..n {
+        let left = &att_in[j * 2 * a..j * 2 * a + a];
+        for k0 in (0..padded).step_by(PAIRS) {
+            let mut sums = [-0.0f32; PAIRS];
+            for (i, (l, wi)) in left.iter().zip(w).enumerate() {
+                let r = &right[i * padded + k0..i * padded + k0 + PAIRS];
+                for (s, rk) in sums.iter_mut().zip(r) {
+                    *s += tanh(l + rk) * wi;
+                }
+            }
+            let real = (n - k0).min(PAIRS);
+            scores[j * n + k0..j * n + k0 + real].copy_from_slice(&sums[..real]);
+        }
+    }
+    scores
+}
+
 /// Products of at least this many rows go to matrixmultiply.
 const GEMM_ROWS: usize = 64;
 
 /// How a layer's product y += x·W is computed: the forward pass is generic over it.
 pub(crate) trait Kernel: Copy {
     fn accumulate(self, layer: &Dense, x: &[f32], rows: usize, y: &mut [f32]);
+
+    /// [`attention_scores`], with the same bits.
+    #[inline(always)]
+    fn attention_scores(self, att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> {
+        attention_scores(att_in, w, n)
+    }
 }
 
 /// [`Dense::accumulate`]: matrixmultiply for large products, 4 × 16 register tiles
@@ -663,9 +698,15 @@ impl Kernel for Narrow {
 /// bits (`tests::avx512_path_computes_the_avx2_paths_bits`).
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod wide {
-    use std::arch::x86_64::{__m512, _mm512_fmadd_ps, _mm512_set1_ps};
+    use std::arch::x86_64::{
+        __m512, _mm512_add_ps, _mm512_div_ps, _mm512_fmadd_ps, _mm512_max_ps, _mm512_min_ps,
+        _mm512_mul_ps, _mm512_set1_ps,
+    };
 
-    use super::{Dense, FastSgn, Forward, GEMM_ROWS, Graph, GraphOutput, Kernel, Normalizer};
+    use super::{
+        Dense, FastSgn, Forward, GEMM_ROWS, Graph, GraphOutput, Kernel, Normalizer, TANH_CLAMP,
+        TANH_P, TANH_Q,
+    };
 
     /// Proof that this CPU has every feature this module's functions are compiled for:
     /// the only way to make one is [`Avx512::detect`].
@@ -698,6 +739,15 @@ pub(crate) mod wide {
     }
 
     impl Kernel for Avx512 {
+        fn attention_scores(self, att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> {
+            // SAFETY: an `Avx512` exists only where `detect` found avx512f, the feature
+            // `attention_scores` is compiled for.
+            #[allow(unsafe_code)]
+            unsafe {
+                attention_scores(att_in, w, n)
+            }
+        }
+
         #[inline(always)]
         fn accumulate(self, layer: &Dense, x: &[f32], rows: usize, y: &mut [f32]) {
             // SAFETY: an `Avx512` exists only where `detect` found avx512f, the feature
@@ -818,6 +868,61 @@ pub(crate) mod wide {
                 store(*lane, &mut ys[r * out + c0 + v * LANES..]);
             }
         }
+    }
+
+    /// [`super::attention_scores`] with 16 pairs per vector: each lane computes what the
+    /// scalar form does, operation for operation (tanh's clamp, products and sums each
+    /// rounded, the division), so the scores keep their bits.
+    #[target_feature(enable = "avx512f")]
+    fn attention_scores(att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> {
+        if n <= LANES / 2 {
+            // Half a vector of pairs would be padding.
+            return super::attention_scores(att_in, w, n);
+        }
+        let a = w.len();
+        let padded = n.div_ceil(LANES) * LANES;
+        let mut right = vec![0f32; a * padded];
+        for k in 0..n {
+            for (i, v) in att_in[k * 2 * a + a..(k + 1) * 2 * a].iter().enumerate() {
+                right[i * padded + k] = *v;
+            }
+        }
+        let mut scores = vec![0f32; n * n];
+        for j in 0..n {
+            let left = &att_in[j * 2 * a..j * 2 * a + a];
+            for k0 in (0..padded).step_by(LANES) {
+                let mut sums = _mm512_set1_ps(-0.0);
+                for (i, (l, wi)) in left.iter().zip(w).enumerate() {
+                    let r = load(&right[i * padded + k0..]);
+                    let u = tanh(_mm512_add_ps(_mm512_set1_ps(*l), r));
+                    sums = _mm512_add_ps(sums, _mm512_mul_ps(u, _mm512_set1_ps(*wi)));
+                }
+                let sums: [f32; LANES] = bytemuck::cast(sums);
+                let real = (n - k0).min(LANES);
+                scores[j * n + k0..j * n + k0 + real].copy_from_slice(&sums[..real]);
+            }
+        }
+        scores
+    }
+
+    /// [`super::tanh`] on 16 lanes. `max(−c, x)` then `min(c, ·)` return x itself when it
+    /// is NaN (the second operand), as `f32::clamp` does.
+    #[target_feature(enable = "avx512f")]
+    fn tanh(x: __m512) -> __m512 {
+        let x = _mm512_min_ps(
+            _mm512_set1_ps(TANH_CLAMP),
+            _mm512_max_ps(_mm512_set1_ps(-TANH_CLAMP), x),
+        );
+        let x2 = _mm512_mul_ps(x, x);
+        let horner = |coefficients: &[f32]| {
+            let mut acc = _mm512_set1_ps(coefficients[0]);
+            for c in &coefficients[1..] {
+                acc = _mm512_add_ps(_mm512_mul_ps(acc, x2), _mm512_set1_ps(*c));
+            }
+            acc
+        };
+        let p = _mm512_mul_ps(horner(&TANH_P), x);
+        _mm512_div_ps(p, horner(&TANH_Q))
     }
 
     /// The first 16 values of `s` as one vector.

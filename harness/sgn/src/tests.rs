@@ -708,3 +708,82 @@ fn backprop_matches_burn_autodiff() {
         }
     }
 }
+
+#[test]
+fn attention_scores_keep_the_pairwise_sums_bits() {
+    // The pairwise form `attention_scores` replaced: one pair at a time, tanh into a
+    // buffer, then the products summed.
+    fn pairwise(att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> {
+        let a = w.len();
+        let mut scores = vec![0f32; n * n];
+        let mut sum = vec![0f32; a];
+        for j in 0..n {
+            let left = &att_in[j * 2 * a..j * 2 * a + a];
+            for k in 0..n {
+                let right = &att_in[k * 2 * a + a..(k + 1) * 2 * a];
+                for ((s, l), r) in sum.iter_mut().zip(left).zip(right) {
+                    *s = crate::fast::tanh(l + r);
+                }
+                scores[j * n + k] = sum.iter().zip(w).map(|(s, w)| s * w).sum();
+            }
+        }
+        scores
+    }
+    let a = 128;
+    let w: Vec<f32> = (0..a)
+        .map(|i| ((i * 29 % 53) as f32 - 26.0) / 40.0)
+        .collect();
+    for n in [1, 2, 3, 7, 8, 9, 16, 17, 31] {
+        let att_in: Vec<f32> = (0..n * 2 * a)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) / 5.0)
+            .collect();
+        let want = pairwise(&att_in, &w, n);
+        let mut ways = vec![(
+            "8 pairs a vector",
+            crate::fast::attention_scores(&att_in, &w, n),
+        )];
+        if let Some(avx512) = crate::fast::wide::Avx512::detect() {
+            use crate::fast::Kernel;
+            ways.push(("AVX-512", avx512.attention_scores(&att_in, &w, n)));
+        } else {
+            eprintln!("this CPU has no AVX-512: its attention scores are not checked here");
+        }
+        for (way, got) in ways {
+            let same = want
+                .iter()
+                .zip(&got)
+                .all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same, "{way}, {n} nodes: {want:?} against {got:?}");
+        }
+    }
+}
+
+#[test]
+fn fast_tanh_keeps_the_bits_of_its_written_out_form() {
+    // The form the shipped models were trained with, step by step.
+    fn written_out(x: f32) -> f32 {
+        let x = x.clamp(-7.905_311, 7.905_311);
+        let x2 = x * x;
+        let mut p = -2.760_768_5e-16_f32;
+        p = p * x2 + 2.000_188e-13;
+        p = p * x2 - 8.604_672e-11;
+        p = p * x2 + 5.122_297e-8;
+        p = p * x2 + 1.485_722_4e-5;
+        p = p * x2 + 6.372_619_3e-4;
+        p = p * x2 + 4.893_524_6e-3;
+        p *= x;
+        let mut q = 1.198_258_4e-6_f32;
+        q = q * x2 + 1.185_347e-4;
+        q = q * x2 + 2.268_434_6e-3;
+        q = q * x2 + 4.893_525e-3;
+        p / q
+    }
+    for i in -1_000_000..=1_000_000 {
+        let x = i as f32 * 1e-5;
+        assert_eq!(
+            crate::fast::tanh(x).to_bits(),
+            written_out(x).to_bits(),
+            "x = {x}"
+        );
+    }
+}

@@ -3,8 +3,8 @@
 //! step, decoded here into the same [`StepSnapshot`] the Python read gives (tested equal,
 //! step by step). About 60 ns a getter against ~250 ns through Python (issue 15).
 //!
-//! Four C calls, each with its contract stated: with `sgn::fast::wide`'s one call into
-//! an AVX-512 function, the workspace's only `unsafe`.
+//! Four C calls, each with its contract stated: with `sgn::fast::wide`'s two calls into
+//! AVX-512 functions, the workspace's only `unsafe`.
 #![allow(unsafe_code)]
 
 use std::ffi::{CStr, CString, c_char, c_int};
