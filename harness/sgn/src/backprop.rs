@@ -896,16 +896,15 @@ impl<'a> Pass<'a> {
             for (j, nj) in nodes.clone().enumerate() {
                 let left = &att_in[nj * 2 * a..nj * 2 * a + a];
                 let row = first_pair + j * n;
-                for (k, nk) in nodes.clone().enumerate() {
+                let u_row = &mut u[row * a..(row + n) * a];
+                for (uu, nk) in u_row.chunks_exact_mut(a).zip(nodes.clone()) {
                     let right = &att_in[nk * 2 * a + a..(nk + 1) * 2 * a];
-                    let uu = &mut u[(row + k) * a..(row + k + 1) * a];
-                    let mut s = 0.0;
-                    for (((o, l), r), w) in uu.iter_mut().zip(left).zip(right).zip(&p.att_out) {
+                    for ((o, l), r) in uu.iter_mut().zip(left).zip(right) {
                         *o = tanh(l + r);
-                        s += *o * w;
                     }
-                    alpha[row + k] = s;
                 }
+                // a_jk = w·u_jk, from 0.0 as the loop this replaced summed it.
+                row_dots(u_row, &p.att_out, 0.0, &mut alpha[row..row + n]);
                 softmax_in_place(&mut alpha[row..row + n]);
             }
         }
@@ -1104,11 +1103,11 @@ impl<'a> Pass<'a> {
                 let row = tape.pair_offsets[b] + j * n;
                 let alpha = &tape.alpha[row..row + n];
                 let dout = &dagg[nj * e..(nj + 1) * e];
-                // h̄_j = Σ_k α_jk h_k.
+                // h̄_j = Σ_k α_jk h_k. dα_jk = dout·h_k, from −0.0 as `Iterator::sum` does.
                 let mut dalpha = vec![0f32; n];
+                let enc = &tape.enc[nodes.start * e..nodes.end * e];
+                row_dots(enc, dout, -0.0, &mut dalpha);
                 for (k, nk) in nodes.clone().enumerate() {
-                    let enc_k = &tape.enc[nk * e..(nk + 1) * e];
-                    dalpha[k] = dout.iter().zip(enc_k).map(|(x, y)| x * y).sum();
                     for (dv, v) in denc[nk * e..(nk + 1) * e].iter_mut().zip(dout) {
                         *dv += alpha[k] * v;
                     }
@@ -1174,6 +1173,28 @@ impl pulp::WithSimd for Evaluate<'_, '_> {
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
         let tape = self.pass.forward(None);
         self.pass.head_loss(&tape.heads, false).0
+    }
+}
+
+/// `out[k] = start + Σ_i rows[k, i]·v[i]`, summed over i in order, every product rounded
+/// before it is added: the dot products of each row of `rows` ([out.len(), v.len()])
+/// with `v`, as a serial `fold` from `start` gives them.
+///
+/// One row's sum is a chain of dependent additions; summing rows one after another left
+/// the core waiting on it (as in `fast::attention_scores`). Here up to 8 rows run their
+/// own chains side by side, so each sum keeps its bits and the models trained keep theirs.
+#[inline(always)]
+pub(crate) fn row_dots(rows: &[f32], v: &[f32], start: f32, out: &mut [f32]) {
+    const ROWS: usize = 8;
+    let width = v.len();
+    for (k0, out) in (0..out.len()).step_by(ROWS).zip(out.chunks_mut(ROWS)) {
+        let mut sums = [start; ROWS];
+        for (i, vi) in v.iter().enumerate() {
+            for (lane, s) in sums.iter_mut().take(out.len()).enumerate() {
+                *s += rows[(k0 + lane) * width + i] * vi;
+            }
+        }
+        out.copy_from_slice(&sums[..out.len()]);
     }
 }
 

@@ -787,3 +787,35 @@ fn fast_tanh_keeps_the_bits_of_its_written_out_form() {
         );
     }
 }
+
+#[test]
+fn row_dots_keep_the_serial_sums_bits() {
+    // The forms `backprop::row_dots` replaced: a serial fold per row, from 0.0 (the
+    // attention scores) or from −0.0 (`Iterator::sum`, the attention's dα).
+    let width = 128;
+    let v: Vec<f32> = (0..width)
+        .map(|i| ((i * 29 % 53) as f32 - 26.0) / 7.0)
+        .collect();
+    for n in [1, 2, 7, 8, 9, 16, 17, 30] {
+        let mut rows: Vec<f32> = (0..n * width)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) / 3.0)
+            .collect();
+        // A row whose every product is −0.0: its sum is the start's zero, sign included.
+        for (r, x) in rows.iter_mut().zip(&v) {
+            *r = if x.is_sign_negative() { 0.0 } else { -0.0 };
+        }
+        for start in [0.0f32, -0.0] {
+            let want: Vec<f32> = rows
+                .chunks_exact(width)
+                .map(|row| row.iter().zip(&v).fold(start, |s, (r, x)| s + r * x))
+                .collect();
+            let mut got = vec![f32::NAN; n];
+            crate::backprop::row_dots(&rows, &v, start, &mut got);
+            let same = want
+                .iter()
+                .zip(&got)
+                .all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same, "{n} rows from {start:?}: {want:?} against {got:?}");
+        }
+    }
+}
