@@ -632,9 +632,9 @@ impl FastSgn {
 /// added. `att_in`: [n, 2A] (left | right); returns [n, n].
 ///
 /// Why this shape: one pair's sum is a chain of A dependent additions (4 cycles each), so
-/// a graph of 30 nodes spent ~900 × 128 × 4 cycles waiting on them. Here 8 pairs (j, k..k
-/// + 8) run their chains side by side in one vector, each lane the very chain it was, so
-/// the scores keep their bits (`tests::attention_scores_keep_the_pairwise_sums_bits`).
+/// a graph of 30 nodes spent ~900 × 128 × 4 cycles waiting on them. Here 8 pairs (j and
+/// k, …, k + 7) run their chains side by side in one vector, each lane the very chain it
+/// was, so the scores keep their bits (`tests::attention_scores_keep_the_pairwise_sums_bits`).
 #[inline(always)]
 pub(crate) fn attention_scores(att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> {
     const PAIRS: usize = 8;
