@@ -639,14 +639,7 @@ impl FastSgn {
 pub(crate) fn attention_scores(att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> {
     const PAIRS: usize = 8;
     let a = w.len();
-    let padded = n.div_ceil(PAIRS) * PAIRS;
-    // right transposed, [i][k], padded with zeros to whole vectors of k.
-    let mut right = vec![0f32; a * padded];
-    for k in 0..n {
-        for (i, v) in att_in[k * 2 * a + a..(k + 1) * 2 * a].iter().enumerate() {
-            right[i * padded + k] = *v;
-        }
-    }
+    let (right, padded) = right_halves_by_column(att_in, a, n, PAIRS);
     let mut scores = vec![0f32; n * n];
     for j in 0..n {
         let left = &att_in[j * 2 * a..j * 2 * a + a];
@@ -663,6 +656,20 @@ pub(crate) fn attention_scores(att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> 
         }
     }
     scores
+}
+
+/// The right halves of `att_in` ([n, 2A]) transposed to [A][k], k padded with zeros to
+/// a whole number of `lanes`-wide vectors; returns them and the padded width.
+#[inline(always)]
+fn right_halves_by_column(att_in: &[f32], a: usize, n: usize, lanes: usize) -> (Vec<f32>, usize) {
+    let padded = n.div_ceil(lanes) * lanes;
+    let mut right = vec![0f32; a * padded];
+    for k in 0..n {
+        for (i, v) in att_in[k * 2 * a + a..(k + 1) * 2 * a].iter().enumerate() {
+            right[i * padded + k] = *v;
+        }
+    }
+    (right, padded)
 }
 
 /// Products of at least this many rows go to matrixmultiply.
@@ -880,13 +887,7 @@ pub(crate) mod wide {
             return super::attention_scores(att_in, w, n);
         }
         let a = w.len();
-        let padded = n.div_ceil(LANES) * LANES;
-        let mut right = vec![0f32; a * padded];
-        for k in 0..n {
-            for (i, v) in att_in[k * 2 * a + a..(k + 1) * 2 * a].iter().enumerate() {
-                right[i * padded + k] = *v;
-            }
-        }
+        let (right, padded) = super::right_halves_by_column(att_in, a, n, LANES);
         let mut scores = vec![0f32; n * n];
         for j in 0..n {
             let left = &att_in[j * 2 * a..j * 2 * a + a];
