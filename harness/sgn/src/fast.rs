@@ -795,35 +795,38 @@ pub(crate) mod wide {
         let full = out / (2 * LANES) * (2 * LANES);
         let panels = layer.panels.chunks_exact(k_in * 2 * LANES);
         for (c0, panel) in (0..full).step_by(2 * LANES).zip(panels) {
-            for &(r0, r) in &tiles {
-                let t = &xt[r0 * k_in..(r0 + r) * k_in];
-                let ys = &mut y[r0 * out..(r0 + r) * out];
-                match r {
-                    8 => block::<8, 2>(panel, out, c0, t, ys),
-                    4 => block::<4, 2>(panel, out, c0, t, ys),
-                    2 => block::<2, 2>(panel, out, c0, t, ys),
-                    _ => block::<1, 2>(panel, out, c0, t, ys),
-                }
-            }
+            every_tile::<2>(panel, (out, c0), (&tiles, &xt, k_in), y);
         }
         let mut c0 = full;
         if c0 + LANES <= out {
             let panel = &layer.panels[k_in * full..k_in * (full + LANES)];
-            for &(r0, r) in &tiles {
-                let t = &xt[r0 * k_in..(r0 + r) * k_in];
-                let ys = &mut y[r0 * out..(r0 + r) * out];
-                match r {
-                    8 => block::<8, 1>(panel, out, c0, t, ys),
-                    4 => block::<4, 1>(panel, out, c0, t, ys),
-                    2 => block::<2, 1>(panel, out, c0, t, ys),
-                    _ => block::<1, 1>(panel, out, c0, t, ys),
-                }
-            }
+            every_tile::<1>(panel, (out, c0), (&tiles, &xt, k_in), y);
             c0 += LANES;
         }
         if c0 < out {
             for row in 0..rows {
                 layer.accumulate_cells(x, row, c0..out, y);
+            }
+        }
+    }
+
+    /// One column block (`panel`, 16V columns from `c0`) of every tile: [`block`] at each
+    /// tile's row count. `xt`: the tiles' transposed inputs, K = `k_in` values a row.
+    #[target_feature(enable = "avx512f")]
+    fn every_tile<const V: usize>(
+        panel: &[f32],
+        (out, c0): (usize, usize),
+        (tiles, xt, k_in): (&[(usize, usize)], &[f32], usize),
+        y: &mut [f32],
+    ) {
+        for &(r0, r) in tiles {
+            let t = &xt[r0 * k_in..(r0 + r) * k_in];
+            let ys = &mut y[r0 * out..(r0 + r) * out];
+            match r {
+                8 => block::<8, V>(panel, out, c0, t, ys),
+                4 => block::<4, V>(panel, out, c0, t, ys),
+                2 => block::<2, V>(panel, out, c0, t, ys),
+                _ => block::<1, V>(panel, out, c0, t, ys),
             }
         }
     }
