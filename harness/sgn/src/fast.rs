@@ -31,7 +31,7 @@ pub(crate) struct Dense {
     pub(crate) bias: Vec<f32>,
     /// W again, column blocks of 32 (then one of 16) each stored [k][32] contiguously,
     /// for the AVX-512 kernel ([`Dense::pack`]); empty until packed.
-    panels: Vec<f32>,
+    pub(crate) panels: Vec<f32>,
 }
 
 pub(crate) fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -469,11 +469,37 @@ impl FastSgn {
     /// - `graphs`: B graphs of n_b nodes × H steps × F raw features (all with one H)
     /// - returns, per graph, scores [n_b], mixtures [n_b, M, 10], attention [n_b, n_b]
     pub fn forward(&self, graphs: &[&Graph], norm: &Normalizer) -> Vec<GraphOutput> {
+        self.forward_dispatched(graphs, norm, true)
+    }
+
+    /// [`FastSgn::forward`] with every batch in one piece, to test that chunks keep the
+    /// bits.
+    #[cfg(test)]
+    pub(crate) fn forward_in_one_piece(
+        &self,
+        graphs: &[&Graph],
+        norm: &Normalizer,
+    ) -> Vec<GraphOutput> {
+        self.forward_dispatched(graphs, norm, false)
+    }
+
+    fn forward_dispatched(
+        &self,
+        graphs: &[&Graph],
+        norm: &Normalizer,
+        chunked: bool,
+    ) -> Vec<GraphOutput> {
         #[cfg(target_arch = "x86_64")]
         if let Some(avx512) = wide::Avx512::detect() {
-            return avx512.forward(self, graphs, norm);
+            return avx512.forward(self, graphs, norm, chunked);
         }
-        self.forward_avx2(graphs, norm)
+        pulp::Arch::new().dispatch(Forward {
+            model: self,
+            kernel: Narrow,
+            graphs,
+            norm,
+            chunked,
+        })
     }
 
     /// [`FastSgn::forward`] compiled for the best SIMD level pulp knows (AVX2 + FMA at
@@ -485,11 +511,43 @@ impl FastSgn {
             kernel: Narrow,
             graphs,
             norm,
+            chunked: true,
         })
     }
 
+    /// Large batches go through in chunks of [`CHUNK_GRAPHS`] graphs (the last one takes
+    /// the rest), so that each layer's activations stay in cache between layers.
+    ///
+    /// Why the bits do not move: graphs are independent through the whole network, and
+    /// every product of a chunk has at least `CHUNK_GRAPHS ≥ GEMM_ROWS` rows, so it goes to
+    /// matrixmultiply as the whole batch's does; matrixmultiply sums each output over k in
+    /// the same order whatever the number of rows (`tests::chunked_forward_keeps_the_whole_batchs_bits`).
     #[inline(always)]
     fn forward_inlined(
+        &self,
+        kernel: impl Kernel,
+        graphs: &[&Graph],
+        norm: &Normalizer,
+    ) -> Vec<GraphOutput> {
+        let chunks = graphs.len() / CHUNK_GRAPHS;
+        if chunks < 2 {
+            return self.forward_chunk(kernel, graphs, norm);
+        }
+        let mut outputs = Vec::with_capacity(graphs.len());
+        for c in 0..chunks {
+            let end = if c + 1 == chunks {
+                graphs.len()
+            } else {
+                (c + 1) * CHUNK_GRAPHS
+            };
+            outputs.extend(self.forward_chunk(kernel, &graphs[c * CHUNK_GRAPHS..end], norm));
+        }
+        outputs
+    }
+
+    /// The forward pass of one batch, in one piece.
+    #[inline(always)]
+    fn forward_chunk(
         &self,
         kernel: impl Kernel,
         graphs: &[&Graph],
@@ -675,6 +733,13 @@ fn right_halves_by_column(att_in: &[f32], a: usize, n: usize, lanes: usize) -> (
 /// Products of at least this many rows go to matrixmultiply.
 const GEMM_ROWS: usize = 64;
 
+/// Graphs per chunk of a large batch ([`FastSgn::forward_inlined`]).
+const CHUNK_GRAPHS: usize = 64;
+const _: () = assert!(
+    CHUNK_GRAPHS >= GEMM_ROWS,
+    "a chunk's products must stay on matrixmultiply"
+);
+
 /// How a layer's product y += x·W is computed: the forward pass is generic over it.
 pub(crate) trait Kernel: Copy {
     fn accumulate(self, layer: &Dense, x: &[f32], rows: usize, y: &mut [f32]);
@@ -735,12 +800,14 @@ pub(crate) mod wide {
             model: &FastSgn,
             graphs: &[&Graph],
             norm: &Normalizer,
+            chunked: bool,
         ) -> Vec<GraphOutput> {
             pulp::Arch::new().dispatch(Forward {
                 model,
                 kernel: self,
                 graphs,
                 norm,
+                chunked,
             })
         }
     }
@@ -950,6 +1017,9 @@ struct Forward<'a, K> {
     kernel: K,
     graphs: &'a [&'a Graph],
     norm: &'a Normalizer,
+    /// Whether large batches go in chunks (always, but for the test that this keeps the
+    /// bits).
+    chunked: bool,
 }
 
 impl<K: Kernel> pulp::WithSimd for Forward<'_, K> {
@@ -957,8 +1027,13 @@ impl<K: Kernel> pulp::WithSimd for Forward<'_, K> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
-        self.model
-            .forward_inlined(self.kernel, self.graphs, self.norm)
+        if self.chunked {
+            self.model
+                .forward_inlined(self.kernel, self.graphs, self.norm)
+        } else {
+            self.model
+                .forward_chunk(self.kernel, self.graphs, self.norm)
+        }
     }
 }
 

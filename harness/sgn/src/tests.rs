@@ -819,3 +819,28 @@ fn row_dots_keep_the_serial_sums_bits() {
         }
     }
 }
+
+/// Large batches go through the forward pass in chunks of graphs, whose products keep
+/// matrixmultiply's bits only while each has as many rows as it takes to stay on it: the
+/// chunked pass must give the whole batch's bits, on both SIMD paths.
+#[test]
+fn chunked_forward_keeps_the_whole_batchs_bits() {
+    let _rng = rng_lock();
+    let d = device();
+    let norm = skewed_norm([0.0; 3], [1.0; 3]);
+    // 9 ragged graphs a set: 63 sets are 567 graphs, eight chunks and a longer last one.
+    let graphs: Vec<Graph> = (0..63).flat_map(|_| ragged_graphs()).collect();
+    for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
+        let fast = crate::fast::FastSgn::from_model(&SgnConfig::new(variant).init(&d));
+        for n in [128, 200, 567] {
+            let refs: Vec<&Graph> = graphs[..n].iter().collect();
+            let whole = fast.forward_in_one_piece(&refs, &norm);
+            assert_eq!(fast.forward(&refs, &norm), whole, "{variant:?}, {n} graphs");
+            assert_eq!(
+                fast.forward_avx2(&refs, &norm),
+                whole,
+                "{variant:?}, {n} graphs, AVX2"
+            );
+        }
+    }
+}
