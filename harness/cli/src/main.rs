@@ -15,6 +15,12 @@ mod scene_dir;
 mod scene_loop;
 mod workers;
 
+/// mimalloc, not glibc's malloc: the loop allocates small, short-lived buffers every
+/// step (the forward pass's activations, extraction's frames, the scorer's windows).
+/// Which allocator runs changes no value computed, only how fast.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Simulation-in-the-loop benchmark for interaction-aware behaviour prediction.
 #[derive(Debug, Parser)]
 #[command(name = "diabench", version, about)]
