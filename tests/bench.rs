@@ -202,7 +202,7 @@ fn bad_suites_predictors_and_models_fail_clearly_without_a_report() {
 }
 
 /// The pids of running `diabench bench-scene` workers whose command line mentions `out`.
-pub(crate) fn workers_of(out: &Path) -> Vec<String> {
+pub(crate) fn workers_of(out: &Path, subcommand: &str) -> Vec<String> {
     let needle = out.to_string_lossy().into_owned();
     std::fs::read_dir("/proc")
         .map(|dir| {
@@ -210,8 +210,11 @@ pub(crate) fn workers_of(out: &Path) -> Vec<String> {
                 .filter_map(|e| {
                     let pid = e.file_name().to_string_lossy().into_owned();
                     let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-                    let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-                    (cmd.contains("bench-scene") && cmd.contains(&needle)).then_some(pid)
+                    let cmd = String::from_utf8_lossy(&cmd).into_owned();
+                    let args: Vec<&str> = cmd.split('\0').collect();
+                    let ours = args.get(1) == Some(&subcommand)
+                        && args.iter().any(|a| a.contains(&needle));
+                    ours.then_some(pid)
                 })
                 .collect()
         })
@@ -274,7 +277,7 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     // CPU (starting Python and libsumo takes ~0.2 s; these scenes take several seconds).
     let started = std::time::Instant::now();
     let victim = loop {
-        if let Some(pid) = workers_of(&out)
+        if let Some(pid) = workers_of(&out, "bench-scene")
             .into_iter()
             .find(|pid| cpu_ticks(pid).is_some_and(|t| t >= 40))
         {
@@ -452,6 +455,48 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("0 to run"), "{}", stderr(&o));
     assert_eq!(stable(&report(&out)), stable(&r));
+}
+
+/// A model whose training worker dies stops the run before any test scene runs (exit 1,
+/// no report, no run), although the test scenes are generated in the same worker pool as
+/// the models.
+#[test]
+fn a_model_that_fails_to_train_stops_the_run_before_any_test() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let suite = training_suite(dir.path());
+    let out = dir.path().join("out");
+    let bench_run = std::process::Command::new(support::diabench_bin())
+        .args(["bench", "--suite"])
+        .arg(&suite)
+        .arg("--out")
+        .arg(&out)
+        .args(["--jobs", "2", "--predictors", "sgn,cv"])
+        .env("DIABENCH_CACHE", "off")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn bench");
+    let started = std::time::Instant::now();
+    let victim = loop {
+        if let Some(pid) = workers_of(&out, "train").into_iter().next() {
+            break pid;
+        }
+        assert!(
+            started.elapsed().as_secs() < 300,
+            "no training worker started within 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    };
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &victim])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let o = bench_run.wait_with_output().expect("bench");
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("training failed for"), "{}", stderr(&o));
+    assert!(!out.join("runs").exists(), "a test scene ran");
+    assert!(!out.join("report.json").exists(), "a report was written");
 }
 
 /// Every frame the extractor labels is scored, however long its event took to resolve: a
