@@ -27,7 +27,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::data::Normalizer;
-use crate::fast::{Dense, ReadParam, Values, sigmoid, standardised, tanh};
+use crate::fast::{
+    Dense, LANES, ReadParam, Values, add_lanes, lanes, sigmoid, sigmoid_lanes, standardised, tanh,
+    tanh_lanes, thirds,
+};
 use crate::head_loss::{argmax_lowest, insertion_ce, mixture_nll};
 use crate::model::{Sgn, SgnConfig};
 use crate::predictor::Graph;
@@ -565,14 +568,35 @@ fn gru_forward(w: &GruWeights, x: &[f32], rows: usize, steps: usize) -> GruTape 
             let hn = &mut hidden_n[r * g..(r + 1) * g];
             let prev = &h[r * g..(r + 1) * g];
             let new = &mut next[r * g..(r + 1) * g];
-            for k in 0..g {
-                let z = sigmoid(xg[k] + hg[k]);
-                let reset = sigmoid(xg[g + k] + hg[g + k]);
-                let n = tanh(xg[2 * g + k] + reset * hg[2 * g + k]);
+            let [xz, xr, xn] = thirds(xg, g);
+            let [hz, hr, hh] = thirds(hg, g);
+            hn.copy_from_slice(hh);
+            // 8 gates at a time (see `fast::tanh_lanes`), each lane the scalar form's
+            // operations, so the same bits.
+            let full = g / LANES * LANES;
+            for k0 in (0..full).step_by(LANES) {
+                let z = sigmoid_lanes(add_lanes(lanes(xz, k0), lanes(hz, k0)));
+                let reset = sigmoid_lanes(add_lanes(lanes(xr, k0), lanes(hr, k0)));
+                let h_n = lanes(hh, k0);
+                let n = tanh_lanes(add_lanes(
+                    lanes(xn, k0),
+                    std::array::from_fn(|i| reset[i] * h_n[i]),
+                ));
+                let p = lanes(prev, k0);
+                zs[k0..k0 + LANES].copy_from_slice(&z);
+                rs[k0..k0 + LANES].copy_from_slice(&reset);
+                ns[k0..k0 + LANES].copy_from_slice(&n);
+                for (i, v) in new[k0..k0 + LANES].iter_mut().enumerate() {
+                    *v = (1.0 - z[i]) * n[i] + z[i] * p[i];
+                }
+            }
+            for k in full..g {
+                let z = sigmoid(xz[k] + hz[k]);
+                let reset = sigmoid(xr[k] + hr[k]);
+                let n = tanh(xn[k] + reset * hh[k]);
                 zs[k] = z;
                 rs[k] = reset;
                 ns[k] = n;
-                hn[k] = hg[2 * g + k];
                 new[k] = (1.0 - z) * n + z * prev[k];
             }
         }

@@ -304,18 +304,82 @@ impl FastGru {
 
 /// h' = (1 − z)·n + z·h with z = σ(x_z + h_z), r = σ(x_r + h_r), n = tanh(x_n + r·h_n).
 #[inline(always)]
-fn gru_cell(xg: &[f32], hg: &[f32], h: &mut [f32]) {
+pub(crate) fn gru_cell(xg: &[f32], hg: &[f32], h: &mut [f32]) {
     let g = h.len();
-    let (xz, rest) = xg.split_at(g);
-    let (xr, xn) = rest.split_at(g);
-    let (hz, rest) = hg.split_at(g);
-    let (hr, hn) = rest.split_at(g);
-    for k in 0..g {
+    let [xz, xr, xn] = thirds(xg, g);
+    let [hz, hr, hn] = thirds(hg, g);
+    let full = g / LANES * LANES;
+    for k0 in (0..full).step_by(LANES) {
+        let z = sigmoid_lanes(add_lanes(lanes(xz, k0), lanes(hz, k0)));
+        let r = sigmoid_lanes(add_lanes(lanes(xr, k0), lanes(hr, k0)));
+        let hn = lanes(hn, k0);
+        let n = tanh_lanes(add_lanes(
+            lanes(xn, k0),
+            std::array::from_fn(|i| r[i] * hn[i]),
+        ));
+        for (i, v) in h[k0..k0 + LANES].iter_mut().enumerate() {
+            *v = (1.0 - z[i]) * n[i] + z[i] * *v;
+        }
+    }
+    for k in full..g {
         let z = sigmoid(xz[k] + hz[k]);
         let r = sigmoid(xr[k] + hr[k]);
         let n = tanh(xn[k] + r * hn[k]);
         h[k] = (1.0 - z) * n + z * h[k];
     }
+}
+
+/// The three gates' parts `[z, r, n]` of a row of 3G values, each exactly `g` long (so
+/// loops over them need no bounds checks).
+#[inline(always)]
+pub(crate) fn thirds(row: &[f32], g: usize) -> [&[f32]; 3] {
+    [&row[..g], &row[g..2 * g], &row[2 * g..3 * g]]
+}
+
+/// Values side by side in the element-wise `*_lanes` functions: one AVX2 vector.
+pub(crate) const LANES: usize = 8;
+
+/// `s[k0..k0 + LANES]` as an array.
+#[inline(always)]
+pub(crate) fn lanes(s: &[f32], k0: usize) -> [f32; LANES] {
+    let mut a = [0f32; LANES];
+    a.copy_from_slice(&s[k0..k0 + LANES]);
+    a
+}
+
+#[inline(always)]
+pub(crate) fn add_lanes(a: [f32; LANES], b: [f32; LANES]) -> [f32; LANES] {
+    std::array::from_fn(|i| a[i] + b[i])
+}
+
+/// [`tanh`] of 8 values, each lane the very same operations in the same order, so the
+/// same bits (`tests::fast_tanh_keeps_the_bits_of_its_written_out_form`). Why: LLVM left
+/// the per-element loops that call [`tanh`] (the GRU's gates) scalar; written over
+/// fixed-size arrays, each step of it is one vector operation.
+#[inline(always)]
+pub(crate) fn tanh_lanes(x: [f32; LANES]) -> [f32; LANES] {
+    let x = x.map(|v| v.clamp(-TANH_CLAMP, TANH_CLAMP));
+    let x2: [f32; LANES] = std::array::from_fn(|i| x[i] * x[i]);
+    let mut p = [TANH_P[0]; LANES];
+    for c in &TANH_P[1..] {
+        for (p, x2) in p.iter_mut().zip(&x2) {
+            *p = *p * x2 + c;
+        }
+    }
+    let mut q = [TANH_Q[0]; LANES];
+    for c in &TANH_Q[1..] {
+        for (q, x2) in q.iter_mut().zip(&x2) {
+            *q = *q * x2 + c;
+        }
+    }
+    std::array::from_fn(|i| p[i] * x[i] / q[i])
+}
+
+/// [`sigmoid`] of 8 values, lane by lane the same operations.
+#[inline(always)]
+pub(crate) fn sigmoid_lanes(x: [f32; LANES]) -> [f32; LANES] {
+    let t = tanh_lanes(x.map(|v| 0.5 * v));
+    t.map(|v| 0.5 + 0.5 * v)
 }
 
 /// tanh as a clamped 13/6 rational approximation (the one Eigen uses for f32): within a

@@ -786,6 +786,64 @@ fn fast_tanh_keeps_the_bits_of_its_written_out_form() {
             "x = {x}"
         );
     }
+    // The 8-lane form (the GRU's gates): every lane the scalar's bits, NaN and the clamp
+    // included.
+    use crate::fast::{LANES, sigmoid, sigmoid_lanes, tanh_lanes};
+    let specials = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        -0.0,
+        0.0,
+        7.905_311,
+        -7.905_311,
+        1e30,
+    ];
+    let points: Vec<f32> = (-250_000..250_000)
+        .map(|i| i as f32 * 4e-5)
+        .chain(specials)
+        .collect();
+    for chunk in points.chunks_exact(LANES) {
+        let x: [f32; LANES] = std::array::from_fn(|i| chunk[i]);
+        let (t, s) = (tanh_lanes(x), sigmoid_lanes(x));
+        for i in 0..LANES {
+            assert_eq!(
+                t[i].to_bits(),
+                written_out(x[i]).to_bits(),
+                "tanh, x = {}",
+                x[i]
+            );
+            assert_eq!(
+                s[i].to_bits(),
+                sigmoid(x[i]).to_bits(),
+                "sigmoid, x = {}",
+                x[i]
+            );
+        }
+    }
+}
+
+/// The inference GRU's cell, 8 gates a vector, against its scalar form, bit for bit, at
+/// a width of whole vectors and at one with a scalar tail.
+#[test]
+fn gru_cell_keeps_the_scalar_forms_bits() {
+    use crate::fast::{gru_cell, sigmoid, tanh};
+    for g in [128, 13] {
+        let value =
+            |i: usize, seed: usize| (((i * 7919 + seed * 104_729) % 2003) as f32 / 150.0) - 6.7;
+        let xg: Vec<f32> = (0..3 * g).map(|i| value(i, 1)).collect();
+        let hg: Vec<f32> = (0..3 * g).map(|i| value(i, 2)).collect();
+        let h0: Vec<f32> = (0..g).map(|i| value(i, 3) / 7.0).collect();
+        let mut h = h0.clone();
+        gru_cell(&xg, &hg, &mut h);
+        for k in 0..g {
+            let z = sigmoid(xg[k] + hg[k]);
+            let r = sigmoid(xg[g + k] + hg[g + k]);
+            let n = tanh(xg[2 * g + k] + r * hg[2 * g + k]);
+            let expected = (1.0 - z) * n + z * h0[k];
+            assert_eq!(h[k].to_bits(), expected.to_bits(), "g = {g}, k = {k}");
+        }
+    }
 }
 
 #[test]
