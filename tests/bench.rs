@@ -221,6 +221,27 @@ pub(crate) fn workers_of(out: &Path, subcommand: &str) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// Waits (at most `limit_s`) for a `subcommand` worker of the bench writing to `out` for
+/// which `ready(pid)` holds, then kills it with SIGKILL.
+fn kill_a_worker(out: &Path, subcommand: &str, ready: impl Fn(&str) -> bool, limit_s: u64) {
+    let started = std::time::Instant::now();
+    let victim = loop {
+        if let Some(pid) = workers_of(out, subcommand).into_iter().find(|p| ready(p)) {
+            break pid;
+        }
+        assert!(
+            started.elapsed().as_secs() < limit_s,
+            "no {subcommand} worker got under way within {limit_s} s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    };
+    let killed = std::process::Command::new("kill")
+        .args(["-9", &victim])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+}
+
 /// User + system CPU time of a process, in clock ticks (1/100 s on Linux).
 pub(crate) fn cpu_ticks(pid: &str) -> Option<u64> {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
@@ -275,25 +296,12 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
         .expect("spawn bench");
     // Kill the first worker in the middle of its simulation: once it has spent 0.4 s of
     // CPU (starting Python and libsumo takes ~0.2 s; these scenes take several seconds).
-    let started = std::time::Instant::now();
-    let victim = loop {
-        if let Some(pid) = workers_of(&out, "bench-scene")
-            .into_iter()
-            .find(|pid| cpu_ticks(pid).is_some_and(|t| t >= 40))
-        {
-            break pid;
-        }
-        assert!(
-            started.elapsed().as_secs() < 120,
-            "no worker got under way within 120 s"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    };
-    let killed = std::process::Command::new("kill")
-        .args(["-9", &victim])
-        .status()
-        .expect("kill");
-    assert!(killed.success());
+    kill_a_worker(
+        &out,
+        "bench-scene",
+        |pid| cpu_ticks(pid).is_some_and(|t| t >= 40),
+        120,
+    );
     let o = bench_run.wait_with_output().expect("bench");
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     let r = report(&out);
@@ -476,22 +484,7 @@ fn a_model_that_fails_to_train_stops_the_run_before_any_test() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn bench");
-    let started = std::time::Instant::now();
-    let victim = loop {
-        if let Some(pid) = workers_of(&out, "train").into_iter().next() {
-            break pid;
-        }
-        assert!(
-            started.elapsed().as_secs() < 300,
-            "no training worker started within 300 s"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    };
-    let killed = std::process::Command::new("kill")
-        .args(["-9", &victim])
-        .status()
-        .expect("kill");
-    assert!(killed.success());
+    kill_a_worker(&out, "train", |_| true, 300);
     let o = bench_run.wait_with_output().expect("bench");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("training failed for"), "{}", stderr(&o));

@@ -28,8 +28,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::data::Normalizer;
 use crate::fast::{
-    Dense, LANES, ReadParam, Values, add_lanes, lanes, sigmoid, sigmoid_lanes, standardised, tanh,
-    tanh_lanes, thirds,
+    Dense, LANES, ReadParam, Values, gates_lanes, sigmoid, standardised, tanh, thirds,
 };
 use crate::head_loss::{argmax_lowest, insertion_ce, mixture_nll};
 use crate::model::{Sgn, SgnConfig};
@@ -575,17 +574,11 @@ fn gru_forward(w: &GruWeights, x: &[f32], rows: usize, steps: usize) -> GruTape 
             // operations, so the same bits.
             let full = g / LANES * LANES;
             for k0 in (0..full).step_by(LANES) {
-                let z = sigmoid_lanes(add_lanes(lanes(xz, k0), lanes(hz, k0)));
-                let reset = sigmoid_lanes(add_lanes(lanes(xr, k0), lanes(hr, k0)));
-                let h_n = lanes(hh, k0);
-                let n = tanh_lanes(add_lanes(
-                    lanes(xn, k0),
-                    std::array::from_fn(|i| reset[i] * h_n[i]),
-                ));
-                let p = lanes(prev, k0);
+                let [z, reset, n] = gates_lanes([xz, xr, xn], [hz, hr, hh], k0);
                 zs[k0..k0 + LANES].copy_from_slice(&z);
                 rs[k0..k0 + LANES].copy_from_slice(&reset);
                 ns[k0..k0 + LANES].copy_from_slice(&n);
+                let p = &prev[k0..k0 + LANES];
                 for (i, v) in new[k0..k0 + LANES].iter_mut().enumerate() {
                     *v = (1.0 - z[i]) * n[i] + z[i] * p[i];
                 }

@@ -310,13 +310,7 @@ pub(crate) fn gru_cell(xg: &[f32], hg: &[f32], h: &mut [f32]) {
     let [hz, hr, hn] = thirds(hg, g);
     let full = g / LANES * LANES;
     for k0 in (0..full).step_by(LANES) {
-        let z = sigmoid_lanes(add_lanes(lanes(xz, k0), lanes(hz, k0)));
-        let r = sigmoid_lanes(add_lanes(lanes(xr, k0), lanes(hr, k0)));
-        let hn = lanes(hn, k0);
-        let n = tanh_lanes(add_lanes(
-            lanes(xn, k0),
-            std::array::from_fn(|i| r[i] * hn[i]),
-        ));
+        let [z, _, n] = gates_lanes([xz, xr, xn], [hz, hr, hn], k0);
         for (i, v) in h[k0..k0 + LANES].iter_mut().enumerate() {
             *v = (1.0 - z[i]) * n[i] + z[i] * *v;
         }
@@ -327,6 +321,20 @@ pub(crate) fn gru_cell(xg: &[f32], hg: &[f32], h: &mut [f32]) {
         let n = tanh(xn[k] + r * hn[k]);
         h[k] = (1.0 - z) * n + z * h[k];
     }
+}
+
+/// A GRU row's gates `[z, r, n]` for `k0..k0 + LANES`, from its input products `x` and
+/// hidden products `h` (each as `[z, r, n]` parts): [`gru_cell`]'s formulas, lane by lane.
+#[inline(always)]
+pub(crate) fn gates_lanes(x: [&[f32]; 3], h: [&[f32]; 3], k0: usize) -> [[f32; LANES]; 3] {
+    let z = sigmoid_lanes(add_lanes(lanes(x[0], k0), lanes(h[0], k0)));
+    let r = sigmoid_lanes(add_lanes(lanes(x[1], k0), lanes(h[1], k0)));
+    let hn = lanes(h[2], k0);
+    let n = tanh_lanes(add_lanes(
+        lanes(x[2], k0),
+        std::array::from_fn(|i| r[i] * hn[i]),
+    ));
+    [z, r, n]
 }
 
 /// The three gates' parts `[z, r, n]` of a row of 3G values, each exactly `g` long (so
@@ -341,14 +349,14 @@ pub(crate) const LANES: usize = 8;
 
 /// `s[k0..k0 + LANES]` as an array.
 #[inline(always)]
-pub(crate) fn lanes(s: &[f32], k0: usize) -> [f32; LANES] {
+fn lanes(s: &[f32], k0: usize) -> [f32; LANES] {
     let mut a = [0f32; LANES];
     a.copy_from_slice(&s[k0..k0 + LANES]);
     a
 }
 
 #[inline(always)]
-pub(crate) fn add_lanes(a: [f32; LANES], b: [f32; LANES]) -> [f32; LANES] {
+fn add_lanes(a: [f32; LANES], b: [f32; LANES]) -> [f32; LANES] {
     std::array::from_fn(|i| a[i] + b[i])
 }
 
