@@ -31,7 +31,7 @@ pub(crate) struct Dense {
     pub(crate) bias: Vec<f32>,
     /// W again, column blocks of 32 (then one of 16) each stored [k][32] contiguously,
     /// for the AVX-512 kernel ([`Dense::pack`]); empty until packed.
-    pub(crate) panels: Vec<f32>,
+    panels: Vec<f32>,
 }
 
 pub(crate) fn tensor_values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -391,7 +391,7 @@ pub(crate) fn sigmoid_lanes(x: [f32; LANES]) -> [f32; LANES] {
 }
 
 /// tanh as a clamped 13/6 rational approximation (the one Eigen uses for f32): within a
-/// few ulp of `f32::tanh`, branch-free, so the loops above vectorise.
+/// few ulp of `f32::tanh`, branch-free; [`tanh_lanes`] is the same on 8 values at once.
 #[inline(always)]
 pub(crate) fn tanh(x: f32) -> f32 {
     let x = x.clamp(-TANH_CLAMP, TANH_CLAMP);
