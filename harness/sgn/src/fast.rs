@@ -565,25 +565,29 @@ impl FastSgn {
         if let Some(avx512) = wide::Avx512::detect() {
             return avx512.forward(self, graphs, norm, chunked);
         }
-        pulp::Arch::new().dispatch(Forward {
-            model: self,
-            kernel: Narrow,
-            graphs,
-            norm,
-            chunked,
-        })
+        self.forward_narrow(graphs, norm, chunked)
     }
 
     /// [`FastSgn::forward`] compiled for the best SIMD level pulp knows (AVX2 + FMA at
     /// most), chosen at run time: what runs where AVX-512 is missing. No float
     /// reassociation happens: results are the same at every level.
     pub fn forward_avx2(&self, graphs: &[&Graph], norm: &Normalizer) -> Vec<GraphOutput> {
+        self.forward_narrow(graphs, norm, true)
+    }
+
+    /// [`FastSgn::forward_avx2`], chunked or not.
+    fn forward_narrow(
+        &self,
+        graphs: &[&Graph],
+        norm: &Normalizer,
+        chunked: bool,
+    ) -> Vec<GraphOutput> {
         pulp::Arch::new().dispatch(Forward {
             model: self,
             kernel: Narrow,
             graphs,
             norm,
-            chunked: true,
+            chunked,
         })
     }
 

@@ -33,6 +33,11 @@ fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> T {
         .install(f)
 }
 
+/// Whether two vectors hold the very same floats, bit for bit (NaN and −0.0 included).
+fn same_bits(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 fn graph(nodes: usize, seed: u32) -> Graph {
     let h = 2;
     let features = (0..nodes * h * 10)
@@ -749,11 +754,10 @@ fn attention_scores_keep_the_pairwise_sums_bits() {
             eprintln!("this CPU has no AVX-512: its attention scores are not checked here");
         }
         for (way, got) in ways {
-            let same = want
-                .iter()
-                .zip(&got)
-                .all(|(x, y)| x.to_bits() == y.to_bits());
-            assert!(same, "{way}, {n} nodes: {want:?} against {got:?}");
+            assert!(
+                same_bits(&want, &got),
+                "{way}, {n} nodes: {want:?} against {got:?}"
+            );
         }
     }
 }
@@ -869,11 +873,10 @@ fn row_dots_keep_the_serial_sums_bits() {
                 .collect();
             let mut got = vec![f32::NAN; n];
             crate::backprop::row_dots(&rows, &v, start, &mut got);
-            let same = want
-                .iter()
-                .zip(&got)
-                .all(|(x, y)| x.to_bits() == y.to_bits());
-            assert!(same, "{n} rows from {start:?}: {want:?} against {got:?}");
+            assert!(
+                same_bits(&want, &got),
+                "{n} rows from {start:?}: {want:?} against {got:?}"
+            );
         }
     }
 }
