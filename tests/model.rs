@@ -32,6 +32,42 @@ fn roundabout_samples(dir: &std::path::Path) -> PathBuf {
     out
 }
 
+/// Batches of one to five graphs: for products that small nalgebra runs its own loop,
+/// which wrote far outside the training step's row-major views (`train --batch 4` died of
+/// a segmentation fault; an epoch ending in such a batch could corrupt the heap).
+#[test]
+fn training_in_batches_of_a_few_graphs_works() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let data = roundabout_samples(dir.path());
+    for batch in ["1", "4"] {
+        let model = dir.path().join(format!("batch-{batch}"));
+        let o = diabench(&[
+            "train",
+            "--data",
+            path(&data),
+            "--out",
+            path(&model),
+            "--epochs",
+            "1",
+            "--batch",
+            batch,
+            "--max-samples",
+            "60",
+            "--seed",
+            "3",
+        ]);
+        assert!(o.status.success(), "--batch {batch}: {}", stderr(&o));
+        let losses = std::fs::read_to_string(model.join("loss.csv")).expect("loss.csv");
+        let epoch = losses.lines().nth(1).expect("one epoch");
+        assert!(
+            epoch
+                .split(',')
+                .all(|v| v.parse::<f64>().is_ok_and(f64::is_finite)),
+            "--batch {batch}: {epoch}"
+        );
+    }
+}
+
 #[test]
 fn train_then_score_with_the_model_and_the_baselines() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -440,6 +440,9 @@ fn gemm(
     beta: f32,
     c: &mut [f32],
 ) {
+    if m <= NALGEBRA_SMALL_DIM || n <= NALGEBRA_SMALL_DIM || k <= NALGEBRA_SMALL_DIM {
+        return small_gemm((m, k, n), alpha, (a, a_t), (b, b_t), beta, &mut c[..m * n]);
+    }
     type View<'a> = DMatrixView<'a, f32, Dyn, Dyn>;
     let av = if a_t {
         View::from_slice_with_strides(&a[..m * k], m, k, 1, m)
@@ -454,6 +457,50 @@ fn gemm(
     let mut cv =
         DMatrixViewMut::<f32, Dyn, Dyn>::from_slice_with_strides_mut(&mut c[..m * n], m, n, n, 1);
     cv.gemm(alpha, &av, &bv, beta);
+}
+
+/// nalgebra 0.35's `gemm` hands a product with any dimension of at most this to its own
+/// column-by-column loop instead of matrixmultiply.
+const NALGEBRA_SMALL_DIM: usize = 5;
+
+/// [`gemm`] for the products nalgebra does not give matrixmultiply (a batch of at most
+/// five graphs; any dimension ≤ [`NALGEBRA_SMALL_DIM`]).
+///
+/// Why not nalgebra: its loop for these (`gemv` → `axcpy_uninit`) iterates over the
+/// length of a strided column's backing slice, not over its rows, so on our row-major
+/// views it read and wrote far outside them — heap corruption for any training batch of
+/// 1–5 graphs. Here are the same operations in the same order, so every value is the one
+/// nalgebra computed in bounds: per output, c = (α·a₀)·b₀ + β·c (c not read when β = 0),
+/// then c = (α·a_l)·b_l + c for l = 1..k, each product and sum rounded on its own
+/// (`tests::small_products_compute_nalgebras_values_in_bounds`).
+pub(crate) fn small_gemm(
+    (m, k, n): (usize, usize, usize),
+    alpha: f32,
+    (a, a_t): (&[f32], bool),
+    (b, b_t): (&[f32], bool),
+    beta: f32,
+    c: &mut [f32],
+) {
+    let a_at = |i: usize, l: usize| if a_t { a[l * m + i] } else { a[i * k + l] };
+    let b_at = |l: usize, j: usize| if b_t { b[j * k + l] } else { b[l * n + j] };
+    for i in 0..m {
+        for j in 0..n {
+            let y = &mut c[i * n + j];
+            if k == 0 {
+                *y = if beta == 0.0 { 0.0 } else { *y * beta };
+                continue;
+            }
+            let first = alpha * a_at(i, 0) * b_at(0, j);
+            *y = if beta == 0.0 {
+                first
+            } else {
+                first + beta * *y
+            };
+            for l in 1..k {
+                *y += alpha * a_at(i, l) * b_at(l, j);
+            }
+        }
+    }
 }
 
 /// y = x·W + b. x: [rows, in]; returns [rows, out].

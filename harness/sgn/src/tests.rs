@@ -905,3 +905,50 @@ fn chunked_forward_keeps_the_whole_batchs_bits() {
         }
     }
 }
+
+/// `backprop::small_gemm` (the training step's products with a dimension ≤ 5, which
+/// nalgebra would compute out of bounds on row-major views) gives, bit for bit, what
+/// nalgebra's own loop gives on contiguous column-major matrices, where that loop stays
+/// in bounds: every transpose and β the training step uses.
+#[test]
+fn small_products_compute_nalgebras_values_in_bounds() {
+    use nalgebra::DMatrix;
+    let value = |i: usize, salt: u32| {
+        (((i as u32).wrapping_mul(2_654_435_761) ^ salt) % 1000) as f32 / 97.0 - 5.0
+    };
+    for (m, k, n) in [
+        (4, 128, 384),
+        (5, 10, 32),
+        (64, 3, 31),
+        (7, 9, 5),
+        (1, 1, 1),
+        (3, 0, 4),
+    ] {
+        let a_m = DMatrix::<f32>::from_fn(m, k, |i, l| value(i * k + l, 1));
+        let b_m = DMatrix::<f32>::from_fn(k, n, |l, j| value(l * n + j, 2));
+        let c_m = DMatrix::<f32>::from_fn(m, n, |i, j| value(i * n + j, 3));
+        for beta in [0.0f32, 1.0] {
+            let mut want = c_m.clone();
+            want.gemm(1.0, &a_m, &b_m, beta);
+            for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
+                let a: Vec<f32> = if a_t {
+                    a_m.iter().copied().collect() // column-major [m, k] is row-major [k, m]
+                } else {
+                    a_m.transpose().iter().copied().collect()
+                };
+                let b: Vec<f32> = if b_t {
+                    b_m.iter().copied().collect()
+                } else {
+                    b_m.transpose().iter().copied().collect()
+                };
+                let mut c: Vec<f32> = c_m.transpose().iter().copied().collect();
+                crate::backprop::small_gemm((m, k, n), 1.0, (&a, a_t), (&b, b_t), beta, &mut c);
+                let want_rows: Vec<f32> = want.transpose().iter().copied().collect();
+                assert!(
+                    same_bits(&c, &want_rows),
+                    "({m}, {k}, {n}), a_t {a_t}, b_t {b_t}, beta {beta}"
+                );
+            }
+        }
+    }
+}
