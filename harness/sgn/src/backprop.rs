@@ -33,6 +33,7 @@ use crate::fast::{
 use crate::head_loss::{argmax_lowest, insertion_ce, mixture_nll};
 use crate::model::{Sgn, SgnConfig};
 use crate::predictor::Graph;
+use crate::scratch::Buf;
 
 /// A GRU's weights with the gates (z, r, n) side by side, as in [`crate::fast`].
 #[derive(Debug, Clone)]
@@ -504,10 +505,10 @@ pub(crate) fn small_gemm(
 }
 
 /// y = x·W + b. x: [rows, in]; returns [rows, out].
-fn linear(layer: &Dense, x: &[f32], rows: usize) -> Vec<f32> {
-    let mut y = Vec::with_capacity(rows * layer.output);
-    for _ in 0..rows {
-        y.extend_from_slice(&layer.bias);
+fn linear(layer: &Dense, x: &[f32], rows: usize) -> Buf {
+    let mut y = Buf::overwritten(rows * layer.output);
+    for row in y.chunks_exact_mut(layer.output) {
+        row.copy_from_slice(&layer.bias);
     }
     gemm(
         (rows, layer.input, layer.output),
@@ -566,11 +567,12 @@ fn add_column_sums(rows: &[f32], width: usize, sums: &mut [f32]) {
 #[derive(Debug)]
 struct GruTape {
     /// Per step: activated (z, r, n). [rows, 3G]
-    gates: Vec<Vec<f32>>,
-    /// Per step: the hidden product's n part, W_hn·h + b_hn. [rows, G]
-    hidden_n: Vec<Vec<f32>>,
+    gates: Vec<Buf>,
+    /// Per step: the hidden product W_h·h + b_h, of which the backward pass reads the
+    /// n part. [rows, 3G]
+    hidden: Vec<Buf>,
     /// h before each step (h_0 = 0) and after the last. [steps + 1][rows, G]
-    states: Vec<Vec<f32>>,
+    states: Vec<Buf>,
 }
 
 impl GruTape {
@@ -587,36 +589,34 @@ fn gru_forward(w: &GruWeights, x: &[f32], rows: usize, steps: usize) -> GruTape 
     let gx = linear(&w.input, x, rows * steps); // [rows·steps, 3G]
     let mut tape = GruTape {
         gates: Vec::with_capacity(steps),
-        hidden_n: Vec::with_capacity(steps),
-        states: vec![vec![0f32; rows * g]],
+        hidden: Vec::with_capacity(steps),
+        states: vec![Buf::zeroed(rows * g)],
     };
     for t in 0..steps {
         let h = &tape.states[t];
         let gh = if t == 0 {
             // h = 0: the hidden product is the bias alone.
-            let mut gh = Vec::with_capacity(rows * 3 * g);
-            for _ in 0..rows {
-                gh.extend_from_slice(&w.state.bias);
+            let mut gh = Buf::overwritten(rows * 3 * g);
+            for row in gh.chunks_exact_mut(3 * g) {
+                row.copy_from_slice(&w.state.bias);
             }
             gh
         } else {
             linear(&w.state, h, rows)
         };
-        let mut gates = vec![0f32; rows * 3 * g];
-        let mut hidden_n = vec![0f32; rows * g];
-        let mut next = vec![0f32; rows * g];
+        // Every value of both is written below.
+        let mut gates = Buf::overwritten(rows * 3 * g);
+        let mut next = Buf::overwritten(rows * g);
         for r in 0..rows {
             let xg = &gx[(r * steps + t) * 3 * g..(r * steps + t + 1) * 3 * g];
             let hg = &gh[r * 3 * g..(r + 1) * 3 * g];
             let out = &mut gates[r * 3 * g..(r + 1) * 3 * g];
             let (zs, rest) = out.split_at_mut(g);
             let (rs, ns) = rest.split_at_mut(g);
-            let hn = &mut hidden_n[r * g..(r + 1) * g];
             let prev = &h[r * g..(r + 1) * g];
             let new = &mut next[r * g..(r + 1) * g];
             let [xz, xr, xn] = thirds(xg, g);
             let [hz, hr, hh] = thirds(hg, g);
-            hn.copy_from_slice(hh);
             // 8 gates at a time (see `fast::tanh_lanes`), each lane the scalar form's
             // operations, so the same bits.
             let full = g / LANES * LANES;
@@ -641,7 +641,7 @@ fn gru_forward(w: &GruWeights, x: &[f32], rows: usize, steps: usize) -> GruTape 
             }
         }
         tape.gates.push(gates);
-        tape.hidden_n.push(hidden_n);
+        tape.hidden.push(gh);
         tape.states.push(next);
     }
     tape
@@ -655,22 +655,23 @@ fn gru_backward(
     tape: &GruTape,
     x: &[f32],
     (rows, steps): (usize, usize),
-    d_last: Vec<f32>,
+    d_last: Buf,
     grad: &mut GruWeights,
     want_input: bool,
-) -> Option<Vec<f32>> {
+) -> Option<Buf> {
     let g = w.state.input;
-    let mut dgx = vec![0f32; rows * steps * 3 * g];
+    // Every (row, step) of dgx, and every value of dgh and dprev, is written below.
+    let mut dgx = Buf::overwritten(rows * steps * 3 * g);
     let mut dh = d_last;
     for t in (0..steps).rev() {
         let gates = &tape.gates[t];
-        let hidden_n = &tape.hidden_n[t];
+        let hidden = &tape.hidden[t];
         let prev = &tape.states[t];
-        let mut dgh = vec![0f32; rows * 3 * g];
-        let mut dprev = vec![0f32; rows * g];
+        let mut dgh = Buf::overwritten(rows * 3 * g);
+        let mut dprev = Buf::overwritten(rows * g);
         for r in 0..rows {
             let gt = &gates[r * 3 * g..(r + 1) * 3 * g];
-            let hn = &hidden_n[r * g..(r + 1) * g];
+            let hn = &hidden[r * 3 * g + 2 * g..(r + 1) * 3 * g];
             let p = &prev[r * g..(r + 1) * g];
             let d = &dh[r * g..(r + 1) * g];
             let dxg = &mut dgx[(r * steps + t) * 3 * g..(r * steps + t + 1) * 3 * g];
@@ -713,7 +714,8 @@ fn gru_backward(
     }
     linear_grads(x, &dgx, rows * steps, &mut grad.input);
     want_input.then(|| {
-        let mut dx = vec![0f32; rows * steps * w.input.input];
+        // β = 0: the product writes every value.
+        let mut dx = Buf::overwritten(rows * steps * w.input.input);
         input_grad(
             &w.input.weight,
             (w.input.input, 3 * g),
@@ -748,32 +750,48 @@ impl Masks {
     }
 }
 
+/// `x` times its dropout mask (0 or 1/(1 − p) per value), or a copy of `x` without one.
+#[inline(always)]
+fn dropped_out(x: &[f32], mask: Option<&[f32]>) -> Buf {
+    let mut y = Buf::overwritten(x.len());
+    match mask {
+        Some(mask) => {
+            debug_assert_eq!(mask.len(), x.len());
+            for ((o, v), k) in y.iter_mut().zip(x).zip(mask) {
+                *o = v * k;
+            }
+        }
+        None => y.copy_from_slice(x),
+    }
+    y
+}
+
 /// Everything the forward pass keeps for the backward pass.
 #[derive(Debug)]
 struct Tape {
     /// Eq. 1's relative features. [ΣN, H, R]
-    rel: Vec<f32>,
+    rel: Buf,
     gru_relative: GruTape,
     gru_reference: GruTape,
     /// tanh(f_enc1(ĥ_{j→i})) before dropout, and after. [ΣN, E]
-    enc_t: Vec<f32>,
-    enc: Vec<f32>,
+    enc_t: Buf,
+    enc: Buf,
     /// Per graph b, pairs (j, k) from pair_offsets[b]: tanh(left_j + right_k). [Σn², A]
-    u: Vec<f32>,
+    u: Buf,
     /// α_jk. [Σn²]
-    alpha: Vec<f32>,
+    alpha: Buf,
     pair_offsets: Vec<usize>,
     /// Eq. 7. [ΣN, E]
-    aggregated: Vec<f32>,
+    aggregated: Buf,
     /// tanh(f_enc2(..)). [ΣN, E]
-    edge: Vec<f32>,
+    edge: Buf,
     /// (1 + ε)·h̄ + h_ij. [ΣN, E]
-    q: Vec<f32>,
+    q: Buf,
     /// tanh(f_pred(q)) before dropout, and after. [ΣN, E]
-    o_t: Vec<f32>,
-    o: Vec<f32>,
+    o_t: Buf,
+    o: Buf,
     /// [ΣN, M·10 + 1]
-    heads: Vec<f32>,
+    heads: Buf,
     masks: Option<Masks>,
 }
 
@@ -829,7 +847,8 @@ impl<'a> Pass<'a> {
         let r = p.relative.output;
         let e = p.enc1.output;
         // Eq. 1, split: x_{j→i} = x_j·W_b + (x_i·W_a + b).
-        let mut rel = vec![0f32; rows * steps * r];
+        // β = 0: the product writes every value.
+        let mut rel = Buf::overwritten(rows * steps * r);
         gemm(
             (rows * steps, f, r),
             1.0,
@@ -847,13 +866,10 @@ impl<'a> Pass<'a> {
         // Eq. 4, then dropout.
         let mut enc_t = linear(&p.enc1, h_rel, rows);
         enc_t.iter_mut().for_each(|v| *v = tanh(*v));
-        let enc = match &masks {
-            Some(m) => enc_t.iter().zip(&m.enc).map(|(v, k)| v * k).collect(),
-            None => enc_t.clone(),
-        };
+        let enc = dropped_out(&enc_t, masks.as_ref().map(|m| &m.enc[..]));
         // Eqs. 5–7.
         let (u, alpha, pair_offsets) = self.attention(&enc);
-        let mut aggregated = vec![0f32; rows * e];
+        let mut aggregated = Buf::zeroed(rows * e);
         for b in 0..graphs {
             let nodes = bt.graph_nodes(b);
             let n = nodes.len();
@@ -871,7 +887,7 @@ impl<'a> Pass<'a> {
         let g = p.gru_relative.state.input;
         let (rel_rows, ref_rows) = self.enc2_split();
         let ref_enc = linear(&ref_rows, gru_reference.last(), graphs); // [B, E]
-        let mut edge = vec![0f32; rows * e];
+        let mut edge = Buf::zeroed(rows * e);
         bt.add_to_nodes(&ref_enc, e, &mut edge);
         if let Some(rel_rows) = rel_rows {
             gemm(
@@ -886,17 +902,13 @@ impl<'a> Pass<'a> {
         edge.iter_mut().for_each(|v| *v = tanh(*v));
         // Eq. 10, then dropout.
         let one_plus_eps = 1.0 + p.epsilon[0];
-        let q: Vec<f32> = edge
-            .iter()
-            .zip(&aggregated)
-            .map(|(h, a)| one_plus_eps * a + h)
-            .collect();
+        let mut q = Buf::overwritten(rows * e);
+        for ((y, h), a) in q.iter_mut().zip(edge.iter()).zip(aggregated.iter()) {
+            *y = one_plus_eps * a + h;
+        }
         let mut o_t = linear(&p.pred, &q, rows);
         o_t.iter_mut().for_each(|v| *v = tanh(*v));
-        let o = match &masks {
-            Some(m) => o_t.iter().zip(&m.out).map(|(v, k)| v * k).collect(),
-            None => o_t.clone(),
-        };
+        let o = dropped_out(&o_t, masks.as_ref().map(|m| &m.out[..]));
         // Eqs. 11–15: the heads.
         let heads = linear(&p.heads, &o, rows);
         Tape {
@@ -934,7 +946,7 @@ impl<'a> Pass<'a> {
     /// Eqs. 5–6 per graph: a_jk = w·tanh(left_j + right_k), α = softmax over k (UA:
     /// α = 1/n). Returns (u, α, pair offsets).
     #[inline(always)]
-    fn attention(&self, enc: &[f32]) -> (Vec<f32>, Vec<f32>, Vec<usize>) {
+    fn attention(&self, enc: &[f32]) -> (Buf, Buf, Vec<usize>) {
         let (p, bt) = (self.params, self.batch);
         let a = p.att.output / 2;
         let mut pair_offsets = vec![0];
@@ -949,11 +961,12 @@ impl<'a> Pass<'a> {
                 let n = bt.graph_nodes(b).len();
                 alpha.extend(std::iter::repeat_n(1.0 / n as f32, n * n));
             }
-            return (Vec::new(), alpha, pair_offsets);
+            return (Buf::default(), alpha.into(), pair_offsets);
         }
         let att_in = linear(&p.att, enc, bt.nodes()); // [ΣN, 2A]
-        let mut u = vec![0f32; pairs * a];
-        let mut alpha = vec![0f32; pairs];
+        // Every pair's u and α are written below.
+        let mut u = Buf::overwritten(pairs * a);
+        let mut alpha = Buf::overwritten(pairs);
         for (b, &first_pair) in pair_offsets.iter().take(bt.graphs()).enumerate() {
             let nodes = bt.graph_nodes(b);
             let n = nodes.len();
@@ -1033,7 +1046,8 @@ impl<'a> Pass<'a> {
         let g = p.gru_relative.state.input;
         // Heads.
         linear_grads(&tape.o, &dheads, rows, &mut grad.heads);
-        let mut d = vec![0f32; rows * e];
+        // β = 0: the products write every value of d and dq.
+        let mut d = Buf::overwritten(rows * e);
         input_grad(
             &p.heads.weight,
             (e, p.heads.output),
@@ -1051,7 +1065,7 @@ impl<'a> Pass<'a> {
             .zip(&tape.o_t)
             .for_each(|(v, o)| *v *= 1.0 - o * o);
         linear_grads(&tape.q, &d, rows, &mut grad.pred);
-        let mut dq = vec![0f32; rows * e];
+        let mut dq = Buf::overwritten(rows * e);
         input_grad(&p.pred.weight, (e, e), &d, rows, 0.0, &mut dq);
         // Eq. 10: q = (1 + ε)·h̄ + h_ij.
         let one_plus_eps = 1.0 + p.epsilon[0];
@@ -1066,8 +1080,14 @@ impl<'a> Pass<'a> {
         let dref_enc = bt.sum_over_nodes(&dedge, e);
         let h_ref = tape.gru_reference.last();
         let h_rel = tape.gru_relative.last();
-        let mut dh_rel = vec![0f32; rows * g];
-        let mut dh_ref = vec![0f32; graphs * g];
+        // Written by β = 0 products below, but for dh_rel in the NC ablation, where
+        // f_enc1's gradient is its first term.
+        let mut dh_rel = if p.concat {
+            Buf::overwritten(rows * g)
+        } else {
+            Buf::zeroed(rows * g)
+        };
+        let mut dh_ref = Buf::overwritten(graphs * g);
         let ref_row0 = if p.concat { g } else { 0 };
         {
             let w_ref = &p.enc2.weight[ref_row0 * e..(ref_row0 + g) * e];
@@ -1153,13 +1173,13 @@ impl<'a> Pass<'a> {
 
     /// Backward through eqs. 5–7; returns the gradient of the (dropped-out) encodings.
     #[inline(always)]
-    fn attention_backward(&self, tape: &Tape, dagg: &[f32], grad: &mut Params) -> Vec<f32> {
+    fn attention_backward(&self, tape: &Tape, dagg: &[f32], grad: &mut Params) -> Buf {
         let (p, bt) = (self.params, self.batch);
         let rows = bt.nodes();
         let e = p.enc1.output;
         let a = p.att.output / 2;
-        let mut denc = vec![0f32; rows * e];
-        let mut datt_in = vec![0f32; if p.uniform_attention { 0 } else { rows * 2 * a }];
+        let mut denc = Buf::zeroed(rows * e);
+        let mut datt_in = Buf::zeroed(if p.uniform_attention { 0 } else { rows * 2 * a });
         for b in 0..bt.graphs() {
             let nodes = bt.graph_nodes(b);
             let n = nodes.len();

@@ -906,6 +906,69 @@ fn chunked_forward_keeps_the_whole_batchs_bits() {
     }
 }
 
+/// The training step's buffers come from a per-thread pool holding what earlier steps
+/// left (`crate::scratch`). Every buffer taken without clearing must be written in full
+/// before it is read: with a pool full of NaN, a step computes the same bits as on a fresh
+/// thread (every variant, dropout on, two batches of different sizes one after another).
+#[test]
+fn training_steps_keep_their_bits_with_reused_buffers() {
+    let _rng = rng_lock();
+    use crate::backprop::{Batch, Params, Pass};
+    let d = device().autodiff();
+    let norm = skewed_norm([1.0, -2.0, 3.0], [2.0, 5.0, 1.5]);
+    let graphs = ragged_graphs();
+    let refs: Vec<&Graph> = graphs.iter().collect();
+    let classes: Vec<usize> = graphs.iter().map(|g| g.nodes / 2).collect();
+    let ys: Vec<[f32; 3]> = (0..graphs.len())
+        .map(|i| [i as f32 - 3.0, (i % 3) as f32, 1.0 + (i % 2) as f32])
+        .collect();
+    let batches = [
+        Batch::new(&refs[..4], &classes[..4], &ys[..4], &norm),
+        Batch::new(&refs, &classes, &ys, &norm),
+    ];
+    for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
+        let config = SgnConfig::new(variant).with_dropout(0.3);
+        d.seed(11);
+        let params = Params::from_model(&config.init(&d));
+        let steps = |poisoned: bool| {
+            std::thread::scope(|s| {
+                s.spawn(|| {
+                    if poisoned {
+                        crate::scratch::fill_pool_for_tests(f32::NAN, 1 << 16);
+                    }
+                    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+                    batches
+                        .iter()
+                        .map(|b| {
+                            let pass = Pass::new(&params, b, (0.7, config.covariance_floor));
+                            let (loss, mut grads) = pass.loss_and_grads(&mut rng, 0.3);
+                            let named: Vec<(String, Vec<f32>)> = grads
+                                .named()
+                                .into_iter()
+                                .map(|(n, v)| (n.to_string(), v))
+                                .collect();
+                            (loss.total, named)
+                        })
+                        .collect::<Vec<_>>()
+                })
+                .join()
+                .unwrap_or_else(|e| std::panic::resume_unwind(e))
+            })
+        };
+        let (fresh, poisoned) = (steps(false), steps(true));
+        for (step, ((l1, g1), (l2, g2))) in fresh.iter().zip(&poisoned).enumerate() {
+            assert_eq!(l1.to_bits(), l2.to_bits(), "{variant:?} step {step}: loss");
+            assert!(l1.is_finite(), "{variant:?} step {step}: loss {l1}");
+            for ((name, a), (_, b)) in g1.iter().zip(g2) {
+                assert!(
+                    same_bits(a, b),
+                    "{variant:?} step {step}: gradient of {name}"
+                );
+            }
+        }
+    }
+}
+
 /// `backprop::small_gemm` (the training step's products with a dimension ≤ 5, which
 /// nalgebra would compute out of bounds on row-major views) gives, bit for bit, what
 /// nalgebra's own loop gives on contiguous column-major matrices, where that loop stays
