@@ -12,7 +12,7 @@
 use std::cell::RefCell;
 use std::ops::{Deref, DerefMut};
 
-/// Buffers kept for reuse per thread; one training step holds about 30 at once.
+/// Buffers kept for reuse per thread; one training step holds a few dozen at once.
 const POOL_BUFFERS: usize = 64;
 
 thread_local! {
