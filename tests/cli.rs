@@ -181,3 +181,32 @@ fn run_with_predictors_writes_events_and_metrics() {
     ]);
     assert_eq!(o.status.code(), Some(1));
 }
+
+/// `train` refuses settings that cannot train a model before reading any data, naming
+/// the flag (`--batch 0` used to train in batches of one, `--lr=-1` away from the data).
+#[test]
+fn train_refuses_settings_that_cannot_train() {
+    for (flag, value) in [
+        ("--batch", "0"),
+        ("--epochs", "0"),
+        ("--stride", "0"),
+        ("--lr", "-1"),
+        ("--lr", "nan"),
+    ] {
+        let o = diabench(&[
+            "train",
+            "--data",
+            "no-such-file.diab",
+            "--out",
+            "never-written",
+            &format!("{flag}={value}"),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("invalid value '{value}' for '{flag} ")),
+            "{flag} {value}: {}",
+            stderr(&o)
+        );
+        assert!(!std::path::Path::new("never-written").exists());
+    }
+}

@@ -392,6 +392,114 @@ fn a_diverging_training_run_is_an_error() {
     assert!(err.contains("training diverged"), "{err}");
 }
 
+/// Settings that cannot train a model (no epochs, empty batches, a learning rate that is
+/// not a positive number, …) are refused before any work, naming the option.
+#[test]
+fn training_options_that_cannot_train_are_refused() {
+    let _rng = rng_lock();
+    let base = TrainOptions {
+        epochs: 1,
+        batch_size: 16,
+        ..TrainOptions::default()
+    };
+    let cases = [
+        (
+            "epochs",
+            TrainOptions {
+                epochs: 0,
+                ..base.clone()
+            },
+        ),
+        (
+            "batch_size",
+            TrainOptions {
+                batch_size: 0,
+                ..base.clone()
+            },
+        ),
+        (
+            "learning_rate",
+            TrainOptions {
+                learning_rate: -1e-3,
+                ..base.clone()
+            },
+        ),
+        (
+            "learning_rate",
+            TrainOptions {
+                learning_rate: f64::NAN,
+                ..base.clone()
+            },
+        ),
+        (
+            "learning_rate",
+            TrainOptions {
+                learning_rate: f64::INFINITY,
+                ..base.clone()
+            },
+        ),
+        (
+            "beta",
+            TrainOptions {
+                beta: f64::NAN,
+                ..base.clone()
+            },
+        ),
+        (
+            "validation_fraction",
+            TrainOptions {
+                validation_fraction: 1.0,
+                ..base.clone()
+            },
+        ),
+    ];
+    let config = SgnConfig::new(Variant::Full);
+    for (name, options) in cases {
+        let err = train(&examples(), &config, &options, &device(), |_| {})
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.starts_with(&format!("training option {name} = ")),
+            "{name}: {err}"
+        );
+    }
+    assert!(train(&examples(), &config, &base, &device(), |_| {}).is_ok());
+}
+
+/// A validation loss that is not finite (here: NaN features in the validation runs only)
+/// ends training with an error instead of saving that epoch's model as the best.
+#[test]
+fn a_non_finite_validation_loss_is_an_error() {
+    let _rng = rng_lock();
+    let options = TrainOptions {
+        epochs: 2,
+        batch_size: 16,
+        ..TrainOptions::default()
+    };
+    let mut data = examples();
+    let (_, validation) =
+        crate::training::split_runs(&data, options.validation_fraction, options.seed)
+            .unwrap_or_else(|e| panic!("{e}"));
+    for e in data.iter_mut().filter(|e| validation.contains(&e.run)) {
+        e.graph.features.iter_mut().for_each(|v| *v = f32::NAN);
+    }
+    let err = train(
+        &data,
+        &SgnConfig::new(Variant::Full),
+        &options,
+        &device(),
+        |_| {},
+    )
+    .err()
+    .map(|e| e.to_string())
+    .unwrap_or_default();
+    assert!(
+        err.contains("validation loss of epoch 1 is not finite"),
+        "{err}"
+    );
+}
+
 #[test]
 fn fast_tanh_is_within_a_few_ulp_of_the_exact_one() {
     let mut worst = 0f32;

@@ -36,6 +36,16 @@ pub enum TrainError {
         "training diverged: the loss of batch {batch} in epoch {epoch} is not finite (try a lower learning rate or check the samples)"
     )]
     Diverged { epoch: usize, batch: usize },
+    #[error(
+        "training diverged: the validation loss of epoch {0} is not finite (try a lower learning rate or check the samples)"
+    )]
+    ValidationDiverged(usize),
+    #[error("training option {name} = {value}: {why}")]
+    BadOption {
+        name: &'static str,
+        value: String,
+        why: &'static str,
+    },
     #[error("{path}: {message}")]
     Io { path: String, message: String },
 }
@@ -53,6 +63,45 @@ pub struct TrainOptions {
     pub patience: usize,
     /// Share of scenario runs held out for validation.
     pub validation_fraction: f64,
+}
+
+impl TrainOptions {
+    /// Whether these settings can train a model: a zero batch or epoch count, or a
+    /// learning rate that is not a positive number, would otherwise train nothing, or
+    /// train away from the data, and still write a model.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let bad = |name, value: &dyn std::fmt::Display, why| {
+            Err(TrainError::BadOption {
+                name,
+                value: value.to_string(),
+                why,
+            })
+        };
+        if self.epochs == 0 {
+            return bad("epochs", &self.epochs, "must be at least 1");
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", &self.batch_size, "must be at least 1");
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+            return bad(
+                "learning_rate",
+                &self.learning_rate,
+                "must be a positive number",
+            );
+        }
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            return bad("beta", &self.beta, "must be a number ≥ 0");
+        }
+        if !(self.validation_fraction > 0.0 && self.validation_fraction < 1.0) {
+            return bad(
+                "validation_fraction",
+                &self.validation_fraction,
+                "must lie strictly between 0 and 1",
+            );
+        }
+        Ok(())
+    }
 }
 
 impl Default for TrainOptions {
@@ -318,6 +367,7 @@ impl Split {
         options: &TrainOptions,
         features: usize,
     ) -> Result<Self, TrainError> {
+        options.validate()?;
         if examples.is_empty() {
             return Err(TrainError::Empty);
         }
@@ -537,6 +587,10 @@ fn fit<L: Learner>(
             (epoch, loss_sum / batches.max(1) as f64),
         );
         on_progress(Progress::Epoch(&stats));
+        // A model whose validation loss is NaN or infinite is no model to keep.
+        if !stats.val_nll.is_finite() {
+            return Err(TrainError::ValidationDiverged(epoch));
+        }
         let improved = best.as_ref().is_none_or(|(nll, _, _)| stats.val_nll < *nll);
         if improved {
             best = Some((stats.val_nll, epoch, learner.snapshot()));

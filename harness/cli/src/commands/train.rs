@@ -27,23 +27,26 @@ pub struct Args {
     variant: String,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, value_parser = at_least_one)]
     epochs: usize,
-    #[arg(long, default_value_t = 512)]
+    /// Graphs per batch.
+    #[arg(long, default_value_t = 512, value_parser = at_least_one)]
     batch: usize,
-    #[arg(long, default_value_t = 1e-3)]
+    /// Adam's learning rate (a positive number).
+    #[arg(long, default_value_t = 1e-3, value_parser = positive_number)]
     lr: f64,
     /// Train on interactive frames only (two or more candidate DIAs).
     #[arg(long)]
     interactive_only: bool,
     /// Keep every k-th frame of each run (consecutive 0.1 s frames are nearly identical).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = at_least_one)]
     stride: usize,
     /// Epochs without validation improvement before stopping.
     #[arg(long, default_value_t = 5)]
     patience: usize,
     /// At most this many samples (after --interactive-only and --stride): a larger set is
-    /// thinned evenly, keeping every k-th sample.
+    /// thinned evenly, keeping every k-th sample. 0: no limit (as a suite's
+    /// `training.max_samples = 0`).
     #[arg(long)]
     max_samples: Option<usize>,
     /// Worker threads for burn's CPU backend, which trains the mlp3 baseline (SGN trains
@@ -55,6 +58,24 @@ pub struct Args {
     /// Compute device: `flex` (CPU, the default and the only one this build has).
     #[arg(long, default_value = "flex")]
     device: String,
+}
+
+/// A count that must be at least 1 (`--epochs`, `--batch`, `--stride`).
+fn at_least_one(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!("`{text}` is not a whole number")),
+    }
+}
+
+/// A finite number above 0 (`--lr`).
+fn positive_number(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(_) => Err(format!("`{text}` is not a positive number")),
+        Err(_) => Err(format!("`{text}` is not a number")),
+    }
 }
 
 pub fn parse_variant(name: &str) -> anyhow::Result<Variant> {
