@@ -303,6 +303,20 @@ fn examples() -> Vec<Example> {
         .collect()
 }
 
+/// The message of the error `train` ends with on `data` (full SGN), or "" when it trains.
+fn training_error(data: &[Example], options: &TrainOptions) -> String {
+    train(
+        data,
+        &SgnConfig::new(Variant::Full),
+        options,
+        &device(),
+        |_| {},
+    )
+    .err()
+    .map(|e| e.to_string())
+    .unwrap_or_default()
+}
+
 #[test]
 fn seeded_training_is_bit_reproducible_and_save_load_is_exact() {
     let _rng = rng_lock();
@@ -355,16 +369,7 @@ fn training_refuses_a_single_run() {
     for e in &mut data {
         e.run = 0;
     }
-    let err = train(
-        &data,
-        &SgnConfig::new(Variant::Full),
-        &TrainOptions::default(),
-        &device(),
-        |_| {},
-    )
-    .err()
-    .map(|e| e.to_string())
-    .unwrap_or_default();
+    let err = training_error(&data, &TrainOptions::default());
     assert!(err.contains("at least 2 scenario runs"), "{err}");
 }
 
@@ -379,16 +384,7 @@ fn a_diverging_training_run_is_an_error() {
         batch_size: 16,
         ..TrainOptions::default()
     };
-    let err = train(
-        &examples(),
-        &SgnConfig::new(Variant::Full),
-        &options,
-        &device(),
-        |_| {},
-    )
-    .err()
-    .map(|e| e.to_string())
-    .unwrap_or_default();
+    let err = training_error(&examples(), &options);
     assert!(err.contains("training diverged"), "{err}");
 }
 
@@ -453,18 +449,14 @@ fn training_options_that_cannot_train_are_refused() {
             },
         ),
     ];
-    let config = SgnConfig::new(Variant::Full);
     for (name, options) in cases {
-        let err = train(&examples(), &config, &options, &device(), |_| {})
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let err = training_error(&examples(), &options);
         assert!(
             err.starts_with(&format!("training option {name} = ")),
             "{name}: {err}"
         );
     }
-    assert!(train(&examples(), &config, &base, &device(), |_| {}).is_ok());
+    assert_eq!(training_error(&examples(), &base), "");
 }
 
 /// A validation loss that is not finite (here: NaN features in the validation runs only)
@@ -484,16 +476,7 @@ fn a_non_finite_validation_loss_is_an_error() {
     for e in data.iter_mut().filter(|e| validation.contains(&e.run)) {
         e.graph.features.iter_mut().for_each(|v| *v = f32::NAN);
     }
-    let err = train(
-        &data,
-        &SgnConfig::new(Variant::Full),
-        &options,
-        &device(),
-        |_| {},
-    )
-    .err()
-    .map(|e| e.to_string())
-    .unwrap_or_default();
+    let err = training_error(&data, &options);
     assert!(
         err.contains("validation loss of epoch 1 is not finite"),
         "{err}"
