@@ -210,3 +210,24 @@ fn train_refuses_settings_that_cannot_train() {
         assert!(!std::path::Path::new("never-written").exists());
     }
 }
+
+/// A zero count elsewhere is refused the same way: `bench-model --batch 0` used to panic
+/// inside burn, `bench --jobs 0` ran with one worker.
+#[test]
+fn zero_counts_are_refused_naming_the_flag() {
+    for args in [
+        ["bench-model", "--batch=0"],
+        ["bench-model", "--nodes=0"],
+        ["bench-model", "--hist=0"],
+        ["bench", "--jobs=0"],
+    ] {
+        let o = diabench(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let flag = args[1].split('=').next().unwrap_or_default();
+        assert!(
+            stderr(&o).contains(&format!("invalid value '0' for '{flag} ")),
+            "{args:?}: {}",
+            stderr(&o)
+        );
+    }
+}

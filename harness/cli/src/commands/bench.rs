@@ -37,7 +37,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Worker processes (each runs one scene with its own SUMO).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = super::at_least_one)]
     jobs: usize,
     /// Run the plan's workers as tasks on a Ray cluster: `auto` (the cluster this
     /// machine is part of), HOST:PORT of its head, or `local` (a private one-machine

@@ -15,20 +15,20 @@ use sgn::{Graph, SgnConfig, Variant};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    #[arg(long, default_value_t = 512)]
+    #[arg(long, default_value_t = 512, value_parser = super::at_least_one)]
     batch: usize,
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = super::at_least_one)]
     nodes: usize,
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = super::at_least_one)]
     hist: usize,
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// Timed iterations of each, per round.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = super::at_least_one)]
     iters: usize,
     /// Rounds of `iters` iterations; each figure is its best round's (this machine is
     /// shared: the best round is the least disturbed one).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = super::at_least_one)]
     rounds: usize,
     /// Measure inference only (e.g. to profile it).
     #[arg(long)]

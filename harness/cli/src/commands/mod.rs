@@ -29,6 +29,16 @@ mod speed;
 mod train;
 mod validate;
 
+/// clap's parser for a count that must be at least 1 (`--epochs`, `--batch`, `--jobs`,
+/// …): 0 would do nothing, or be quietly taken as 1.
+pub(crate) fn at_least_one(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(_) => Err(format!("`{text}` is not a whole number")),
+    }
+}
+
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Check Python, libsumo, SUMO, netconvert and the model backend; exit 1 naming the fix.

@@ -27,10 +27,10 @@ pub struct Args {
     variant: String,
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    #[arg(long, default_value_t = 30, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 30, value_parser = super::at_least_one)]
     epochs: usize,
     /// Graphs per batch.
-    #[arg(long, default_value_t = 512, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 512, value_parser = super::at_least_one)]
     batch: usize,
     /// Adam's learning rate (a positive number).
     #[arg(long, default_value_t = 1e-3, value_parser = positive_number)]
@@ -39,7 +39,7 @@ pub struct Args {
     #[arg(long)]
     interactive_only: bool,
     /// Keep every k-th frame of each run (consecutive 0.1 s frames are nearly identical).
-    #[arg(long, default_value_t = 1, value_parser = at_least_one)]
+    #[arg(long, default_value_t = 1, value_parser = super::at_least_one)]
     stride: usize,
     /// Epochs without validation improvement before stopping.
     #[arg(long, default_value_t = 5)]
@@ -58,15 +58,6 @@ pub struct Args {
     /// Compute device: `flex` (CPU, the default and the only one this build has).
     #[arg(long, default_value = "flex")]
     device: String,
-}
-
-/// A count that must be at least 1 (`--epochs`, `--batch`, `--stride`).
-fn at_least_one(text: &str) -> Result<usize, String> {
-    match text.trim().parse::<usize>() {
-        Ok(0) => Err("must be at least 1".into()),
-        Ok(n) => Ok(n),
-        Err(_) => Err(format!("`{text}` is not a whole number")),
-    }
 }
 
 /// A finite number above 0 (`--lr`).
