@@ -560,7 +560,8 @@ fn fit<L: Learner>(
         let mut order = split.train_ix.clone();
         order.shuffle(&mut rng);
         let (mut loss_sum, mut batches) = (0.0, 0usize);
-        let chunks = order.chunks(options.batch_size.max(1));
+        // batch_size ≥ 1: `Split::new` validated the options.
+        let chunks = order.chunks(options.batch_size);
         let total = chunks.len();
         for chunk in chunks {
             let loss = learner.step(examples, chunk);
@@ -647,7 +648,7 @@ fn evaluate<L: Learner>(
     (epoch, train_loss): (usize, f64),
 ) -> EpochStats {
     let (mut nll, mut ce, mut correct, mut count) = (0.0, 0.0, 0usize, 0usize);
-    for chunk in ix.chunks(batch_size.max(1)) {
+    for chunk in ix.chunks(batch_size) {
         let (batch_nll, batch_ce, predicted) = learner.validate(examples, chunk);
         let k = chunk.len() as f64;
         nll += batch_nll * k;

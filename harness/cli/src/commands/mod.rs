@@ -39,6 +39,15 @@ pub(crate) fn at_least_one(text: &str) -> Result<usize, String> {
     }
 }
 
+/// clap's parser for a finite number above 0 (`--lr`).
+pub(crate) fn positive_number(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(_) => Err(format!("`{text}` is not a positive number")),
+        Err(_) => Err(format!("`{text}` is not a number")),
+    }
+}
+
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Check Python, libsumo, SUMO, netconvert and the model backend; exit 1 naming the fix.

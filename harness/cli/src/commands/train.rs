@@ -33,7 +33,7 @@ pub struct Args {
     #[arg(long, default_value_t = 512, value_parser = super::at_least_one)]
     batch: usize,
     /// Adam's learning rate (a positive number).
-    #[arg(long, default_value_t = 1e-3, value_parser = positive_number)]
+    #[arg(long, default_value_t = 1e-3, value_parser = super::positive_number)]
     lr: f64,
     /// Train on interactive frames only (two or more candidate DIAs).
     #[arg(long)]
@@ -58,15 +58,6 @@ pub struct Args {
     /// Compute device: `flex` (CPU, the default and the only one this build has).
     #[arg(long, default_value = "flex")]
     device: String,
-}
-
-/// A finite number above 0 (`--lr`).
-fn positive_number(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        Ok(_) => Err(format!("`{text}` is not a positive number")),
-        Err(_) => Err(format!("`{text}` is not a number")),
-    }
 }
 
 pub fn parse_variant(name: &str) -> anyhow::Result<Variant> {
@@ -229,7 +220,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let device = device(&args.device)?;
     let (all, _) = load_examples(&args.data)?;
     let total = all.len();
-    let stride = args.stride.max(1);
+    let stride = args.stride;
     let examples = select(all, args.interactive_only, stride, args.max_samples);
     anyhow::ensure!(
         !examples.is_empty(),
