@@ -258,13 +258,11 @@ impl<'p> Scorer<'p> {
                     .filter_map(|&(i, _, t)| {
                         let lf = &out.labelled[i];
                         let pred = self.store.get(&lf.frame)?.get(p)?;
-                        let top = (0..pred.probs.len())
-                            .max_by(|&a, &b| {
-                                pred.probs[a].total_cmp(&pred.probs[b]).then(b.cmp(&a))
-                            })
-                            .unwrap_or(0);
+                        let (top, _) = bench::metrics::top_choice(&pred.probs);
+                        // Correct only as the unique top choice: a tie is a guess, so
+                        // it does not count towards anticipation (the fair tie rule).
                         Some((
-                            top == lf.label.class,
+                            bench::metrics::fair_top_k(&pred.probs, lf.label.class, 1) == 1.0,
                             format!("{:?}", lf.frame.dias.get(top)?.key),
                             t,
                             lf.frame.is_interactive(),
@@ -340,6 +338,7 @@ impl Scored {
             layout_seed: None,
             reference: false,
             inputs: Vec::new(),
+            provenance: None,
         }
     }
 }

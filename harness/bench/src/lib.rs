@@ -16,5 +16,7 @@ pub mod shift;
 pub mod speed;
 
 pub use metric::{Direction, Metric};
-pub use metrics::{Cell, FrameInput, FrameScore, InputRow, RunResult, Sums, horizon_bin};
+pub use metrics::{
+    Cell, FrameInput, FrameScore, InputRow, RunProvenance, RunResult, Sums, horizon_bin,
+};
 pub use report::{Report, ReportContext, TransferPair, TransferRow, build_report};

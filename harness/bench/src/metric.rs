@@ -25,6 +25,13 @@ pub enum Metric {
     FlipRate,
     /// Top-1 accuracy over every frame, single-candidate ones included.
     AccuracyAllFrames,
+    /// Skill over the `prior` predictor on the same frames (forecast verification):
+    /// accuracy − the prior's accuracy.
+    SkillAccuracy,
+    /// The Brier skill score 1 − B / B_prior.
+    BrierSkill,
+    /// The prior's class NLL − this NLL (nats per frame): the information gained.
+    SkillNll,
 }
 
 /// What "better" means for a metric.
@@ -57,13 +64,22 @@ impl Metric {
         Metric::FlipRate,
     ];
 
-    /// Every metric a report row carries: the cell metrics, then the all-frames accuracy.
-    pub const ALL: [Metric; 17] = {
-        let mut all = [Metric::AccuracyAllFrames; 17];
+    /// The skill scores over the prior a row carries when `prior` was scored.
+    pub const SKILL: [Metric; 3] = [Metric::SkillAccuracy, Metric::BrierSkill, Metric::SkillNll];
+
+    /// Every metric a report row carries: the cell metrics, the all-frames accuracy, then
+    /// the skill scores.
+    pub const ALL: [Metric; 20] = {
+        let mut all = [Metric::AccuracyAllFrames; 20];
         let mut k = 0;
         while k < Metric::PER_CELL.len() {
             all[k] = Metric::PER_CELL[k];
             k += 1;
+        }
+        let mut j = 0;
+        while j < Metric::SKILL.len() {
+            all[Metric::PER_CELL.len() + 1 + j] = Metric::SKILL[j];
+            j += 1;
         }
         all
     };
@@ -91,6 +107,9 @@ impl Metric {
             Metric::AnticipationS => "anticipation_s",
             Metric::FlipRate => "flip_rate",
             Metric::AccuracyAllFrames => "accuracy_all_frames",
+            Metric::SkillAccuracy => "skill_accuracy",
+            Metric::BrierSkill => "brier_skill",
+            Metric::SkillNll => "skill_nll",
         }
     }
 
@@ -106,7 +125,10 @@ impl Metric {
             | Metric::AccuracyAllFrames
             | Metric::Coverage50
             | Metric::Coverage90
-            | Metric::AnticipationS => Direction::HigherIsBetter,
+            | Metric::AnticipationS
+            | Metric::SkillAccuracy
+            | Metric::BrierSkill
+            | Metric::SkillNll => Direction::HigherIsBetter,
             Metric::NllClass
             | Metric::Brier
             | Metric::Ece
@@ -119,12 +141,16 @@ impl Metric {
         }
     }
 
-    /// A rate in [0, 1]: the CI gate's tolerance is absolute for rates, relative for the
-    /// others (NLLs, RMSEs, seconds).
+    /// A rate in [0, 1] or a skill score (a difference that is often near zero): the CI
+    /// gate's tolerance is absolute for these, relative for the others (NLLs, RMSEs,
+    /// seconds).
     pub const fn is_rate(self) -> bool {
         matches!(
             self,
-            Metric::Accuracy
+            Metric::SkillAccuracy
+                | Metric::BrierSkill
+                | Metric::SkillNll
+                | Metric::Accuracy
                 | Metric::Top2Accuracy
                 | Metric::AccuracyAllFrames
                 | Metric::Coverage50
@@ -181,7 +207,11 @@ mod tests {
     fn per_cell_is_all_but_the_all_frames_accuracy() {
         assert!(Metric::PER_CELL.iter().all(|m| Metric::ALL.contains(m)));
         assert!(!Metric::PER_CELL.contains(&Metric::AccuracyAllFrames));
-        assert_eq!(Metric::PER_CELL.len() + 1, Metric::ALL.len());
+        assert!(Metric::SKILL.iter().all(|m| Metric::ALL.contains(m)));
+        assert_eq!(
+            Metric::PER_CELL.len() + 1 + Metric::SKILL.len(),
+            Metric::ALL.len()
+        );
     }
 
     #[test]

@@ -34,8 +34,11 @@ pub const ECE_BINS: usize = 15;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameScore {
-    pub top1: bool,
-    pub top2: bool,
+    /// Top-1 and top-2 accuracy of this frame under random tie-breaking (the fair tie
+    /// rule, [`fair_top_k`]): 1 or 0 without ties, 1/k when the truth is one of k
+    /// probabilities tied at the top.
+    pub top1: f64,
+    pub top2: f64,
     pub nll_class: f64,
     pub brier: f64,
     pub confidence: f64,
@@ -45,7 +48,11 @@ pub struct FrameScore {
     /// Share of the three dimensions inside the mode's 50 % / 90 % marginal intervals.
     pub cover50: f64,
     pub cover90: f64,
+    /// The top-1 DIA, the lowest index among ties (for flips and examples).
     pub top1_class: usize,
+    /// The share of the top-1 choice that falls on node 0 under random tie-breaking:
+    /// 1/k when node 0 is one of k nodes tied at the top.
+    pub top1_own_gap: f64,
     /// The predictor gave a mixture for the true DIA (a Python predictor may give
     /// probabilities only: its mixture metrics are then not available, never 0).
     pub has_mixture: bool,
@@ -56,11 +63,42 @@ pub struct FrameScore {
 /// NLL values are capped so one degenerate frame cannot dominate a mean.
 const NLL_CAP: f64 = 50.0;
 
+/// The expected top-`k` accuracy of `probs` for the true node `class` when ties are
+/// broken at random: with `above` nodes strictly more probable than the truth and `tied`
+/// nodes (the truth among them) exactly as probable, the truth is in the top `k` with
+/// probability min(1, (k − above) / tied), and never when `above` ≥ k. A predictor that
+/// returns equal probabilities is then credited 1/n per frame, not whenever node 0 is
+/// right (README, "Reading the report": the tie rule).
+pub fn fair_top_k(probs: &[f64], class: usize, k: usize) -> f64 {
+    let Some(&p_true) = probs.get(class) else {
+        return 0.0;
+    };
+    let above = probs.iter().filter(|&&p| p > p_true).count();
+    let tied = probs.iter().filter(|&&p| p == p_true).count();
+    if above >= k || tied == 0 {
+        return 0.0;
+    }
+    ((k - above) as f64 / tied as f64).min(1.0)
+}
+
+/// The top-1 node (the lowest index among ties) and how many nodes share its probability.
+pub fn top_choice(probs: &[f64]) -> (usize, usize) {
+    let Some(best) =
+        (0..probs.len()).max_by(|&a, &b| probs[a].total_cmp(&probs[b]).then(b.cmp(&a)))
+    else {
+        return (0, 0);
+    };
+    let tied = probs.iter().filter(|&&p| p == probs[best]).count();
+    (best, tied)
+}
+
 impl FrameScore {
     pub fn of(input: &FrameInput<'_>) -> Self {
-        let mut order: Vec<usize> = (0..input.probs.len()).collect();
-        order.sort_by(|&a, &b| input.probs[b].total_cmp(&input.probs[a]).then(a.cmp(&b)));
-        let top1_class = order.first().copied().unwrap_or(0);
+        let (top1_class, tied_at_top) = top_choice(input.probs);
+        let own_gap_at_top = input
+            .probs
+            .first()
+            .is_some_and(|&p0| input.probs.get(top1_class) == Some(&p0));
         let p_true = input.probs.get(input.class).copied().unwrap_or(0.0);
         let brier = input
             .probs
@@ -87,8 +125,8 @@ impl FrameScore {
         };
         let log_p = mixture_log_density(input.mixture, input.y);
         Self {
-            top1: top1_class == input.class,
-            top2: order.iter().take(2).any(|&k| k == input.class),
+            top1: fair_top_k(input.probs, input.class, 1),
+            top2: fair_top_k(input.probs, input.class, 2),
             nll_class: (-p_true.max(1e-12).ln()).min(NLL_CAP),
             brier,
             confidence: input.probs.get(top1_class).copied().unwrap_or(0.0),
@@ -97,6 +135,11 @@ impl FrameScore {
             cover50,
             cover90,
             top1_class,
+            top1_own_gap: if own_gap_at_top {
+                1.0 / tied_at_top as f64
+            } else {
+                0.0
+            },
             has_mixture: !input.mixture.is_empty(),
             truth_is_own_gap: input.class == 0,
         }
@@ -143,8 +186,8 @@ impl Sums {
             self.ece = vec![(0.0, 0.0, 0.0); ECE_BINS];
         }
         self.frames += 1;
-        self.top1 += f64::from(u8::from(s.top1));
-        self.top2 += f64::from(u8::from(s.top2));
+        self.top1 += s.top1;
+        self.top2 += s.top2;
         self.nll_class += s.nll_class;
         self.brier += s.brier;
         self.mixture_frames =
@@ -163,8 +206,9 @@ impl Sums {
         let bin = ((s.confidence * ECE_BINS as f64) as usize).min(ECE_BINS - 1);
         self.ece[bin].0 += 1.0;
         self.ece[bin].1 += s.confidence;
-        self.ece[bin].2 += f64::from(u8::from(s.top1));
-        self.top1_own_gap += f64::from(u8::from(s.top1_class == 0));
+        // The reliability diagram counts a tied frame's accuracy by the same rule.
+        self.ece[bin].2 += s.top1;
+        self.top1_own_gap += s.top1_own_gap;
         self.truth_own_gap += f64::from(u8::from(s.truth_is_own_gap));
     }
 
@@ -282,6 +326,21 @@ impl Sums {
                     f64::NAN
                 }
             }
+            // A skill needs the prior's frames too: [`Sums::skill_over`].
+            Metric::SkillAccuracy | Metric::BrierSkill | Metric::SkillNll => f64::NAN,
+        }
+    }
+
+    /// A skill score of these frames over the prior's answers on the same frames
+    /// (forecast verification): the accuracy gain, the Brier skill score 1 − B / B_prior,
+    /// or the NLL gain NLL_prior − NLL. Zero means no better than the prior; NaN for a
+    /// metric that is not a skill, or where either side is undefined.
+    pub fn skill_over(&self, prior: &Sums, metric: Metric) -> f64 {
+        match metric {
+            Metric::SkillAccuracy => self.metric(Metric::Accuracy) - prior.metric(Metric::Accuracy),
+            Metric::BrierSkill => 1.0 - self.metric(Metric::Brier) / prior.metric(Metric::Brier),
+            Metric::SkillNll => prior.metric(Metric::NllClass) - self.metric(Metric::NllClass),
+            _ => f64::NAN,
         }
     }
 }
@@ -327,6 +386,76 @@ pub struct RunResult {
     /// A bounded sample of the inputs the predictors saw (`arena::InputSampler`).
     #[serde(default)]
     pub inputs: Vec<InputRow>,
+    /// What produced this result; `None` in results written before it was recorded
+    /// (`bench --resume` recomputes those).
+    #[serde(default)]
+    pub provenance: Option<RunProvenance>,
+}
+
+/// What produced a run result: `bench --resume` recomputes a run whose record differs
+/// from what the invocation would run, and `diabench report --runs` refuses parts whose
+/// records differ, naming the difference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunProvenance {
+    /// The predictors in order: each label and the content digest of what defines it
+    /// (a model folder, a Python file and its keyword arguments, or a built-in's name).
+    pub predictors: Vec<(String, String)>,
+    /// The extraction settings.
+    pub extraction: serde_json::Value,
+    /// Simulated seconds asked for (`--end`).
+    pub end_s: f64,
+    /// The `diabench` version and the content digest of the binary that ran it.
+    pub diabench: String,
+    pub binary: String,
+}
+
+impl RunProvenance {
+    /// The first field in which `self` and `other` differ, as (what, this, other), or
+    /// `None` when they are the same.
+    pub fn difference(&self, other: &RunProvenance) -> Option<(&'static str, String, String)> {
+        let labels = |p: &RunProvenance| {
+            p.predictors
+                .iter()
+                .map(|(label, _)| label.as_str())
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        let shown = |p: &RunProvenance| {
+            p.predictors
+                .iter()
+                .map(|(label, digest)| format!("{label} {digest}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        if labels(self) != labels(other) {
+            return Some(("predictors", labels(self), labels(other)));
+        }
+        if self.predictors != other.predictors {
+            return Some(("predictors' models or files", shown(self), shown(other)));
+        }
+        if self.extraction != other.extraction {
+            return Some((
+                "extraction settings",
+                self.extraction.to_string(),
+                other.extraction.to_string(),
+            ));
+        }
+        if self.end_s.to_bits() != other.end_s.to_bits() {
+            return Some((
+                "simulated seconds (--end)",
+                self.end_s.to_string(),
+                other.end_s.to_string(),
+            ));
+        }
+        if self.diabench != other.diabench || self.binary != other.binary {
+            return Some((
+                "diabench binary",
+                format!("{} {}", self.diabench, self.binary),
+                format!("{} {}", other.diabench, other.binary),
+            ));
+        }
+        None
+    }
 }
 
 impl RunResult {
@@ -348,6 +477,7 @@ impl RunResult {
             layout_seed: None,
             reference: false,
             inputs: Vec::new(),
+            provenance: None,
         }
     }
 }
@@ -404,7 +534,7 @@ mod tests {
             class: 2,
             y: [1.0, 2.5, 3.0],
         });
-        assert!(!s.top1 && s.top2);
+        assert_eq!((s.top1, s.top2), (0.0, 1.0));
         assert!((s.nll_class + 0.3f64.ln()).abs() < 1e-12);
         assert!((s.brier - (0.04 + 0.25 + 0.49)).abs() < 1e-12);
         assert_eq!(s.error, [0.0, -0.5, 0.0]);
@@ -484,5 +614,51 @@ mod tests {
         assert_eq!(sums.metric(Metric::AnticipationS), 2.0);
         assert_eq!(sums.metric(Metric::FlipRate), 0.5);
         assert!(Sums::default().metric(Metric::Accuracy).is_nan());
+    }
+
+    fn scored(probs: &[f64], class: usize) -> FrameScore {
+        FrameScore::of(&FrameInput {
+            probs,
+            mixture: &[],
+            class,
+            y: [0.0; 3],
+        })
+    }
+
+    #[test]
+    fn a_tie_between_node_0_and_the_truth_scores_one_half() {
+        let s = scored(&[0.4, 0.4, 0.2], 1);
+        assert_eq!((s.top1, s.top2), (0.5, 1.0));
+        assert_eq!(s.top1_own_gap, 0.5);
+        // The same tie credits node 0 no more than the other.
+        assert_eq!(scored(&[0.4, 0.4, 0.2], 0).top1, 0.5);
+        // Three tied for two top-2 places: 2/3 each; one above and two tied: 1/2.
+        assert_eq!(scored(&[0.3, 0.3, 0.3, 0.1], 2).top2, 2.0 / 3.0);
+        assert_eq!(scored(&[0.5, 0.2, 0.2, 0.1], 2).top2, 0.5);
+        assert_eq!(scored(&[0.5, 0.2, 0.2, 0.1], 3).top2, 0.0);
+        // Without ties the rule is plain top-k.
+        assert_eq!(scored(&[0.1, 0.6, 0.3], 1).top1, 1.0);
+        assert_eq!(scored(&[0.1, 0.6, 0.3], 2).top1, 0.0);
+        assert_eq!(scored(&[0.1, 0.6, 0.3], 2).top2, 1.0);
+    }
+
+    #[test]
+    fn a_uniform_predictors_accuracy_is_the_mean_of_one_over_n() {
+        let mut sums = Sums::default();
+        let mut expected = 0.0;
+        let sizes = [2usize, 3, 5, 2, 7, 4];
+        for (i, &n) in sizes.iter().enumerate() {
+            let probs = vec![1.0 / n as f64; n];
+            sums.add(&scored(&probs, i % n));
+            expected += 1.0 / n as f64;
+        }
+        assert_eq!(sums.metric(Metric::Accuracy), expected / sizes.len() as f64);
+        // Its reliability bins count the same fractional accuracy (summed bin by bin).
+        let correct: f64 = sums.ece.iter().map(|b| b.2).sum();
+        assert!(
+            (correct - sums.top1).abs() < 1e-12,
+            "{correct} against {}",
+            sums.top1
+        );
     }
 }

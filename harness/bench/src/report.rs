@@ -15,6 +15,27 @@ use crate::metrics::{RunResult, Sums};
 /// Bootstrap resamples per interval.
 pub const RESAMPLES: usize = 1000;
 
+/// The label of the position prior, the bar every skill score is measured against.
+pub const PRIOR: &str = "prior";
+
+/// The reference of a report's paired comparisons: the suite's `[report] reference`
+/// when set, else the zero-shot `sgn` when it was scored, else the first predictor (in
+/// `--predictors`, then `[[predictor]]` order). `run`, `bench`, `score` and `report` all
+/// use this one rule.
+pub fn reference_of(explicit: Option<&str>, predictors: &[String]) -> Option<String> {
+    explicit
+        .map(str::to_owned)
+        .or_else(|| predictors.iter().find(|p| *p == "sgn").cloned())
+        .or_else(|| predictors.first().cloned())
+}
+
+/// A scene whose run has no result, and why (the worker's error, whole).
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, serde::Deserialize)]
+pub struct FailedRun {
+    pub scene: String,
+    pub reason: String,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct MetricValue {
     pub value: f64,
@@ -110,6 +131,8 @@ pub struct TransferPair<'a> {
 pub struct Report {
     pub suite: String,
     pub seed: u64,
+    /// The predictor the paired comparisons are measured against ([`reference_of`]).
+    pub reference: Option<String>,
     /// Cells resting on fewer runs carry no interval.
     pub min_runs: usize,
     pub versions: BTreeMap<String, String>,
@@ -123,7 +146,7 @@ pub struct Report {
     /// How far each test family's inputs are from the training family's (null without
     /// training-family reference runs).
     pub domain_shift: Option<DomainShift>,
-    pub failed_runs: Vec<String>,
+    pub failed_runs: Vec<FailedRun>,
     /// Artefacts by kind: hits, misses and which came from the content-addressed cache
     /// (a fact of the run, like timing; null where no cache was asked).
     pub cache: serde_json::Value,
@@ -183,30 +206,54 @@ pub struct Resampling {
 /// errors 80 % of the time.
 const POWER_80_Z: f64 = 1.959_964 + 0.841_621;
 
-/// `stat` over all `n` runs, and its resampled values over `n` runs drawn with
-/// replacement (seeded; `stat` gets the indices of one resample) — none below
-/// `min_runs` or for an undefined value.
+/// The run indices of every resample of one cell: `RESAMPLES` draws of `n` runs with
+/// replacement, seeded by the suite seed and the cell's key alone — (family, regulation,
+/// horizon), never the predictor or the metric — so every predictor, every metric and
+/// every paired comparison of the cell resamples the same runs, and identical per-run
+/// values get identical intervals. None below `min_runs`.
+fn resamples(n: usize, plan: Resampling, cell: &str) -> Option<Vec<Vec<usize>>> {
+    if n < plan.min_runs.max(2) {
+        return None;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed_for(plan.seed, cell));
+    Some(
+        (0..RESAMPLES)
+            .map(|_| (0..n).map(|_| rng.random_range(0..n)).collect())
+            .collect(),
+    )
+}
+
+/// Each of `stats` over all `n` runs, and its values over the cell's resamples (sorted,
+/// the undefined ones left out) — none below `min_runs` or for an undefined value.
 fn resampled(
     n: usize,
     plan: Resampling,
-    key: &str,
-    stat: impl Fn(&[usize]) -> f64,
-) -> (f64, Option<Vec<f64>>) {
-    let value = stat(&(0..n).collect::<Vec<_>>());
-    if n < plan.min_runs.max(2) || !value.is_finite() {
-        return (value, None);
+    cell: &str,
+    stats: impl Fn(&[usize]) -> Vec<f64>,
+) -> Vec<(f64, Option<Vec<f64>>)> {
+    let values = stats(&(0..n).collect::<Vec<_>>());
+    let Some(picks) = resamples(n, plan, cell) else {
+        return values.into_iter().map(|v| (v, None)).collect();
+    };
+    let mut draws: Vec<Vec<f64>> = vec![Vec::with_capacity(RESAMPLES); values.len()];
+    for pick in &picks {
+        for (column, v) in draws.iter_mut().zip(stats(pick)) {
+            if v.is_finite() {
+                column.push(v);
+            }
+        }
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed_for(plan.seed, key));
-    let mut picks = vec![0usize; n];
-    let mut draws: Vec<f64> = (0..RESAMPLES)
-        .map(|_| {
-            picks.iter_mut().for_each(|p| *p = rng.random_range(0..n));
-            stat(&picks)
+    values
+        .into_iter()
+        .zip(draws)
+        .map(|(value, mut column)| {
+            if !value.is_finite() {
+                return (value, None);
+            }
+            column.sort_by(f64::total_cmp);
+            (value, Some(column))
         })
-        .filter(|v| v.is_finite())
-        .collect();
-    draws.sort_by(f64::total_cmp);
-    (value, Some(draws))
+        .collect()
 }
 
 /// The value and the 95 % percentile interval of resampled draws.
@@ -219,35 +266,32 @@ fn with_interval((value, draws): (f64, Option<Vec<f64>>)) -> MetricValue {
     }
 }
 
-/// Value and interval of `metric` over runs.
-fn bootstrap(
-    per_run: &[Sums],
-    metric: impl Fn(&Sums) -> f64,
-    plan: Resampling,
-    key: &str,
-) -> MetricValue {
-    with_interval(resampled(per_run.len(), plan, key, |ix| {
-        metric(&total(per_run, ix.iter().copied()))
-    }))
-}
-
-/// Paired bootstrap of metric(a) − metric(b) over the same resampled runs, and the
+/// Paired bootstrap of metric(a) − metric(b) over the cell's resampled runs, and the
 /// minimum detectable difference at 80 % power from its standard error.
 fn paired(
     a: &[Sums],
     b: &[Sums],
     metric: Metric,
     plan: Resampling,
-    key: &str,
+    cell: &str,
 ) -> (MetricValue, Option<f64>) {
-    let (value, draws) = resampled(a.len(), plan, key, |ix| {
-        total(a, ix.iter().copied()).metric(metric) - total(b, ix.iter().copied()).metric(metric)
+    let mut out = resampled(a.len(), plan, cell, |ix| {
+        vec![
+            total(a, ix.iter().copied()).metric(metric)
+                - total(b, ix.iter().copied()).metric(metric),
+        ]
     });
+    let (value, draws) = out.swap_remove(0);
     let mde = draws
         .as_deref()
         .filter(|d| d.len() >= 2)
         .map(|d| POWER_80_Z * standard_deviation(d));
     (with_interval((value, draws)), mde)
+}
+
+/// The bootstrap key of a (family, regulation, horizon) cell.
+fn cell_key(family: &str, regulation: &str, horizon: &str) -> String {
+    format!("{family}|{regulation}|{horizon}")
 }
 
 fn standard_deviation(values: &[f64]) -> f64 {
@@ -286,7 +330,9 @@ pub struct ReportContext<'a> {
     pub cache: serde_json::Value,
     pub versions: BTreeMap<String, String>,
     pub config: serde_json::Value,
-    pub failed: Vec<String>,
+    pub failed: Vec<FailedRun>,
+    /// The reference of the paired comparisons, resolved by [`reference_of`].
+    pub reference: Option<String>,
     /// When set, the transfer table compares these two predictors.
     pub transfer: Option<TransferPair<'a>>,
 }
@@ -303,6 +349,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         versions,
         config,
         failed,
+        reference,
         transfer: transfer_pair,
     } = ctx;
     let plan = Resampling { seed, min_runs };
@@ -314,6 +361,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
     let families: BTreeSet<&str> = runs.iter().map(|r| r.family.as_str()).collect();
     let mut results = Vec::new();
     let mut comparisons = Vec::new();
+    let pairs = compared_pairs(predictors, reference.as_deref());
     for family in families.iter().copied().chain(["all"]) {
         let fam_runs: Vec<&RunResult> = runs
             .iter()
@@ -321,7 +369,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
             .filter(|r| family == "all" || r.family == family)
             .collect();
         results.extend(family_rows(family, &fam_runs, predictors, plan));
-        comparisons.extend(family_comparisons(family, &fam_runs, predictors, plan));
+        comparisons.extend(family_comparisons(family, &fam_runs, &pairs, plan));
     }
     let transfer = transfer_pair.map_or_else(Vec::new, |pair| {
         transfer_rows(runs, &families, &results, pair, plan)
@@ -340,6 +388,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
     Report {
         suite: suite.to_owned(),
         seed,
+        reference,
         min_runs,
         versions,
         config,
@@ -408,11 +457,15 @@ fn family_rows(
         }
     }
     // Rows in parallel (the bootstraps are most of a large report's time); each row's
-    // resampling is seeded by its own key and the collect keeps the order, so the report
-    // does not depend on the thread count.
+    // resampling is seeded by its cell's key and the collect keeps the order, so the
+    // report does not depend on the thread count.
+    let prior = predictors
+        .iter()
+        .find(|p| p.as_str() == PRIOR)
+        .map(String::as_str);
     cells
         .into_par_iter()
-        .filter_map(|cell| cell_row(cell, fam_runs, plan))
+        .filter_map(|cell| cell_row(cell, fam_runs, prior, plan))
         .collect()
 }
 
@@ -425,45 +478,65 @@ struct Cell<'a> {
     horizon: &'a str,
 }
 
-/// One row: every metric with its run-bootstrap interval, plus the reliability diagram
-/// and own-gap shares where the cell spans all regulations / horizons; `None` without
-/// frames.
-fn cell_row(cell: Cell<'_>, fam_runs: &[&RunResult], plan: Resampling) -> Option<Row> {
+/// One row: every metric with its run-bootstrap interval, the skill scores over `prior`
+/// (when it was scored) with paired intervals on the same resamples, plus the
+/// reliability diagram and own-gap shares where the cell spans all regulations /
+/// horizons; `None` without frames.
+fn cell_row(
+    cell: Cell<'_>,
+    fam_runs: &[&RunResult],
+    prior: Option<&str>,
+    plan: Resampling,
+) -> Option<Row> {
     let Cell {
         predictor,
         family,
         regulation,
         horizon,
     } = cell;
-    let in_cell = |interactive: Option<bool>| -> Vec<Sums> {
+    let in_cell = |predictor: &str, interactive: Option<bool>| -> Vec<Sums> {
         fam_runs
             .iter()
             .filter(|r| regulation == "all" || r.regulation == regulation)
             .map(|r| cell_sums(r, predictor, regulation, horizon, interactive))
             .collect()
     };
-    let per_run = in_cell(Some(true));
+    let per_run = in_cell(predictor, Some(true));
     let frames: u64 = per_run.iter().map(|s| s.frames).sum();
     if frames == 0 {
         return None;
     }
-    let key = format!("{predictor}|{family}|{regulation}|{horizon}");
-    let mut metrics = BTreeMap::new();
-    for (i, metric) in Metric::PER_CELL.into_iter().enumerate() {
-        metrics.insert(
-            metric.name().to_owned(),
-            bootstrap(&per_run, |s| s.metric(metric), plan, &format!("{key}|{i}")),
+    let all_frames = in_cell(predictor, None);
+    let prior_runs = prior.map(|p| in_cell(p, Some(true)));
+    let stats = |ix: &[usize]| -> Vec<f64> {
+        let own = total(&per_run, ix.iter().copied());
+        let mut values: Vec<f64> = Metric::PER_CELL.iter().map(|&m| own.metric(m)).collect();
+        values.push(total(&all_frames, ix.iter().copied()).metric(Metric::AccuracyAllFrames));
+        if let Some(prior_runs) = &prior_runs {
+            let base = total(prior_runs, ix.iter().copied());
+            values.extend(Metric::SKILL.iter().map(|&m| own.skill_over(&base, m)));
+        }
+        values
+    };
+    let names = Metric::PER_CELL
+        .iter()
+        .chain([&Metric::AccuracyAllFrames])
+        .chain(
+            prior_runs
+                .is_some()
+                .then_some(&Metric::SKILL)
+                .into_iter()
+                .flatten(),
         );
-    }
-    metrics.insert(
-        Metric::AccuracyAllFrames.name().to_owned(),
-        bootstrap(
-            &in_cell(None),
-            |s| s.metric(Metric::AccuracyAllFrames),
+    let metrics: BTreeMap<String, MetricValue> = names
+        .zip(resampled(
+            per_run.len(),
             plan,
-            &format!("{key}|all"),
-        ),
-    );
+            &cell_key(family, regulation, horizon),
+            stats,
+        ))
+        .map(|(m, drawn)| (m.name().to_owned(), with_interval(drawn)))
+        .collect();
     let pooled = total(&per_run, 0..per_run.len());
     let reliability = if regulation == "all" && horizon == "all" {
         pooled
@@ -491,40 +564,58 @@ fn cell_row(cell: Cell<'_>, fam_runs: &[&RunResult], plan: Resampling) -> Option
     })
 }
 
-/// Paired comparisons of the first predictor (the SGN when present) with each other one,
-/// on one family's runs.
+/// The pairs a report compares: the reference against every other predictor, then every
+/// other predictor against `prior` (a − b; the reference against the prior once).
+fn compared_pairs<'a>(
+    predictors: &'a [String],
+    reference: Option<&'a str>,
+) -> Vec<(&'a str, &'a str)> {
+    let mut pairs = Vec::new();
+    if let Some(reference) = reference {
+        pairs.extend(
+            predictors
+                .iter()
+                .filter(|p| p.as_str() != reference)
+                .map(|p| (reference, p.as_str())),
+        );
+    }
+    if predictors.iter().any(|p| p == PRIOR) {
+        pairs.extend(
+            predictors
+                .iter()
+                .map(String::as_str)
+                .filter(|&p| p != PRIOR && Some(p) != reference)
+                .map(|p| (p, PRIOR)),
+        );
+    }
+    pairs
+}
+
+/// Paired comparisons on one family's runs ([`compared_pairs`]), each over the family's
+/// resamples.
 fn family_comparisons(
     family: &str,
     fam_runs: &[&RunResult],
-    predictors: &[String],
+    pairs: &[(&str, &str)],
     plan: Resampling,
 ) -> Vec<Comparison> {
-    let Some(first) = predictors.first() else {
-        return Vec::new();
-    };
     let sums = |predictor: &str| -> Vec<Sums> {
         fam_runs
             .iter()
             .map(|r| cell_sums(r, predictor, "all", "all", Some(true)))
             .collect()
     };
-    let a = sums(first);
     let mut out = Vec::new();
-    for other in predictors.iter().skip(1) {
-        let b = sums(other);
+    for &(a_name, b_name) in pairs {
+        let (a, b) = (sums(a_name), sums(b_name));
         for metric in [Metric::Accuracy, Metric::NllClass] {
-            let (difference, minimum_detectable) = paired(
-                &a,
-                &b,
-                metric,
-                plan,
-                &format!("cmp|{family}|{other}|{metric}"),
-            );
+            let (difference, minimum_detectable) =
+                paired(&a, &b, metric, plan, &cell_key(family, "all", "all"));
             out.push(Comparison {
                 family: family.to_owned(),
                 metric: metric.name().into(),
-                a: first.clone(),
-                b: other.clone(),
+                a: a_name.to_owned(),
+                b: b_name.to_owned(),
                 difference,
                 minimum_detectable,
             });
@@ -703,7 +794,8 @@ fn regulation_effects(
             };
             let (a, b) = (sums(0), sums(1));
             for metric in [Metric::Accuracy, Metric::NllClass] {
-                let key = format!("reg|{family}|{predictor}|{regulation}|{metric}");
+                // One resample of the pairs for every predictor and metric.
+                let key = format!("regulation-effect|{family}|{regulation}|{against}");
                 out.push(RegulationEffect {
                     family: family.to_owned(),
                     predictor: predictor.clone(),
@@ -768,16 +860,9 @@ fn transfer_rows(
                 metric: metric.name().to_owned(),
                 zero_shot,
                 in_domain,
-                gap: paired(
-                    &a,
-                    &b,
-                    metric,
-                    plan,
-                    // The comparisons' key: the same difference gets the same interval
-                    // in both tables.
-                    &format!("cmp|{family}|{}|{metric}", pair.in_domain),
-                )
-                .0,
+                // The family's resamples: the same difference gets the same interval
+                // here and among the comparisons.
+                gap: paired(&a, &b, metric, plan, &cell_key(family, "all", "all")).0,
             });
         }
     }
@@ -1092,7 +1177,8 @@ impl Report {
             "Values are over interactive frames (≥ 2 candidate DIAs) unless named otherwise; brackets are 95 % intervals from a seeded bootstrap over scenario runs ({RESAMPLES} resamples); \"—\" stands where a cell rests on fewer than {} runs, too few for an interval to mean anything (suite setting `[report] min_runs`; report.json has `ci: null` there and `check` does not gate such cells).\n",
             self.min_runs
         );
-        let _ = writeln!(out, "## Zero-shot results by family\n");
+        self.skill_markdown(&mut out, &predictors, &families);
+        let _ = writeln!(out, "\n## Zero-shot results by family\n");
         let _ = writeln!(
             out,
             "| family | predictor | runs | events | frames | accuracy | top-2 | NLL class | Brier | ECE | RMSE t (s) | NLL mixture | anticipation (s) | flip rate |"
@@ -1127,99 +1213,12 @@ impl Report {
         self.transfer_markdown(&mut out);
         self.regulation_effect_markdown(&mut out);
         self.domain_shift_markdown(&mut out);
-        let _ = writeln!(out, "\n## Regulation stress table (accuracy)\n");
-        let _ = writeln!(out, "| family | regulation | {} |", predictors.join(" | "));
-        let _ = writeln!(out, "|---|---|{}", "---|".repeat(predictors.len()));
-        for family in &families {
-            let regs: BTreeSet<&str> = self
-                .results
-                .iter()
-                .filter(|r| &r.family == family && r.regulation != "all")
-                .map(|r| r.regulation.as_str())
-                .collect();
-            for reg in regs {
-                let cells: Vec<String> = predictors
-                    .iter()
-                    .map(|p| {
-                        fmt(self
-                            .row(p, family, reg, "all")
-                            .and_then(|r| r.metrics.get(Metric::Accuracy.name())))
-                    })
-                    .collect();
-                let _ = writeln!(out, "| {family} | {reg} | {} |", cells.join(" | "));
-            }
-        }
-        let _ = writeln!(out, "\n## Accuracy by horizon to the event\n");
-        let _ = writeln!(
-            out,
-            "| family | predictor | {} |",
-            crate::metrics::HORIZON_BINS
-                .map(|h| format!("{h} s"))
-                .join(" | ")
-        );
-        let _ = writeln!(
-            out,
-            "|---|---|{}",
-            "---|".repeat(crate::metrics::HORIZON_BINS.len())
-        );
-        for family in families.iter().map(String::as_str).chain(["all"]) {
-            for p in &predictors {
-                let cells: Vec<String> = crate::metrics::HORIZON_BINS
-                    .iter()
-                    .map(|h| {
-                        self.row(p, family, "all", h)
-                            .and_then(|r| r.metrics.get(Metric::Accuracy.name()))
-                            .map_or("–".into(), |m| format!("{:.3}", m.value))
-                    })
-                    .collect();
-                let _ = writeln!(out, "| {family} | {p} | {} |", cells.join(" | "));
-            }
-        }
-        if !self.comparisons.is_empty() {
-            let _ = writeln!(
-                out,
-                "\n## Paired comparisons (difference a − b, paired run bootstrap)\n"
-            );
-            let _ = writeln!(
-                out,
-                "| family | metric | a | b | a − b | detectable at 80 % power |"
-            );
-            let _ = writeln!(out, "|---|---|---|---|---|---|");
-            for c in &self.comparisons {
-                let _ = writeln!(
-                    out,
-                    "| {} | {} | {} | {} | {} | {} |",
-                    c.family,
-                    c.metric,
-                    c.a,
-                    c.b,
-                    fmt(Some(&c.difference)),
-                    c.minimum_detectable
-                        .map_or("—".to_owned(), |m| format!("±{m:.3}"))
-                );
-            }
-        }
+        self.stress_markdown(&mut out, &predictors, &families);
+        self.horizon_markdown(&mut out, &predictors, &families);
+        self.comparisons_markdown(&mut out);
         let _ = writeln!(out, "\n## Reading\n");
-        for c in self
-            .comparisons
-            .iter()
-            .filter(|c| c.metric == Metric::Accuracy.name() && c.family != "all")
-        {
-            let d = &c.difference;
-            let _ = writeln!(
-                out,
-                "- {}: {} − {} on top-1 accuracy is {}: {}{}.",
-                c.family,
-                c.a,
-                c.b,
-                fmt_signed(d),
-                verdict(d, &c.a, &c.b),
-                c.minimum_detectable.map_or(String::new(), |m| format!(
-                    "; {} runs detect a difference of {m:.3} with 80 % power",
-                    self.runs_of(&c.family)
-                ))
-            );
-        }
+        self.prior_reading(&mut out, &families);
+        self.comparisons_reading(&mut out);
         for t in self
             .transfer
             .iter()
@@ -1235,20 +1234,289 @@ impl Report {
             );
         }
         self.own_gap_reading(&mut out);
+        self.failed_markdown(&mut out);
         let _ = writeln!(out, "\n## Timing\n");
         let _ = writeln!(out, "| what | value |");
         let _ = writeln!(out, "|---|---|");
         for (k, v) in &self.timing {
             let _ = writeln!(out, "| {k} | {v:.3} |");
         }
-        if !self.failed_runs.is_empty() {
+        out
+    }
+
+    /// The stress table: per family and regulation, each predictor's accuracy gain over
+    /// the prior (with the prior's own accuracy), or plain accuracy without a prior.
+    fn stress_markdown(&self, out: &mut String, predictors: &[String], families: &[String]) {
+        let has_prior = predictors.iter().any(|p| p == PRIOR);
+        let shown: Vec<&String> = predictors
+            .iter()
+            .filter(|p| !has_prior || p.as_str() != PRIOR)
+            .collect();
+        if has_prior {
             let _ = writeln!(
                 out,
-                "\nFailed runs (excluded): {}",
-                self.failed_runs.join(", ")
+                "\n## Regulation stress table (top-1 accuracy gain over the prior)\n"
+            );
+            let _ = writeln!(
+                out,
+                "Each cell is accuracy − the prior's accuracy on the same frames, with a paired run-bootstrap interval; an interval above zero beats the prior.\n"
+            );
+        } else {
+            let _ = writeln!(out, "\n## Regulation stress table (accuracy)\n");
+        }
+        let names: Vec<&str> = shown.iter().map(|p| p.as_str()).collect();
+        let prior_column = if has_prior { "prior accuracy | " } else { "" };
+        let _ = writeln!(
+            out,
+            "| family | regulation | {prior_column}{} |",
+            names.join(" | ")
+        );
+        let columns = names.len() + usize::from(has_prior);
+        let _ = writeln!(out, "|---|---|{}", "---|".repeat(columns));
+        let shown_metric = if has_prior {
+            Metric::SkillAccuracy
+        } else {
+            Metric::Accuracy
+        };
+        for family in families {
+            let regs: BTreeSet<&str> = self
+                .results
+                .iter()
+                .filter(|r| &r.family == family && r.regulation != "all")
+                .map(|r| r.regulation.as_str())
+                .collect();
+            for reg in regs {
+                let mut cells: Vec<String> = Vec::new();
+                if has_prior {
+                    cells.push(fmt(self
+                        .row(PRIOR, family, reg, "all")
+                        .and_then(|r| r.metrics.get(Metric::Accuracy.name()))));
+                }
+                cells.extend(shown.iter().map(|p| {
+                    let value = self
+                        .row(p, family, reg, "all")
+                        .and_then(|r| r.metrics.get(shown_metric.name()));
+                    if has_prior {
+                        value.map_or("n/a".into(), fmt_signed)
+                    } else {
+                        fmt(value)
+                    }
+                }));
+                let _ = writeln!(out, "| {family} | {reg} | {} |", cells.join(" | "));
+            }
+        }
+    }
+
+    /// Accuracy by the time left to the event.
+    fn horizon_markdown(&self, out: &mut String, predictors: &[String], families: &[String]) {
+        let _ = writeln!(out, "\n## Accuracy by horizon to the event\n");
+        let _ = writeln!(
+            out,
+            "| family | predictor | {} |",
+            crate::metrics::HORIZON_BINS
+                .map(|h| format!("{h} s"))
+                .join(" | ")
+        );
+        let _ = writeln!(
+            out,
+            "|---|---|{}",
+            "---|".repeat(crate::metrics::HORIZON_BINS.len())
+        );
+        for family in families.iter().map(String::as_str).chain(["all"]) {
+            for p in predictors {
+                let cells: Vec<String> = crate::metrics::HORIZON_BINS
+                    .iter()
+                    .map(|h| {
+                        self.row(p, family, "all", h)
+                            .and_then(|r| r.metrics.get(Metric::Accuracy.name()))
+                            .map_or("–".into(), |m| format!("{:.3}", m.value))
+                    })
+                    .collect();
+                let _ = writeln!(out, "| {family} | {p} | {} |", cells.join(" | "));
+            }
+        }
+    }
+
+    /// The paired comparisons table.
+    fn comparisons_markdown(&self, out: &mut String) {
+        if self.comparisons.is_empty() {
+            return;
+        }
+        let reference = self.reference.as_deref().unwrap_or("—");
+        let _ = writeln!(
+            out,
+            "\n## Paired comparisons (difference a − b, paired run bootstrap)\n"
+        );
+        let _ = writeln!(
+            out,
+            "The reference `{reference}` against every other predictor, then every other predictor against `{PRIOR}`.\n"
+        );
+        let _ = writeln!(
+            out,
+            "| family | metric | a | b | a − b | detectable at 80 % power |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|---|");
+        for c in &self.comparisons {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {} | {} | {} |",
+                c.family,
+                c.metric,
+                c.a,
+                c.b,
+                fmt(Some(&c.difference)),
+                c.minimum_detectable
+                    .map_or("—".to_owned(), |m| format!("±{m:.3}"))
             );
         }
-        out
+    }
+
+    /// The reference against each other predictor on top-1 accuracy, per family.
+    fn comparisons_reading(&self, out: &mut String) {
+        for c in self.comparisons.iter().filter(|c| {
+            c.metric == Metric::Accuracy.name()
+                && c.family != "all"
+                && Some(c.a.as_str()) == self.reference.as_deref()
+                && c.b != PRIOR
+        }) {
+            let d = &c.difference;
+            let _ = writeln!(
+                out,
+                "- {}: {} − {} on top-1 accuracy is {}: {}{}.",
+                c.family,
+                c.a,
+                c.b,
+                fmt_signed(d),
+                verdict(d, &c.a, &c.b),
+                c.minimum_detectable.map_or(String::new(), |m| format!(
+                    "; {} runs detect a difference of {m:.3} with 80 % power",
+                    self.runs_of(&c.family)
+                ))
+            );
+        }
+    }
+
+    /// The first table: per family, each predictor's skill over the prior (accuracy
+    /// gain, Brier skill score, NLL gain) with paired intervals.
+    fn skill_markdown(&self, out: &mut String, predictors: &[String], families: &[String]) {
+        let _ = writeln!(out, "## Skill over the prior by family\n");
+        if !predictors.iter().any(|p| p == PRIOR) {
+            let _ = writeln!(
+                out,
+                "No `{PRIOR}` was scored, so there is no skill to show: add `{PRIOR}` to `--predictors`.\n"
+            );
+            return;
+        }
+        let _ = writeln!(
+            out,
+            "`{PRIOR}` knows only how often the inserted DIA sits at each position of a graph of each size, counted on the zero-shot model's training samples; a predictor that does not beat it has learnt nothing from the scene. Skill: accuracy gain (accuracy − the prior's), Brier skill score (1 − Brier / the prior's Brier) and NLL gain (the prior's class NLL − this one, nats per frame); 0 is the prior's level, higher is better, and an interval above 0 beats the prior. Intervals are paired: both predictors on the same resampled runs.\n"
+        );
+        let _ = writeln!(
+            out,
+            "| family | predictor | runs | frames | accuracy | accuracy gain | Brier skill | NLL gain |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
+        for family in families.iter().map(String::as_str).chain(["all", "macro"]) {
+            for p in predictors {
+                let Some(r) = self.row(p, family, "all", "all") else {
+                    continue;
+                };
+                let signed = |m: Metric| r.metrics.get(m.name()).map_or("n/a".into(), fmt_signed);
+                let _ = writeln!(
+                    out,
+                    "| {family} | {p} | {} | {} | {} | {} | {} | {} |",
+                    r.counts.runs,
+                    r.counts.frames,
+                    fmt(r.metrics.get(Metric::Accuracy.name())),
+                    signed(Metric::SkillAccuracy),
+                    signed(Metric::BrierSkill),
+                    signed(Metric::SkillNll)
+                );
+            }
+        }
+    }
+
+    /// Names every (family, regulation) cell where no predictor's accuracy gain over the
+    /// prior has an interval above zero: there nothing beats the prior.
+    fn prior_reading(&self, out: &mut String, families: &[String]) {
+        let beaten = |r: &Row| {
+            r.metrics
+                .get(Metric::SkillAccuracy.name())
+                .and_then(|m| m.ci)
+                .is_some_and(|[lo, _]| lo > 0.0)
+        };
+        let mut unbeaten = Vec::new();
+        for family in families {
+            let cells: BTreeSet<&str> = self
+                .results
+                .iter()
+                .filter(|r| &r.family == family && r.horizon == "all")
+                .map(|r| r.regulation.as_str())
+                .collect();
+            for regulation in cells {
+                let rows: Vec<&Row> = self
+                    .results
+                    .iter()
+                    .filter(|r| {
+                        &r.family == family
+                            && r.regulation == regulation
+                            && r.horizon == "all"
+                            && r.predictor != PRIOR
+                            && r.metrics.contains_key(Metric::SkillAccuracy.name())
+                    })
+                    .collect();
+                if rows.is_empty() || rows.iter().any(|r| beaten(r)) {
+                    continue;
+                }
+                let best = rows
+                    .iter()
+                    .filter_map(|r| {
+                        let m = r.metrics.get(Metric::SkillAccuracy.name())?;
+                        m.value.is_finite().then_some((r.predictor.as_str(), m))
+                    })
+                    .max_by(|a, b| a.1.value.total_cmp(&b.1.value));
+                unbeaten.push(match best {
+                    Some((p, m)) => format!(
+                        "{family} / {regulation} (best: {p}, accuracy gain {})",
+                        fmt_signed(m)
+                    ),
+                    None => format!("{family} / {regulation}"),
+                });
+            }
+        }
+        if unbeaten.is_empty() {
+            if self.results.iter().any(|r| r.predictor == PRIOR) {
+                let _ = writeln!(
+                    out,
+                    "- In every family and regulation some predictor beats the prior on top-1 accuracy (its accuracy gain's interval lies above zero)."
+                );
+            }
+            return;
+        }
+        let _ = writeln!(
+            out,
+            "- Nothing beats the prior on top-1 accuracy (no accuracy gain's interval lies above zero) in {}: {}.",
+            if unbeaten.len() == 1 {
+                "one cell".to_owned()
+            } else {
+                format!("{} cells", unbeaten.len())
+            },
+            unbeaten.join("; ")
+        );
+    }
+
+    /// The scenes without a result, each with the worker's error.
+    fn failed_markdown(&self, out: &mut String) {
+        if self.failed_runs.is_empty() {
+            return;
+        }
+        let _ = writeln!(out, "\n## Failed runs (excluded from every table)\n");
+        let _ = writeln!(out, "| scene | reason |");
+        let _ = writeln!(out, "|---|---|");
+        for f in &self.failed_runs {
+            let reason = f.reason.replace('|', "\\|").replace('\n', " ");
+            let _ = writeln!(out, "| {} | {reason} |", f.scene);
+        }
     }
 }
 
@@ -1328,15 +1596,178 @@ mod tests {
                 cache: serde_json::Value::Null,
                 versions: BTreeMap::new(),
                 config: serde_json::json!({}),
-                failed: Vec::new(),
+                failed: vec![FailedRun {
+                    scene: "broken-000".into(),
+                    reason: "error: SUMO did not start the scene: the edge 'X' is not known".into(),
+                }],
+                reference: reference_of(None, &names(predictors)),
                 transfer: None,
             },
             runs,
-            &predictors
-                .iter()
-                .map(|p| (*p).to_owned())
-                .collect::<Vec<_>>(),
+            &names(predictors),
         )
+    }
+
+    fn names(predictors: &[&str]) -> Vec<String> {
+        predictors.iter().map(|p| (*p).to_owned()).collect()
+    }
+
+    /// Run `k` of a family scored for every label in `labels`, each label with the same
+    /// sums as `varied_run`'s, and `prior` (when listed) with other sums.
+    fn run_for(labels: &[&str], family: &str, k: usize) -> RunResult {
+        let mut r = varied_run(labels[0], family, k);
+        let (cell, sums) = r.cells[0].clone();
+        r.cells = labels
+            .iter()
+            .map(|label| {
+                let mut sums = sums.clone();
+                if *label == PRIOR {
+                    sums = Sums::default();
+                    for class in [0, 1, 1] {
+                        sums.add(&FrameScore::of(&FrameInput {
+                            probs: &[0.6, 0.4],
+                            mixture: &[],
+                            class,
+                            y: [1.0, 2.0, 3.0],
+                        }));
+                    }
+                }
+                (
+                    Cell {
+                        predictor: (*label).into(),
+                        ..cell.clone()
+                    },
+                    sums,
+                )
+            })
+            .collect();
+        r
+    }
+
+    fn row_json(json: &serde_json::Value, predictor: &str, family: &str) -> serde_json::Value {
+        json["results"]
+            .as_array()
+            .and_then(|rows| {
+                rows.iter().find(|r| {
+                    r["predictor"] == predictor
+                        && r["family"] == family
+                        && r["regulation"] == "all"
+                        && r["horizon"] == "all"
+                })
+            })
+            .cloned()
+            .unwrap_or_default()
+    }
+
+    #[test]
+    fn one_predictor_under_two_labels_gets_identical_rows_and_a_zero_difference() {
+        let labels = ["a", "b", PRIOR];
+        let runs: Vec<RunResult> = (0..7).map(|k| run_for(&labels, "f", k)).collect();
+        let report = report_of(&runs, &labels);
+        let json = serde_json::to_value(&report).expect("json");
+        let (a, b) = (row_json(&json, "a", "f"), row_json(&json, "b", "f"));
+        assert!(a["metrics"]["accuracy"]["ci"].is_array(), "{a}");
+        assert_eq!(a["metrics"], b["metrics"]);
+        assert_eq!(a["counts"], b["counts"]);
+        // The reference is the first predictor here (no `sgn`): a against b is exactly 0.
+        assert_eq!(report.reference.as_deref(), Some("a"));
+        let ab: Vec<&Comparison> = report
+            .comparisons
+            .iter()
+            .filter(|c| c.family == "f" && c.a == "a" && c.b == "b")
+            .collect();
+        assert_eq!(ab.len(), 2);
+        for c in ab {
+            assert_eq!(c.difference.value, 0.0);
+            assert_eq!(c.difference.ci, Some([0.0, 0.0]));
+        }
+        // Both are compared with the prior too, with equal results.
+        let against_prior = |p: &str| {
+            report
+                .comparisons
+                .iter()
+                .find(|c| c.family == "f" && c.a == p && c.b == PRIOR && c.metric == "accuracy")
+                .map(|c| (c.difference.value, c.difference.ci))
+        };
+        assert!(against_prior("b").is_some());
+        assert_eq!(
+            against_prior("b"),
+            report
+                .comparisons
+                .iter()
+                .find(|c| c.family == "f" && c.a == "a" && c.b == PRIOR && c.metric == "accuracy")
+                .map(|c| (c.difference.value, c.difference.ci))
+        );
+    }
+
+    #[test]
+    fn the_priors_skill_over_itself_is_exactly_zero_and_others_carry_skill() {
+        let labels = ["a", PRIOR];
+        let runs: Vec<RunResult> = (0..6).map(|k| run_for(&labels, "f", k)).collect();
+        let report = report_of(&runs, &labels);
+        let json = serde_json::to_value(&report).expect("json");
+        let prior = row_json(&json, PRIOR, "f");
+        for m in Metric::SKILL {
+            assert_eq!(prior["metrics"][m.name()]["value"], 0.0, "{m}");
+            assert_eq!(
+                prior["metrics"][m.name()]["ci"],
+                serde_json::json!([0.0, 0.0]),
+                "{m}"
+            );
+        }
+        let a = row_json(&json, "a", "f");
+        let gain = a["metrics"]["skill_accuracy"]["value"]
+            .as_f64()
+            .expect("gain");
+        let accuracy = |r: &serde_json::Value| {
+            r["metrics"]["accuracy"]["value"]
+                .as_f64()
+                .unwrap_or(f64::NAN)
+        };
+        assert!((gain - (accuracy(&a) - accuracy(&prior))).abs() < 1e-12);
+        // The first table is the skill table; the reading says whether the prior is beaten.
+        let md = report.markdown();
+        let first = md.find("## ").map(|i| &md[i..]).unwrap_or_default();
+        assert!(
+            first.starts_with("## Skill over the prior by family"),
+            "{md}"
+        );
+        assert!(md.contains("prior"), "{md}");
+    }
+
+    #[test]
+    fn the_reference_is_the_suites_else_sgn_else_the_first_predictor() {
+        let listed = names(&["cv", "sgn", PRIOR]);
+        assert_eq!(reference_of(Some("cv"), &listed).as_deref(), Some("cv"));
+        assert_eq!(reference_of(None, &listed).as_deref(), Some("sgn"));
+        assert_eq!(
+            reference_of(None, &names(&["mine", "cv"])).as_deref(),
+            Some("mine")
+        );
+        assert_eq!(reference_of(None, &[]), None);
+        // The pairs: the reference against every other, then the rest against the prior.
+        assert_eq!(
+            compared_pairs(&listed, Some("sgn")),
+            [("sgn", "cv"), ("sgn", PRIOR), ("cv", PRIOR)]
+        );
+    }
+
+    #[test]
+    fn a_failed_runs_reason_is_in_the_report() {
+        let report = report_of(&[varied_run("p", "f", 0)], &["p"]);
+        let json = serde_json::to_value(&report).expect("json");
+        assert_eq!(json["failed_runs"][0]["scene"], "broken-000");
+        assert!(
+            json["failed_runs"][0]["reason"]
+                .as_str()
+                .is_some_and(|r| r.contains("the edge 'X' is not known")),
+            "{json}"
+        );
+        assert!(
+            report
+                .markdown()
+                .contains("| broken-000 | error: SUMO did not start the scene")
+        );
     }
 
     #[test]
@@ -1470,6 +1901,7 @@ mod tests {
             versions: BTreeMap::new(),
             config: serde_json::json!({}),
             failed: Vec::new(),
+            reference: None,
             transfer: None,
         };
         report = build_report(ctx, &runs, &["p".to_owned()]);

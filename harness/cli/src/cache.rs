@@ -98,6 +98,14 @@ fn hash_path(h: &mut Hasher, path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The 128-bit content digest of a file, or of a folder's names and files: what a run
+/// result records of each model and Python file it was made with (never their paths).
+pub fn content_digest(path: &Path) -> anyhow::Result<String> {
+    let mut h = Hasher::new();
+    hash_path(&mut h, path)?;
+    Ok(h.key().0)
+}
+
 /// The cache, and what this run took from it.
 #[derive(Debug)]
 pub struct Cache {

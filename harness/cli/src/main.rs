@@ -10,6 +10,7 @@ mod cache;
 mod commands;
 mod npz;
 mod predictors;
+mod provenance;
 mod ray;
 mod scene_dir;
 mod scene_loop;

@@ -15,6 +15,11 @@ pub const SHIPPED_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../mode
 /// The `mlp3` baseline shipped beside it, trained on the same samples (models/mlp3-roundabout).
 pub const SHIPPED_MLP3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/mlp3-roundabout");
 
+/// The position prior counted on the shipped models' training samples
+/// (models/prior-roundabout): the bar of every skill score.
+pub const SHIPPED_PRIOR: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/prior-roundabout");
+
 /// What a predictor entry runs.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Kind {
@@ -30,6 +35,13 @@ pub enum Kind {
     },
     ConstantVelocity,
     Nearest,
+    /// The position prior (`sgn::prior`) from a folder with a prior.json; `None`: the
+    /// shipped one.
+    Prior {
+        dir: Option<PathBuf>,
+    },
+    /// 1/n on every node.
+    Uniform,
     /// A Python class (`py:PATH.py:CLASS` or `py:MODULE:CLASS`, optionally
     /// `:KWARGS.json` — a JSON object of keyword arguments for the class), run in the
     /// embedded interpreter (sumo-bridge's `PyPredictor`).
@@ -47,7 +59,7 @@ pub struct PredictorSpec {
     pub kind: Kind,
 }
 
-pub const HELP: &str = "sgn, mlp3, cv, nearest, sgn:MODEL_DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR, py:PATH.py:CLASS, py:MODULE:CLASS (either with :KWARGS.json); LABEL=sgn:MODEL_DIR renames a model";
+pub const HELP: &str = "sgn, mlp3, cv, nearest, prior, uniform, sgn:MODEL_DIR, prior:DIR, sgn-nc:MODEL_DIR, sgn-ua:MODEL_DIR, mlp3:MODEL_DIR, py:PATH.py:CLASS, py:MODULE:CLASS (either with :KWARGS.json); LABEL=sgn:MODEL_DIR renames a model";
 
 impl PredictorSpec {
     /// Parses one entry.
@@ -88,6 +100,8 @@ impl PredictorSpec {
                 "mlp3" => Kind::Mlp3 { dir: None },
                 "cv" if label.is_none() => Kind::ConstantVelocity,
                 "nearest" if label.is_none() => Kind::Nearest,
+                "prior" => Kind::Prior { dir: None },
+                "uniform" => Kind::Uniform,
                 _ => anyhow::bail!("unknown predictor `{entry}` ({HELP})"),
             },
             Some(("sgn", d)) => Kind::Sgn {
@@ -103,6 +117,7 @@ impl PredictorSpec {
                 dir: Some(dir(d)?),
             },
             Some(("mlp3", d)) => Kind::Mlp3 { dir: Some(dir(d)?) },
+            Some(("prior", d)) => Kind::Prior { dir: Some(dir(d)?) },
             _ => anyhow::bail!("unknown predictor `{entry}` ({HELP})"),
         };
         Ok(Self {
@@ -138,6 +153,8 @@ impl PredictorSpec {
             Kind::Mlp3 { .. } => "mlp3",
             Kind::ConstantVelocity => "cv",
             Kind::Nearest => "nearest",
+            Kind::Prior { .. } => bench::report::PRIOR,
+            Kind::Uniform => "uniform",
             Kind::Python { class, .. } => class,
         }
     }
@@ -145,7 +162,7 @@ impl PredictorSpec {
     /// This entry with its model directory set, when it names none (the shipped one).
     pub fn with_default_dir(mut self, model: &Path) -> Self {
         match &mut self.kind {
-            Kind::Sgn { dir, .. } | Kind::Mlp3 { dir } if dir.is_none() => {
+            Kind::Sgn { dir, .. } | Kind::Mlp3 { dir } | Kind::Prior { dir } if dir.is_none() => {
                 *dir = Some(model.to_path_buf());
             }
             _ => {}
@@ -159,6 +176,13 @@ impl PredictorSpec {
         Ok(match &self.kind {
             Kind::ConstantVelocity => Box::new(ConstantVelocity),
             Kind::Nearest => Box::new(NearestGap),
+            Kind::Uniform => Box::new(sgn::prior::Uniform),
+            Kind::Prior { dir } => {
+                let dir = dir.clone().unwrap_or_else(|| PathBuf::from(SHIPPED_PRIOR));
+                let prior = sgn::prior::PositionPrior::load(&dir)
+                    .context("predictor prior: cannot load the position prior")?;
+                Box::new(prior.predictor(self.name()))
+            }
             Kind::Sgn { variant, dir } => {
                 let dir = dir.clone().unwrap_or_else(|| PathBuf::from(SHIPPED_MODEL));
                 let trained = sgn::training::load(&dir, &device)
@@ -213,6 +237,9 @@ impl fmt::Display for PredictorSpec {
             Kind::Mlp3 { dir: Some(d) } => write!(f, "mlp3:{}", d.display()),
             Kind::ConstantVelocity => write!(f, "cv"),
             Kind::Nearest => write!(f, "nearest"),
+            Kind::Prior { dir: None } => write!(f, "prior"),
+            Kind::Prior { dir: Some(d) } => write!(f, "prior:{}", d.display()),
+            Kind::Uniform => write!(f, "uniform"),
             Kind::Python {
                 source,
                 class,
@@ -266,6 +293,18 @@ fn python_kind(entry: &str, rest: &str) -> anyhow::Result<Kind> {
     })
 }
 
+/// The list with `prior` appended when it does not name one: every report measures
+/// its predictors' skill against the prior, so it is always scored.
+pub fn with_prior(mut specs: Vec<PredictorSpec>) -> Vec<PredictorSpec> {
+    if !specs.iter().any(|p| p.name() == bench::report::PRIOR) {
+        specs.push(PredictorSpec {
+            label: None,
+            kind: Kind::Prior { dir: None },
+        });
+    }
+    specs
+}
+
 /// Loads every predictor of a list (an unknown name or a missing model fails here,
 /// before any scene runs).
 pub fn load_all(specs: &[PredictorSpec]) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
@@ -288,6 +327,10 @@ mod tests {
             "mlp3",
             "cv",
             "nearest",
+            "prior",
+            "uniform",
+            "prior:/p",
+            "x=prior:/p",
             "sgn:/m",
             "sgn-nc:/m",
             "x=sgn:/m",

@@ -20,7 +20,7 @@ use indicatif::ProgressBar;
 use serde::Deserialize;
 use serde_json::json;
 
-use crate::workers::{ChildJob, Piece, pieces, progress_bars, worker_error};
+use crate::workers::{ChildJob, Failed, Piece, pieces, progress_bars, worker_error};
 
 /// A connection to a Ray cluster, opened on first use and closed when dropped.
 pub struct Cluster {
@@ -116,7 +116,7 @@ impl Cluster {
         exe: &Path,
         todo: &[&ChildJob],
         what: &str,
-    ) -> anyhow::Result<Vec<String>> {
+    ) -> anyhow::Result<Vec<Failed>> {
         if todo.is_empty() {
             return Ok(Vec::new());
         }
@@ -211,7 +211,7 @@ impl Session {
         exe: &Path,
         todo: &[&ChildJob],
         what: &str,
-    ) -> anyhow::Result<Vec<String>> {
+    ) -> anyhow::Result<Vec<Failed>> {
         let batch = batch(exe, todo, what)?;
         let stdin = self
             .stdin
@@ -301,7 +301,7 @@ impl Session {
                     };
                     if let Some(why) = why {
                         bars.suspend(|| eprintln!("{} failed ({why})", job.label));
-                        failed.push(task);
+                        failed.push((task, why));
                     }
                     total.inc(1);
                 }
@@ -314,7 +314,13 @@ impl Session {
             "the Ray driver finished a batch with tasks outstanding"
         );
         failed.sort_unstable();
-        Ok(failed.into_iter().map(|i| todo[i].label.clone()).collect())
+        Ok(failed
+            .into_iter()
+            .map(|(i, reason)| Failed {
+                label: todo[i].label.clone(),
+                reason,
+            })
+            .collect())
     }
 }
 

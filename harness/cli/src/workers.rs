@@ -93,20 +93,41 @@ pub fn worker_error(stderr: &str) -> String {
         .join(" ")
 }
 
+/// A worker that failed, and why (its exit status and error, whole).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Failed {
+    pub label: String,
+    pub reason: String,
+}
+
+/// Whether `failed` lists the worker labelled `label`.
+pub fn has_failed(failed: &[Failed], label: &str) -> bool {
+    failed.iter().any(|f| f.label == label)
+}
+
+/// The failed workers' labels, comma-separated (for messages).
+pub fn failed_labels(failed: &[Failed]) -> String {
+    failed
+        .iter()
+        .map(|f| f.label.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// What a worker left when it ended: its exit status and its stderr (progress lines
 /// taken out).
 type Ended = std::io::Result<(std::process::ExitStatus, String)>;
 
 /// Runs children with `executor`, after copying from the cache what it holds (and then
-/// storing what they made). Returns the labels of those that failed (exit status,
-/// signal, or no output file; each was reported with a message), in `all` order.
+/// storing what they made). Returns those that failed (exit status, signal, or no
+/// output file; each was reported with a message), with why, in `all` order.
 pub fn run_children(
     exe: &Path,
     all: &[ChildJob],
     executor: &Executor,
     what: &str,
     cache: &Cache,
-) -> anyhow::Result<Vec<String>> {
+) -> anyhow::Result<Vec<Failed>> {
     // What the cache holds is copied, not run; the rest is run and then stored.
     let mut keys = Vec::new();
     let mut todo: Vec<&ChildJob> = Vec::new();
@@ -135,7 +156,7 @@ pub fn run_children(
     };
     for (job, key) in todo.iter().zip(keys) {
         if let Some((kind, key, artefact)) = key
-            && !failed.contains(&job.label)
+            && !has_failed(&failed, &job.label)
             && job.output.exists()
         {
             cache.store(kind, &key, &artefact)?;
@@ -152,7 +173,7 @@ fn run_local(
     todo: &[&ChildJob],
     jobs: usize,
     what: &str,
-) -> anyhow::Result<Vec<String>> {
+) -> anyhow::Result<Vec<Failed>> {
     if todo.is_empty() {
         return Ok(Vec::new());
     }
@@ -201,14 +222,20 @@ fn run_local(
         if let Some(why) = why {
             // `println` on a hidden bar prints nothing: the message must reach logs too.
             bars.suspend(|| eprintln!("{} failed ({why})", job.label));
-            failed.push(index);
+            failed.push((index, why));
         }
         total.set_message(job.label.clone());
         total.inc(1);
     }
     total.finish_and_clear();
     failed.sort_unstable();
-    Ok(failed.into_iter().map(|i| todo[i].label.clone()).collect())
+    Ok(failed
+        .into_iter()
+        .map(|(i, reason)| Failed {
+            label: todo[i].label.clone(),
+            reason,
+        })
+        .collect())
 }
 
 /// The bars of a batch of workers: all of them, one overall bar over `n`, and the

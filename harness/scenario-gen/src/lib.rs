@@ -30,7 +30,9 @@ pub use error::GenError;
 pub use families::{Family, Regulation};
 pub use scene::{GeneratedScene, SceneIdentity, SceneRecord, generate_scene, scene_id};
 pub use spec::{Range, Spec};
-pub use suite::{ReportPlan, Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
+pub use suite::{
+    ReportPlan, Role, SetSource, Suite, SuitePredictor, SuiteSet, TrainingPlan, ZeroShot,
+};
 
 /// Bumped whenever a change alters generated files for the same spec and seed.
 pub const GENERATOR_VERSION: &str = "2";

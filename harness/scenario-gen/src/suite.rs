@@ -22,8 +22,13 @@
 //! match_zero_shot = true        # grow in-domain sets to the zero-shot model's sample count
 //! max_growth = 8                # … up to this many times their count
 //!
+//! [report]                      # optional
+//! min_runs = 5                  # fewest runs a cell needs for an interval
+//! reference = "sgn"             # the comparisons' reference (default: sgn, else the first)
+//!
 //! [[predictor]]                 # optional, any number: Python predictors scored
-//! label = "mine"                #   besides --predictors (report name)
+//! label = "mine"                #   besides --predictors (report name), or in its place
+//!                               #   when --predictors names the label
 //! file = "../../my_model.py"    #   relative to the suite file
 //! class = "MyPredictor"
 //! kwargs = { hidden = 64 }      #   keyword arguments for the class (optional)
@@ -122,11 +127,18 @@ pub struct ReportPlan {
     /// CI gate does not hold the report to it. A run bootstrap over 2–4 runs resamples so
     /// few values that its interval says nothing.
     pub min_runs: usize,
+    /// The predictor every other one is compared with (a label in the report). Unset:
+    /// the zero-shot `sgn` when it is scored, else the first predictor of
+    /// `--predictors`, then of the `[[predictor]]` tables.
+    pub reference: Option<String>,
 }
 
 impl Default for ReportPlan {
     fn default() -> Self {
-        Self { min_runs: 5 }
+        Self {
+            min_runs: 5,
+            reference: None,
+        }
     }
 }
 

@@ -21,6 +21,7 @@ pub mod loss;
 pub mod mlp3;
 pub mod model;
 pub mod predictor;
+pub mod prior;
 mod scratch;
 #[cfg(test)]
 mod tests;

@@ -25,7 +25,7 @@ use bench::{RunResult, build_report};
 use scenario_gen::{Regulation, Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
 use crate::cache::{Cache, Kind as Artefact};
-use crate::workers::{ChildJob, Executor, run_children};
+use crate::workers::{ChildJob, Executor, Failed, failed_labels, has_failed, run_children};
 
 use crate::atomic::write_atomic;
 use crate::predictors::{Kind, PredictorSpec};
@@ -106,8 +106,11 @@ pub struct ReportInputs {
     pub predictors: Vec<String>,
     /// The transfer table compares `sgn` with the in-domain models.
     pub transfer: bool,
-    /// Scenes of this run's part whose result is missing.
-    pub failed: Vec<String>,
+    /// Scenes of this run's part whose result is missing, with why.
+    pub failed: Vec<bench::report::FailedRun>,
+    /// The paired comparisons' reference (`bench::report::reference_of`).
+    #[serde(default)]
+    pub reference: Option<String>,
     /// `K/N` for a shard, absent for a whole run.
     #[serde(default)]
     pub shard: Option<(usize, usize)>,
@@ -142,6 +145,7 @@ pub fn write_report(
             versions: inputs.versions.clone(),
             config: inputs.config.clone(),
             failed: inputs.failed.clone(),
+            reference: inputs.reference.clone(),
             transfer: inputs.transfer.then_some(bench::TransferPair {
                 zero_shot: "sgn",
                 in_domain: IN_DOMAIN,
@@ -183,6 +187,8 @@ struct Job {
 struct Models {
     zero_shot: Option<PathBuf>,
     zero_shot_mlp3: Option<PathBuf>,
+    /// The position prior counted on the train sets.
+    zero_shot_prior: Option<PathBuf>,
     /// Test set name → its in-domain model.
     in_domain: BTreeMap<String, PathBuf>,
 }
@@ -198,6 +204,7 @@ impl Models {
                 let trained = match (&p.kind, p.label.is_none()) {
                     (Kind::Sgn { variant: "sgn", .. }, true) => self.zero_shot.as_ref(),
                     (Kind::Mlp3 { .. }, true) => self.zero_shot_mlp3.as_ref(),
+                    (Kind::Prior { .. }, true) => self.zero_shot_prior.as_ref(),
                     _ => None,
                 };
                 trained
@@ -216,13 +223,22 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let suite = Suite::load(&args.suite)?;
     // Fail early on unknown predictors or a missing model, before any scene runs (a
     // suite that trains its zero-shot models still needs the names to be valid).
-    let specs = PredictorSpec::parse_list(&predictor_list(args, &suite)?)?;
+    let specs =
+        crate::predictors::with_prior(PredictorSpec::parse_list(&predictor_list(args, &suite)?)?);
     crate::predictors::load_all(&specs)?;
     let mut predictor_names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
     anyhow::ensure!(
         !predictor_names.iter().any(|n| n == IN_DOMAIN),
         "the label `{IN_DOMAIN}` is reserved for the suite's in-domain models"
     );
+    if let Some(reference) = &suite.report.reference {
+        anyhow::ensure!(
+            predictor_names.contains(reference) || reference == IN_DOMAIN,
+            "{}: [report] reference = \"{reference}\" is not a scored predictor ({})",
+            args.suite.display(),
+            predictor_names.join(", ")
+        );
+    }
     let cache = Cache::open(args.no_cache)?;
     let executor = args.executor()?;
     let models = train_models(&suite, &specs, args, &executor, &cache)?;
@@ -245,10 +261,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             .map(|(_, j)| j)
             .collect();
     }
-    let mut todo: Vec<&Job> = jobs
-        .iter()
-        .filter(|j| !(args.resume && j.result.is_file()))
-        .collect();
+    let (mut todo, stale) = runs_to_do(&jobs, args)?;
+    if stale > 0 {
+        eprintln!(
+            "--resume: {stale} finished run(s) were made by other predictors, models, settings or binary than this invocation's; they are run again"
+        );
+    }
     // Longest first: a long run started last would leave the other workers idle. The
     // order of running changes no result (each run is its own process and file).
     todo.sort_by_cached_key(|j| std::cmp::Reverse(expected_work(&j.scene)));
@@ -293,17 +311,18 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         .collect();
     let failed = run_children(&exe, &children, &executor, "scenes", &cache)?;
     let mut runs = Vec::new();
-    let mut failed_runs: Vec<String> = failed;
+    let mut failed_runs: Vec<bench::report::FailedRun> = Vec::new();
     for job in &jobs {
-        match std::fs::read_to_string(&job.result)
-            .ok()
-            .and_then(|t| serde_json::from_str::<RunResult>(&t).ok())
-        {
-            Some(r) => runs.push(r),
-            None if !failed_runs.iter().any(|f| job.scene.ends_with(f)) => {
-                failed_runs.push(scene_name(&job.scene))
-            }
-            None => {}
+        let scene = scene_name(&job.scene);
+        match read_run(&job.result) {
+            Ok(r) => runs.push(r),
+            Err(unreadable) => failed_runs.push(bench::report::FailedRun {
+                reason: failed
+                    .iter()
+                    .find(|f| f.label == scene)
+                    .map_or(unreadable, |f| f.reason.clone()),
+                scene,
+            }),
         }
     }
     failed_runs.sort();
@@ -336,6 +355,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                 |p| inside_out(p, &args.out),
             ),
             "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), inside_out(v, &args.out))).collect::<BTreeMap<_, _>>(),
+            "prior": models.zero_shot_prior.as_ref().map_or_else(
+                || "models/prior-roundabout (shipped)".to_owned(),
+                |p| inside_out(p, &args.out),
+            ),
             "training_samples": {
                 "zero_shot": samples_of(&zero_shot_dir),
                 "in_domain": models.in_domain.iter().map(|(k, v)| (k.clone(), samples_of(v))).collect::<BTreeMap<_, _>>(),
@@ -347,6 +370,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         seed: suite.seed,
         versions,
         config,
+        reference: bench::report::reference_of(suite.report.reference.as_deref(), &predictor_names),
         predictors: predictor_names,
         transfer: !models.in_domain.is_empty(),
         failed: failed_runs,
@@ -392,8 +416,39 @@ fn inside_out(path: &Path, out: &Path) -> String {
     path.strip_prefix(out).unwrap_or(path).display().to_string()
 }
 
+/// The planned runs to run now, and how many finished ones among them are stale: with
+/// `--resume` a finished run is kept only when its record of what produced it equals
+/// this invocation's (`crate::provenance`); without it every run is run.
+fn runs_to_do<'a>(jobs: &'a [Job], args: &Args) -> anyhow::Result<(Vec<&'a Job>, usize)> {
+    if !args.resume {
+        return Ok((jobs.iter().collect(), 0));
+    }
+    let mut digests = crate::provenance::Digests::default();
+    let mut todo = Vec::new();
+    let mut stale = 0;
+    for job in jobs {
+        let Ok(done) = read_run(&job.result) else {
+            todo.push(job);
+            continue;
+        };
+        let expected = digests.run(&job.predictors, args.end)?;
+        if done.provenance.as_ref() != Some(&expected) {
+            stale += 1;
+            todo.push(job);
+        }
+    }
+    Ok((todo, stale))
+}
+
+/// A run's result file, or why there is none.
+fn read_run(path: &Path) -> Result<RunResult, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: no result ({e})", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: not a run result ({e})", path.display()))
+}
+
 /// Exit 3 when some scene run failed (the report lists it), else success.
-pub fn exit_for(failed: &[String]) -> ExitCode {
+pub fn exit_for(failed: &[bench::report::FailedRun]) -> ExitCode {
     if failed.is_empty() {
         ExitCode::SUCCESS
     } else {
@@ -401,13 +456,15 @@ pub fn exit_for(failed: &[String]) -> ExitCode {
     }
 }
 
-/// `--predictors` with the suite's `[[predictor]]` tables appended, each as
-/// `LABEL=py:FILE:CLASS`; a table's keyword arguments go to
+/// `--predictors` with the suite's `[[predictor]]` tables: a table whose label the list
+/// names stands in that place, the others are appended in the suite's order; each as
+/// `LABEL=py:FILE:CLASS`. A table's keyword arguments go to
 /// OUT/predictors/LABEL.kwargs.json, named by the entry, so the workers get the same
 /// spec string (`:KWARGS.json`).
 fn predictor_list(args: &Args, suite: &Suite) -> anyhow::Result<String> {
-    let mut list = vec![args.predictors.clone()];
-    for p in &suite.predictors {
+    let mut entries: Vec<String> = Vec::new();
+    let mut from_suite = std::collections::BTreeSet::new();
+    let suite_entry = |p: &scenario_gen::SuitePredictor| -> anyhow::Result<String> {
         let file = std::path::absolute(&p.file).unwrap_or_else(|_| p.file.clone());
         let mut entry = format!("{}=py:{}:{}", p.label, file.display(), p.class);
         let kwargs_file = args
@@ -423,9 +480,30 @@ fn predictor_list(args: &Args, suite: &Suite) -> anyhow::Result<String> {
         if !p.kwargs.is_empty() {
             write_atomic(&kwargs_file, serde_json::to_string(&p.kwargs)?.as_bytes())?;
         }
-        list.push(entry);
+        Ok(entry)
+    };
+    for entry in args
+        .predictors
+        .split(',')
+        .map(str::trim)
+        .filter(|e| !e.is_empty())
+    {
+        match suite.predictors.iter().find(|p| p.label == entry) {
+            Some(p) => {
+                entries.push(suite_entry(p)?);
+                from_suite.insert(p.label.as_str());
+            }
+            None => entries.push(entry.to_owned()),
+        }
     }
-    Ok(list.join(","))
+    for p in suite
+        .predictors
+        .iter()
+        .filter(|p| !from_suite.contains(p.label.as_str()))
+    {
+        entries.push(suite_entry(p)?);
+    }
+    Ok(entries.join(","))
 }
 
 /// The number of samples a model directory's card says it was trained on (None if
@@ -466,7 +544,7 @@ fn generate_set(
         failed.is_empty() || resume,
         "set {}: scene generation failed for {} (see the messages above)",
         set.name,
-        failed.join(", ")
+        failed_labels(&failed)
     );
     record_generated(jobs, &failed);
     let done = generated_this_run();
@@ -533,10 +611,10 @@ fn generation_jobs(
 }
 
 /// Marks the scenes of `jobs` that did not fail as generated by this run.
-fn record_generated(jobs: Vec<ChildJob>, failed: &[String]) {
+fn record_generated(jobs: Vec<ChildJob>, failed: &[Failed]) {
     generated_this_run().extend(
         jobs.into_iter()
-            .filter(|j| !failed.contains(&j.label))
+            .filter(|j| !has_failed(failed, &j.label))
             .map(|j| j.output),
     );
 }
@@ -649,7 +727,7 @@ fn expected_work(scene: &Path) -> u64 {
 struct Target<'a> {
     /// Its folder under OUT/models/.
     name: String,
-    /// `full` (SGN) or `mlp3`.
+    /// `full` (SGN), `mlp3` or `prior`.
     variant: &'static str,
     /// For an in-domain model: the test set it is the conventional counterpart of.
     pairs_with: Option<String>,
@@ -657,8 +735,8 @@ struct Target<'a> {
 }
 
 /// What the suite asks to train, for the predictors being scored: with `zero_shot =
-/// "train"`, the SGN (`sgn`) and the MLP3 baseline (`mlp3`) on all train sets; one SGN
-/// per in-domain set (with `sgn`).
+/// "train"`, the SGN (`sgn`), the MLP3 baseline (`mlp3`) and the position prior
+/// (`prior`) on all train sets; one SGN per in-domain set (with `sgn`).
 fn targets<'a>(suite: &'a Suite, predictors: &[PredictorSpec]) -> Vec<Target<'a>> {
     // By name in the report: `sgn:MODEL_DIR` is the zero-shot `sgn` as much as `sgn` is.
     let scored = |name: &str| predictors.iter().any(|p| p.name() == name);
@@ -672,6 +750,7 @@ fn targets<'a>(suite: &'a Suite, predictors: &[PredictorSpec]) -> Vec<Target<'a>
         for (name, variant, predictor) in [
             ("zero-shot", "full", "sgn"),
             ("zero-shot-mlp3", "mlp3", "mlp3"),
+            ("zero-shot-prior", "prior", bench::report::PRIOR),
         ] {
             if scored(predictor) {
                 targets.push(Target {
@@ -760,9 +839,15 @@ fn train_models(
                 models.in_domain.insert(pair.clone(), dir.clone());
             }
             (None, "mlp3") => models.zero_shot_mlp3 = Some(dir.clone()),
+            (None, "prior") => models.zero_shot_prior = Some(dir.clone()),
             (None, _) => models.zero_shot = Some(dir.clone()),
         }
-        if args.resume && sgn::training::read_card(&dir).is_ok() {
+        let finished = if target.variant == "prior" {
+            sgn::prior::PositionPrior::load(&dir).is_ok()
+        } else {
+            sgn::training::read_card(&dir).is_ok()
+        };
+        if args.resume && finished {
             continue;
         }
         let mut a: Vec<OsString> = vec!["train".into(), "--data".into()];
@@ -800,7 +885,11 @@ fn train_models(
         training.push(ChildJob {
             label: target.name.clone(),
             args: a,
-            output: dir.join("config.json"),
+            output: dir.join(if target.variant == "prior" {
+                sgn::prior::PRIOR_FILE
+            } else {
+                "config.json"
+            }),
             cached: Some((Artefact::Model, dir.clone())),
         });
     }
@@ -822,7 +911,7 @@ fn train_models(
     let failed_models: Vec<&str> = training
         .iter()
         .map(|j| j.label.as_str())
-        .filter(|label| failed.iter().any(|f| f == label))
+        .filter(|label| has_failed(&failed, label))
         .collect();
     anyhow::ensure!(
         failed_models.is_empty(),
@@ -887,7 +976,7 @@ fn extract_sets(
     anyhow::ensure!(
         failed.is_empty(),
         "extracting training samples failed for {} (see the messages above); nothing was trained",
-        failed.join(", ")
+        failed_labels(&failed)
     );
     Ok(())
 }

@@ -53,8 +53,10 @@ fn plain_sumo_wall(input: &sumo_bridge::SimInput, end: f64) -> anyhow::Result<f6
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let scene = scene_loop::open(&args.scenario)?;
     let predictors = if args.reference { "" } else { &args.predictors };
+    let provenance = crate::provenance::Digests::default().run(predictors, args.end)?;
     let mut result = score_scene(&scene, &args.family, predictors, args.end, |_| {})?;
     result.reference = args.reference;
+    result.provenance = Some(provenance);
     write_atomic(&args.out, serde_json::to_string(&result)?.as_bytes())?;
     Ok(ExitCode::SUCCESS)
 }

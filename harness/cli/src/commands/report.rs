@@ -39,6 +39,7 @@ fn identity(i: &ReportInputs) -> Vec<(&'static str, serde_json::Value)> {
         ("seed", serde_json::json!(i.seed)),
         ("versions", serde_json::json!(i.versions)),
         ("predictors", serde_json::json!(i.predictors)),
+        ("comparison reference", serde_json::json!(i.reference)),
         ("transfer table", serde_json::json!(i.transfer)),
         ("extraction settings", i.config["extraction"].clone()),
         ("training recipe", i.config["training"].clone()),
@@ -54,6 +55,11 @@ fn identity(i: &ReportInputs) -> Vec<(&'static str, serde_json::Value)> {
 
 /// Every finished result file under DIR/runs.
 pub(crate) fn results_in(dir: &Path) -> anyhow::Result<Vec<RunResult>> {
+    Ok(result_files_in(dir)?.into_iter().map(|(_, r)| r).collect())
+}
+
+/// Every finished result file under DIR/runs, with its path.
+fn result_files_in(dir: &Path) -> anyhow::Result<Vec<(PathBuf, RunResult)>> {
     let mut out = Vec::new();
     let runs = dir.join("runs");
     let Ok(sets) = std::fs::read_dir(&runs) else {
@@ -72,9 +78,49 @@ pub(crate) fn results_in(dir: &Path) -> anyhow::Result<Vec<RunResult>> {
             .with_context(|| format!("{}: cannot read", file.display()))?;
         let run: RunResult = serde_json::from_str(&text)
             .with_context(|| format!("{}: not a run result", file.display()))?;
-        out.push(run);
+        out.push((file, run));
     }
     Ok(out)
+}
+
+/// Refuses runs made differently: the runs of one family (the same predictor list)
+/// must record the same predictors, models, settings and binary; runs of different
+/// families the same settings and binary. The error names two such runs and what
+/// differs.
+fn check_same_making(runs: &[(PathBuf, RunResult)]) -> anyhow::Result<()> {
+    let mut first_of_family: BTreeMap<(&str, bool), &(PathBuf, RunResult)> = BTreeMap::new();
+    let mut first_any: Option<&(PathBuf, RunResult)> = None;
+    for run in runs {
+        let (path, r) = run;
+        let group = first_of_family
+            .entry((r.family.as_str(), r.reference))
+            .or_insert(run);
+        for (other, same_family) in [(Some(*group), true), (first_any, false)] {
+            let Some((other_path, o)) = other else {
+                continue;
+            };
+            let why = match (&r.provenance, &o.provenance) {
+                (None, None) => None,
+                (Some(_), None) | (None, Some(_)) => Some((
+                    "record of what made them",
+                    "one records none (written before diabench recorded it)".to_owned(),
+                    "the other does".to_owned(),
+                )),
+                (Some(a), Some(b)) => a
+                    .difference(b)
+                    .filter(|(what, _, _)| same_family || !what.starts_with("predictors")),
+            };
+            if let Some((what, a, b)) = why {
+                anyhow::bail!(
+                    "{} and {} were made differently: their {what} differ ({a} against {b}); run the parts again with the same invocation (or `bench --resume`, which recomputes such runs)",
+                    path.display(),
+                    other_path.display()
+                );
+            }
+        }
+        first_any.get_or_insert(run);
+    }
+    Ok(())
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
@@ -94,20 +140,23 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         }
     }
     // Each scene once (a scene run twice, e.g. resumed elsewhere, is the same result).
-    let mut runs: BTreeMap<(String, String), RunResult> = BTreeMap::new();
+    let mut files: Vec<(PathBuf, RunResult)> = Vec::new();
     for (dir, _) in &parts {
-        for r in results_in(dir)? {
-            runs.entry((r.family.clone(), r.scene.clone())).or_insert(r);
-        }
+        files.extend(result_files_in(dir)?);
+    }
+    check_same_making(&files)?;
+    let mut runs: BTreeMap<(String, String), RunResult> = BTreeMap::new();
+    for (_, r) in files {
+        runs.entry((r.family.clone(), r.scene.clone())).or_insert(r);
     }
     let mut inputs = first.clone();
-    let mut failed: Vec<String> = parts
+    let mut failed: Vec<bench::report::FailedRun> = parts
         .iter()
         .flat_map(|(_, i)| i.failed.iter().cloned())
         .filter(|f| {
-            !runs
-                .keys()
-                .any(|(_, scene)| scene.ends_with(f.as_str()) || f.ends_with(scene.as_str()))
+            !runs.keys().any(|(_, scene)| {
+                scene.ends_with(f.scene.as_str()) || f.scene.ends_with(scene.as_str())
+            })
         })
         .collect();
     failed.sort();

@@ -24,7 +24,9 @@ pub struct Args {
     /// SUMO's random seed (default: the scenario configuration's).
     #[arg(long)]
     seed: Option<u64>,
-    /// Predictors to ask every step (e.g. `sgn,cv,nearest`); their scores go to metrics.json.
+    /// Predictors to ask every step (e.g. `sgn,cv,nearest`; `prior` joins them when not
+    /// listed); their scores go to metrics.json, compared with `sgn` when listed, else
+    /// with the first.
     #[arg(long, conflicts_with = "seed")]
     predictors: Option<String>,
 }
@@ -36,8 +38,15 @@ fn run_with_predictors(
     scene: &scene_loop::Scene,
     list: &str,
 ) -> anyhow::Result<ExitCode> {
+    let specs = crate::predictors::with_prior(crate::predictors::PredictorSpec::parse_list(list)?);
+    let names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
+    let list = specs
+        .iter()
+        .map(ToString::to_string)
+        .collect::<Vec<_>>()
+        .join(",");
     let mut events: Vec<InsertionEvent> = Vec::new();
-    let result = super::bench_scene::score_scene(scene, &scene.family, list, args.end, |out| {
+    let result = super::bench_scene::score_scene(scene, &scene.family, &list, args.end, |out| {
         events.extend(out.events.iter().cloned())
     })?;
     write_events(&args.out, &mut events)?;
@@ -52,10 +61,12 @@ fn run_with_predictors(
             versions: Default::default(),
             config: serde_json::Value::Null,
             failed: Vec::new(),
+            // The one rule of every command: `sgn` when scored, else the first listed.
+            reference: bench::report::reference_of(None, &names),
             transfer: None,
         },
         std::slice::from_ref(&result),
-        &result_predictors(&result),
+        &names,
     );
     write_atomic(
         &args.out.join("metrics.json"),
@@ -74,16 +85,6 @@ fn run_with_predictors(
         args.out.join("metrics.json").display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-fn result_predictors(result: &bench::RunResult) -> Vec<String> {
-    let mut names: Vec<String> = Vec::new();
-    for (cell, _) in &result.cells {
-        if !names.contains(&cell.predictor) {
-            names.push(cell.predictor.clone());
-        }
-    }
-    names
 }
 
 fn write_events(out: &std::path::Path, events: &mut [InsertionEvent]) -> anyhow::Result<()> {

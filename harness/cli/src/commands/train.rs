@@ -21,8 +21,10 @@ pub struct Args {
     /// Model directory to write.
     #[arg(long)]
     out: PathBuf,
-    /// full (SGN), nc (no concatenation), ua (uniform attention), or mlp3 (the
-    /// fixed-input baseline over the three nearest DIAs).
+    /// full (SGN), nc (no concatenation), ua (uniform attention), mlp3 (the
+    /// fixed-input baseline over the three nearest DIAs), or prior (the position prior:
+    /// counts of the true node per graph size on the training runs of the same split,
+    /// written as prior.json; the epochs, batch and learning rate do not apply).
     #[arg(long, default_value = "full")]
     variant: String,
     #[arg(long, default_value_t = 0)]
@@ -210,9 +212,59 @@ impl Model {
     }
 }
 
+/// `--variant prior`: counts the selected examples' training runs into OUT/prior.json.
+fn fit_prior(args: &Args, examples: &[Example]) -> anyhow::Result<ExitCode> {
+    let options = TrainOptions {
+        seed: args.seed,
+        ..TrainOptions::default()
+    };
+    let mut prior =
+        sgn::prior::PositionPrior::fit(examples, options.seed, options.validation_fraction)?;
+    prior.provenance = provenance(args)?;
+    let staging = staging_dir(&args.out)?;
+    write_atomic(
+        &staging.join(sgn::prior::PRIOR_FILE),
+        prior.to_json()?.as_bytes(),
+    )?;
+    replace_dir(&staging, &args.out)?;
+    eprintln!(
+        "prior: {} frames of {} training runs counted → {}",
+        prior.frames(),
+        prior.train_runs.len(),
+        args.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What a trained folder records of its making: the command line, the data files and
+/// their hashes, the binary's version.
+fn provenance(args: &Args) -> anyhow::Result<serde_json::Value> {
+    let hashes: Vec<serde_json::Value> = args
+        .data
+        .iter()
+        .map(|p| Ok(json!({ "file": p, "fnv1a": file_hash(p)? })))
+        .collect::<anyhow::Result<_>>()?;
+    Ok(json!({
+        "command": std::env::args().collect::<Vec<_>>().join(" "),
+        "data": hashes,
+        "diabench": env!("CARGO_PKG_VERSION"),
+    }))
+}
+
+/// Renames a finished staging folder to `out`, replacing what was there: a killed run
+/// leaves no half-written folder behind.
+fn replace_dir(staging: &Path, out: &Path) -> anyhow::Result<()> {
+    if out.exists() {
+        std::fs::remove_dir_all(out)
+            .with_context(|| format!("{}: cannot replace", out.display()))?;
+    }
+    std::fs::rename(staging, out).with_context(|| format!("{}: cannot write", out.display()))
+}
+
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mlp3 = args.variant == "mlp3";
-    let variant = if mlp3 {
+    let prior = args.variant == "prior";
+    let variant = if mlp3 || prior {
         Variant::Full
     } else {
         parse_variant(&args.variant)?
@@ -233,6 +285,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         args.interactive_only,
         args.max_samples
     );
+    if prior {
+        return fit_prior(args, &examples);
+    }
     let config = SgnConfig::new(variant);
     let options = TrainOptions {
         seed: args.seed,
@@ -308,16 +363,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
         ));
     }
-    let hashes: Vec<serde_json::Value> = args
-        .data
-        .iter()
-        .map(|p| Ok(json!({ "file": p, "fnv1a": file_hash(p)? })))
-        .collect::<anyhow::Result<_>>()?;
-    trained.card().provenance = json!({
-        "command": std::env::args().collect::<Vec<_>>().join(" "),
-        "data": hashes,
-        "diabench": env!("CARGO_PKG_VERSION"),
-    });
+    trained.card().provenance = provenance(args)?;
     // Written to a staging folder and renamed: a killed run leaves no half model behind.
     let staging = staging_dir(&args.out)?;
     trained.save(&staging)?;
@@ -330,12 +376,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         &staging.join("loss.png"),
         &loss_png(&trained.card().epochs)?,
     )?;
-    if args.out.exists() {
-        std::fs::remove_dir_all(&args.out)
-            .with_context(|| format!("{}: cannot replace", args.out.display()))?;
-    }
-    std::fs::rename(&staging, &args.out)
-        .with_context(|| format!("{}: cannot write", args.out.display()))?;
+    replace_dir(&staging, &args.out)?;
     eprintln!(
         "best epoch {} → {}",
         trained.card().best_epoch,
