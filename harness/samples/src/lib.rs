@@ -119,6 +119,67 @@ pub fn write(path: &Path, header: &SampleHeader, samples: &[Sample]) -> Result<(
     w.flush().map_err(io(path))
 }
 
+/// A digest of what samples say, never of where they came from: the feature layout,
+/// then every sample in order — its scene by id, family and regulation (not by index or
+/// path), run, time, label and every feature and mask value. Two extractions of the same
+/// scenes hash the same wherever their files and scenes live; the header's provenance
+/// (commands, paths) is left out. 128 bits from two FNV-1a streams: a check of
+/// reproduction, not a security boundary.
+#[derive(Debug, Clone)]
+pub struct ContentDigest([u64; 2]);
+
+impl Default for ContentDigest {
+    fn default() -> Self {
+        Self([0xcbf2_9ce4_8422_2325, 0x6c62_272e_07bb_0142])
+    }
+}
+
+impl ContentDigest {
+    fn write(&mut self, bytes: &[u8]) {
+        // Length-prefixed, so ("ab", "c") and ("a", "bc") differ.
+        for b in (bytes.len() as u64).to_le_bytes().iter().chain(bytes) {
+            for h in &mut self.0 {
+                *h ^= u64::from(*b);
+                *h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+    }
+
+    /// Adds one file's samples (files in the order a model reads them).
+    pub fn add(&mut self, header: &SampleHeader, samples: &[Sample]) {
+        self.write(header.feature_names.join(",").as_bytes());
+        self.write(&(header.history as u64).to_le_bytes());
+        let mut record = Vec::new();
+        for s in samples {
+            let scene = header.scenes.get(s.scene as usize);
+            for text in [
+                scene.map_or("", |x| x.id.as_str()),
+                scene.map_or("", |x| x.family.as_str()),
+                scene.map_or("", |x| x.regulation.as_str()),
+            ] {
+                self.write(text.as_bytes());
+            }
+            record.clear();
+            record.extend_from_slice(&s.run.to_le_bytes());
+            record.extend_from_slice(&s.time.to_bits().to_le_bytes());
+            record.extend_from_slice(&s.nodes.to_le_bytes());
+            record.push(u8::from(s.interactive));
+            record.push(s.event_kind);
+            record.extend_from_slice(&s.class.to_le_bytes());
+            for v in s.y.iter().chain(&s.features) {
+                record.extend_from_slice(&v.to_bits().to_le_bytes());
+            }
+            record.extend_from_slice(&s.mask);
+            self.write(&record);
+        }
+    }
+
+    /// The digest as 32 hex digits.
+    pub fn hex(&self) -> String {
+        format!("{:016x}{:016x}", self.0[0], self.0[1])
+    }
+}
+
 /// Reads a whole file.
 pub fn read(path: &Path) -> Result<(SampleHeader, Vec<Sample>), SampleError> {
     let bytes = std::fs::read(path).map_err(io(path))?;
@@ -297,6 +358,49 @@ mod tests {
             features: (0..n * 4).map(|i| i as f32).collect(),
             mask: vec![1; n * 2],
         }
+    }
+
+    fn digest(header: &SampleHeader, samples: &[Sample]) -> String {
+        let mut d = ContentDigest::default();
+        d.add(header, samples);
+        d.hex()
+    }
+
+    #[test]
+    fn the_content_digest_ignores_paths_and_provenance_but_not_a_value() {
+        let samples = vec![sample(1), sample(3)];
+        let here = digest(&header(), &samples);
+        // Extracted elsewhere: other provenance (paths, commands), the scene listed at
+        // another index.
+        let mut elsewhere = header();
+        elsewhere.provenance = serde_json::json!({"scenarios": ["/other/place/s"]});
+        elsewhere.scenes.insert(
+            0,
+            SceneInfo {
+                id: "unused".into(),
+                family: "f".into(),
+                regulation: "r".into(),
+            },
+        );
+        let moved: Vec<Sample> = samples
+            .iter()
+            .cloned()
+            .map(|mut s| {
+                s.scene = 1;
+                s
+            })
+            .collect();
+        assert_eq!(digest(&elsewhere, &moved), here);
+        // One feature value, one label or the order of samples moves it.
+        let mut changed = samples.clone();
+        changed[1].features[5] += 1e-3;
+        assert_ne!(digest(&header(), &changed), here);
+        let mut relabelled = samples.clone();
+        relabelled[1].y[0] = 1.5;
+        assert_ne!(digest(&header(), &relabelled), here);
+        let reversed: Vec<Sample> = samples.iter().rev().cloned().collect();
+        assert_ne!(digest(&header(), &reversed), here);
+        assert_eq!(here.len(), 32);
     }
 
     #[test]

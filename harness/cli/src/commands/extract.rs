@@ -70,6 +70,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             .with_extension(format!("tmp-{}", std::process::id()));
         samples::write(&tmp, &header, &all)?;
         std::fs::rename(&tmp, &args.out)?;
+        let mut digest = samples::ContentDigest::default();
+        digest.add(&header, &all);
+        eprintln!("samples digest {} (content only: paths and provenance left out)", digest.hex());
     }
     eprintln!(
         "{} samples → {}",

@@ -237,7 +237,9 @@ fn fit_prior(args: &Args, examples: &[Example]) -> anyhow::Result<ExitCode> {
 }
 
 /// What a trained folder records of its making: the command line, the data files and
-/// their hashes, the binary's version.
+/// their hashes, the content digest of their samples (`samples::ContentDigest`, the
+/// files in the order given: independent of paths, so a reproduction elsewhere can be
+/// checked against it), the binary's version.
 fn provenance(args: &Args) -> anyhow::Result<serde_json::Value> {
     let hashes: Vec<serde_json::Value> = args
         .data
@@ -247,8 +249,19 @@ fn provenance(args: &Args) -> anyhow::Result<serde_json::Value> {
     Ok(json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "data": hashes,
+        "samples_digest": samples_digest(&args.data)?,
         "diabench": env!("CARGO_PKG_VERSION"),
     }))
+}
+
+/// The content digest of sample files' samples, in order.
+pub fn samples_digest(files: &[PathBuf]) -> anyhow::Result<String> {
+    let mut digest = samples::ContentDigest::default();
+    for file in files {
+        let (header, samples) = samples::read(file)?;
+        digest.add(&header, &samples);
+    }
+    Ok(digest.hex())
 }
 
 /// Renames a finished staging folder to `out`, replacing what was there: a killed run
