@@ -14,11 +14,13 @@
 pub mod fnv;
 pub mod install;
 pub mod queries;
+pub mod standstill;
 pub mod state;
 pub mod trace;
 
 pub use fnv::Fnv1a;
 pub use queries::{BestLanes, LaneLink, SimQueries};
+pub use standstill::{Standstill, StandstillDetector};
 pub use state::{
     DepartedVehicle, Fingerprint, JunctionFoe, LaneId, NextSignal, SignalState, StepSnapshot,
     VehicleId, VehicleState,

@@ -86,6 +86,16 @@ impl Net {
             kinds.into_iter().collect::<Vec<_>>().join("+")
         }
     }
+
+    /// The longest cycle of the net's signal programs (the sum of a program's phase
+    /// durations), s; 0 without signals. A vehicle waits at most about this long for its
+    /// green, so a standstill detector must wait at least as long.
+    pub fn longest_signal_cycle_s(&self) -> f64 {
+        self.tl_logics
+            .iter()
+            .map(|t| t.phases.iter().map(|p| p.duration).sum::<f64>())
+            .fold(0.0, f64::max)
+    }
 }
 
 #[cfg(test)]
@@ -121,5 +131,15 @@ mod tests {
         );
         assert_eq!(stop.regulation_label(), "stop");
         assert_eq!(net("").regulation_label(), "unregulated");
+    }
+
+    #[test]
+    fn the_longest_cycle_is_the_largest_sum_of_a_programs_phases() {
+        let signals = net(r#"<tlLogic id="J" type="static" programID="0" offset="0">
+    <phase duration="31" state="Gr"/><phase duration="3" state="yr"/><phase duration="31" state="rG"/>
+</tlLogic>
+<tlLogic id="K" type="static" programID="0" offset="0"><phase duration="90" state="G"/></tlLogic>"#);
+        assert_eq!(signals.longest_signal_cycle_s(), 90.0);
+        assert_eq!(net("").longest_signal_cycle_s(), 0.0);
     }
 }
