@@ -33,4 +33,4 @@ pub use spec::{Range, Spec};
 pub use suite::{ReportPlan, Role, SetSource, Suite, SuiteSet, TrainingPlan, ZeroShot};
 
 /// Bumped whenever a change alters generated files for the same spec and seed.
-pub const GENERATOR_VERSION: &str = "2";
+pub const GENERATOR_VERSION: &str = "3";

@@ -14,7 +14,8 @@ use crate::families::{self, Approach, Family, Regulation};
 use crate::netconvert::build_net;
 use crate::sample::{Sampler, scene_seed};
 use crate::validate::{
-    CheckOutcome, InteractionZones, RunStats, check_net, judge_run, measure_run,
+    CheckOutcome, DRAIN_BOUND_S, DrainStats, InteractionZones, RunStats, StandstillWatch,
+    check_net, drain_run, judge_drain, judge_run, measure_run,
 };
 use crate::{GENERATOR_VERSION, GenError, Spec};
 
@@ -70,7 +71,11 @@ impl SceneIdentity {
 pub struct Validation {
     pub netconvert_warnings: Vec<String>,
     pub checks: Vec<CheckOutcome>,
+    /// The run's first `validate_s` seconds.
     pub run: RunStats,
+    /// The run after them, until the network emptied (absent when an earlier check
+    /// failed: the draw was rejected without it).
+    pub drain: Option<DrainStats>,
 }
 
 /// A scene written to disk, with how long each part took (not part of scenario.json).
@@ -209,20 +214,34 @@ where
             junctions: blueprint.conflict_junctions.clone(),
             lane_change_edges: blueprint.lane_change_edges.clone(),
         };
-        let run = {
+        let (run, drain) = {
             let mut sim =
                 start(&staging.join("scene.sumocfg")).map_err(|message| GenError::Validation {
                     scene: id.clone(),
                     check: "simulation_start".into(),
                     message,
                 })?;
-            measure_run(&mut sim, &zones, spec.validate_s).map_err(|e| GenError::Validation {
+            let run_failed = |e: S::Error| GenError::Validation {
                 scene: id.clone(),
                 check: "simulation_run".into(),
                 message: e.to_string(),
-            })?
+            };
+            let limit = sim_api::standstill::standstill_limit_s(net.longest_signal_cycle_s());
+            let mut watch = StandstillWatch::new(limit);
+            let run =
+                measure_run(&mut sim, &zones, spec.validate_s, &mut watch).map_err(run_failed)?;
+            checks.extend(judge_run(&run, spec.min_interactions));
+            // The drain only decides a draw the first seconds passed: a draw rejected
+            // already does not pay for it, and keeps the reason it was rejected for.
+            let drain = if checks.iter().all(|c| c.passed) {
+                let bound = spec.duration_s + DRAIN_BOUND_S;
+                Some(drain_run(&mut sim, bound, &mut watch).map_err(run_failed)?)
+            } else {
+                None
+            };
+            (run, drain)
         };
-        checks.extend(judge_run(&run, spec.min_interactions));
+        checks.extend(drain.as_ref().map(judge_drain));
         if let Some(failed) = checks.iter().find(|c| !c.passed) {
             return Err(GenError::Validation {
                 scene: id.clone(),
@@ -250,6 +269,7 @@ where
                 netconvert_warnings: netconvert.warnings.clone(),
                 checks,
                 run,
+                drain,
             },
         };
         let json = serde_json::to_string_pretty(&record)

@@ -1,10 +1,11 @@
-//! What a generated scene must satisfy: static checks on the built net, and a short SUMO
-//! run with no collisions, no teleports, no gridlock and enough interactions.
+//! What a generated scene must satisfy: static checks on the built net, and a SUMO run
+//! with no collisions, no teleports, no gridlock and enough interactions in its first
+//! `validate_s` seconds, that then goes on until the network empties.
 
 use std::collections::HashMap;
 
 use serde::Serialize;
-use sim_api::{Simulation, StepSnapshot};
+use sim_api::{Simulation, Standstill, StandstillDetector, StepSnapshot};
 use sumo_net::Net;
 
 /// A property of the built network that the recipe promises.
@@ -199,11 +200,62 @@ pub struct RunStats {
 /// Radius within which another vehicle makes an entry an interaction, m.
 const INTERACTION_RADIUS_M: f64 = 30.0;
 
-/// Steps `sim` for `seconds` and measures the run.
+/// How long after the demand ends the validation run may go on before a scene that has
+/// not emptied is rejected, s. A scene below capacity clears its queues soon after its
+/// last departure: the default suite's accepted scenes empty 15–413 s after it (median
+/// 39 s; the slowest are signalised 6–8-leg roundabouts). Ten minutes keeps those, and
+/// bounds what a network that crawls without quite standing still costs to find out (the
+/// suite had one: nearly frozen for 200 s, empty 617 s after its demand).
+pub const DRAIN_BOUND_S: f64 = 600.0;
+
+/// Watches the whole validation run for a standstill (nobody advancing while vehicles
+/// remain) and keeps the first one.
+#[derive(Debug, Clone)]
+pub struct StandstillWatch {
+    detector: StandstillDetector,
+    found: Option<Standstill>,
+}
+
+impl StandstillWatch {
+    pub fn new(limit_s: f64) -> Self {
+        Self {
+            detector: StandstillDetector::new(limit_s),
+            found: None,
+        }
+    }
+
+    /// Reads a step; whether a standstill has been found by now.
+    fn observe(&mut self, snapshot: &StepSnapshot) -> bool {
+        if self.found.is_none() {
+            self.found = self.detector.observe(snapshot);
+        }
+        self.found.is_some()
+    }
+}
+
+/// How the validation run went on after its first `validate_s` seconds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DrainStats {
+    /// The run stops here if the network has not emptied: the demand's end plus
+    /// [`DRAIN_BOUND_S`], s.
+    pub bound_s: f64,
+    /// How long nobody may advance while vehicles remain, s
+    /// ([`sim_api::standstill::standstill_limit_s`]).
+    pub standstill_limit_s: f64,
+    /// When every vehicle had departed and none was left, s.
+    pub emptied_s: Option<f64>,
+    /// Vehicles in the network when the run stopped.
+    pub left: usize,
+    /// The standstill that stopped the run, if any.
+    pub standstill: Option<Standstill>,
+}
+
+/// Steps `sim` for `seconds` and measures the run; `watch` sees every step.
 pub fn measure_run<S: Simulation>(
     sim: &mut S,
     zones: &InteractionZones,
     seconds: f64,
+    watch: &mut StandstillWatch,
 ) -> Result<RunStats, S::Error> {
     let mut stats = RunStats::default();
     let mut previous_lane: HashMap<String, String> = HashMap::new();
@@ -211,6 +263,7 @@ pub fn measure_run<S: Simulation>(
     let prefixes: Vec<String> = zones.junctions.iter().map(|j| format!(":{j}_")).collect();
     while stats.simulated_s < seconds - 1e-9 {
         let snapshot = sim.step()?;
+        watch.observe(snapshot);
         stats.simulated_s = snapshot.time;
         stats.departed += snapshot.departed.len();
         stats.arrived += snapshot.arrived.len();
@@ -247,6 +300,34 @@ pub fn measure_run<S: Simulation>(
         }
     }
     Ok(stats)
+}
+
+/// Goes on stepping `sim` (after [`measure_run`]) until the network empties, `watch`
+/// finds a standstill, or the simulation time reaches `bound_s`.
+pub fn drain_run<S: Simulation>(
+    sim: &mut S,
+    bound_s: f64,
+    watch: &mut StandstillWatch,
+) -> Result<DrainStats, S::Error> {
+    let mut emptied_s = None;
+    while watch.found.is_none() {
+        if !sim.has_pending_vehicles() {
+            emptied_s = Some(sim.snapshot().time);
+            break;
+        }
+        if sim.snapshot().time >= bound_s - 1e-9 {
+            break;
+        }
+        let snapshot = sim.step()?;
+        watch.observe(snapshot);
+    }
+    Ok(DrainStats {
+        bound_s,
+        standstill_limit_s: watch.detector.limit_s(),
+        emptied_s,
+        left: sim.snapshot().vehicles.len(),
+        standstill: watch.found,
+    })
 }
 
 fn edge_of(lane: &str) -> &str {
@@ -328,9 +409,118 @@ pub fn judge_run(stats: &RunStats, min_interactions: u32) -> Vec<CheckOutcome> {
     ]
 }
 
+/// The drain's check: the network emptied, with no standstill on the way.
+pub fn judge_drain(drain: &DrainStats) -> CheckOutcome {
+    let detail = match (&drain.standstill, drain.emptied_s) {
+        (Some(standstill), _) => format!("gridlock: {standstill}"),
+        (None, None) => format!(
+            "did not empty by {:.0} s ({} vehicles left)",
+            drain.bound_s, drain.left
+        ),
+        (None, Some(t)) => format!("emptied at {t:.1} s"),
+    };
+    let passed = drain.standstill.is_none() && drain.emptied_s.is_some();
+    CheckOutcome::new("empties", passed, detail)
+}
+
 #[cfg(test)]
 mod tests {
+    use sim_api::trace::RecordedTrace;
+    use sim_api::{LaneId, VehicleId, VehicleState};
+
     use super::*;
+
+    /// Three vehicles 100 m apart (no interactions) on their own lanes for `duration` s,
+    /// at 15 m/s (an advance every step) except where `standing` says.
+    fn trace(duration: f64, standing: impl Fn(f64) -> bool) -> RecordedTrace {
+        let steps = (1..=(duration * 10.0).round() as u32)
+            .map(|k| {
+                let time = f64::from(k) * 0.1;
+                let speed = if standing(time) { 0.0 } else { 15.0 };
+                let vehicles = (0..3)
+                    .map(|i| VehicleState {
+                        id: VehicleId::new(format!("v{i}")),
+                        x: f64::from(i) * 100.0,
+                        y: 0.0,
+                        heading_deg: 0.0,
+                        speed,
+                        accel: 0.0,
+                        lane: LaneId::new(format!("e{i}_0")),
+                        lane_pos: 0.0,
+                        lateral_offset: 0.0,
+                        route_index: 0,
+                        next_signal: None,
+                    })
+                    .collect();
+                StepSnapshot {
+                    time,
+                    vehicles,
+                    ..StepSnapshot::default()
+                }
+            })
+            .collect();
+        RecordedTrace::new(steps)
+    }
+
+    /// The validation run as a scene runs it: 200 s judged, then the drain up to 900 s
+    /// (300 s of demand + DRAIN_BOUND_S) with a 120 s standstill limit.
+    fn validate(mut sim: RecordedTrace) -> (Vec<CheckOutcome>, DrainStats, f64) {
+        let mut watch = StandstillWatch::new(120.0);
+        let zones = InteractionZones::default();
+        let run = measure_run(&mut sim, &zones, 200.0, &mut watch).expect("trace");
+        let checks = judge_run(&run, 0);
+        let drain = drain_run(&mut sim, 300.0 + DRAIN_BOUND_S, &mut watch).expect("trace");
+        (checks, drain, sim.snapshot().time)
+    }
+
+    #[test]
+    fn a_network_that_stands_still_after_the_window_is_rejected_as_gridlock() {
+        // Moving until 260 s, then standing to 2000 s.
+        let (checks, drain, stopped_at) = validate(trace(2000.0, |t| t >= 260.0));
+        assert!(checks.iter().all(|c| c.passed), "{checks:?}");
+        let outcome = judge_drain(&drain);
+        assert!(!outcome.passed);
+        assert_eq!(outcome.check, "empties");
+        assert_eq!(
+            outcome.detail,
+            "gridlock: 3 vehicles stood still from 259.9 s for 120 s"
+        );
+        // The run stopped when the limit passed, not at the bound.
+        assert!((stopped_at - 379.9).abs() < 0.15, "{stopped_at}");
+        assert_eq!((drain.emptied_s, drain.left), (None, 3));
+    }
+
+    #[test]
+    fn a_standstill_inside_the_window_rejects_even_if_it_resolved() {
+        // Standing 130 s from 30 s: the window's own checks pass (moving at its end,
+        // longest standstill under 180 s), the drain reports the standstill at once.
+        let (checks, drain, stopped_at) = validate(trace(300.0, |t| (30.0..160.0).contains(&t)));
+        assert!(checks.iter().all(|c| c.passed), "{checks:?}");
+        let outcome = judge_drain(&drain);
+        assert_eq!(
+            outcome.detail,
+            "gridlock: 3 vehicles stood still from 29.9 s for 120 s"
+        );
+        assert!((stopped_at - 200.0).abs() < 1e-6, "the drain took no step");
+    }
+
+    #[test]
+    fn a_network_still_running_at_the_bound_did_not_empty() {
+        let (_, drain, stopped_at) = validate(trace(2000.0, |_| false));
+        let outcome = judge_drain(&drain);
+        assert!(!outcome.passed);
+        assert_eq!(outcome.detail, "did not empty by 900 s (3 vehicles left)");
+        assert!((stopped_at - 900.0).abs() < 0.05, "{stopped_at}");
+    }
+
+    #[test]
+    fn a_network_that_empties_passes_and_says_when() {
+        // The trace ends (nothing pending) at 340 s; a 100 s stop on the way is a wait.
+        let (_, drain, _) = validate(trace(340.0, |t| (220.0..320.0).contains(&t)));
+        let outcome = judge_drain(&drain);
+        assert!(outcome.passed, "{outcome:?}");
+        assert_eq!(outcome.detail, "emptied at 340.0 s");
+    }
 
     #[test]
     fn zone_events() {
