@@ -5,7 +5,7 @@ use std::time::Instant;
 use anyhow::Context;
 use extract::{Extractor, StepOutput};
 use serde::Serialize;
-use sim_api::{Simulation, StepSnapshot};
+use sim_api::{Simulation, StandstillDetector, StepSnapshot};
 
 /// What the loop measured (timing.json).
 #[derive(Debug, Clone, Default, Serialize)]
@@ -31,17 +31,23 @@ pub struct RunCounts {
     pub arrived: u64,
     pub collisions: u64,
     pub teleports: u64,
+    /// The run ended early because nobody advanced while vehicles remained.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deadlock: Option<bench::metrics::Deadlock>,
 }
 
-/// Runs `sim` for `end` simulated seconds (earlier when it empties): every step the
-/// extractor reads the snapshot, `observe` sees the snapshot and the live simulation
-/// (to ask it questions), then `consume` gets the step's frames, labels and events; the
-/// extractor's last labels (`finish`) go to `consume` too. `progress` is called every 50
-/// steps with the simulated seconds.
+/// Runs `sim` for `end` simulated seconds (earlier when it empties, or when it deadlocks:
+/// vehicles remain and none has advanced for `standstill_limit_s`, see
+/// [`sim_api::standstill`]; `RunCounts::deadlock` then says so): every step the extractor
+/// reads the snapshot, `observe` sees the snapshot and the live simulation (to ask it
+/// questions), then `consume` gets the step's frames, labels and events; the extractor's
+/// last labels (`finish`) go to `consume` too. `progress` is called every 50 steps with
+/// the simulated seconds.
 pub fn drive<S: Simulation>(
     sim: &mut S,
     extractor: &mut Extractor,
     end: f64,
+    standstill_limit_s: f64,
     mut observe: impl FnMut(&Extractor, &StepSnapshot, &S) -> anyhow::Result<()>,
     mut consume: impl FnMut(&Extractor, &StepOutput) -> anyhow::Result<()>,
     mut progress: impl FnMut(f64),
@@ -50,10 +56,17 @@ pub fn drive<S: Simulation>(
         end.is_finite() && end > 0.0,
         "--end must be a positive number of seconds, got {end}"
     );
+    anyhow::ensure!(
+        standstill_limit_s.is_finite() && standstill_limit_s > 0.0,
+        "the standstill limit must be a positive number of seconds, got {standstill_limit_s}"
+    );
     let started = Instant::now();
     let mut timing = LoopTiming::default();
     let mut counts = RunCounts::default();
     let mut step_times = Vec::new();
+    // Teleports are off, so a deadlock never resolves: without this the run would step
+    // to `end` with every vehicle standing.
+    let mut standstill = StandstillDetector::new(standstill_limit_s);
     while timing.simulated_s < end - 1e-9 {
         let t0 = Instant::now();
         sim.step().context("the simulation failed")?;
@@ -79,6 +92,14 @@ pub fn drive<S: Simulation>(
         counts.teleports += u64::from(snapshot.teleports);
         if timing.steps % 50 == 0 {
             progress(timing.simulated_s);
+        }
+        if let Some(found) = standstill.observe(snapshot) {
+            counts.deadlock = Some(bench::metrics::Deadlock {
+                at_s: found.at_s,
+                vehicles: found.vehicles as u64,
+                still_s: found.still_s,
+            });
+            break;
         }
         if !sim.has_pending_vehicles() {
             break;

@@ -340,6 +340,7 @@ impl Scored {
             layout_seed: None,
             reference: false,
             inputs: Vec::new(),
+            deadlock: counts.deadlock.clone(),
         }
     }
 }

@@ -7,6 +7,7 @@ use extract::fixtures::{Mover, crossing_map, trace};
 use extract::{ExtractConfig, Extractor};
 use predict_api::{Gaussian3, Graph, PredictError, Prediction, Predictor};
 use sim_api::StepSnapshot;
+use sim_api::standstill::MIN_STANDSTILL_S;
 use sim_api::trace::RecordedTrace;
 
 use crate::{Scorer, drive};
@@ -107,6 +108,7 @@ fn score(
         &mut sim,
         &mut ex,
         1e9,
+        MIN_STANDSTILL_S,
         |_, _, _| Ok(()),
         |ex, out| {
             scorer.on_step(ex, out)?;
@@ -347,4 +349,65 @@ fn batch_size_bins_are_named_by_their_bounds() {
             "batch_frames.257+"
         ]
     );
+}
+
+/// Two vehicles that drive at 15 m/s (1.5 m a step: each step an advance) until
+/// `stop_s`, stand until `resume_s`, then drive on; the trace lasts `duration` s.
+fn stop_and_go(stop_s: f64, resume_s: f64, duration: f64) -> Vec<StepSnapshot> {
+    let speed = move |t: f64, _: f64| {
+        if (stop_s..resume_s).contains(&t) {
+            0.0
+        } else {
+            15.0
+        }
+    };
+    let mut a = mover("A", true, 0.0, 0.0);
+    a.speed = Box::new(speed);
+    let mut b = mover("B", false, 0.0, 0.0);
+    b.speed = Box::new(speed);
+    trace(&[a, b], duration, None)
+}
+
+/// Drives the trace with the default standstill limit; the counts and steps taken.
+fn drive_trace(steps: Vec<StepSnapshot>) -> anyhow::Result<(crate::RunCounts, u64)> {
+    let mut sim = RecordedTrace::new(steps);
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let (timing, counts) = drive(
+        &mut sim,
+        &mut ex,
+        3600.0,
+        MIN_STANDSTILL_S,
+        |_, _, _| Ok(()),
+        |_, _| Ok(()),
+        |_| {},
+    )?;
+    Ok((counts, timing.steps))
+}
+
+#[test]
+fn a_run_where_nobody_moves_ends_early_as_a_deadlock() -> anyhow::Result<()> {
+    // Both stand from 10 s (the last advance at 9.9 s) to the trace's end at 600 s.
+    let (counts, steps) = drive_trace(stop_and_go(10.0, 1e9, 600.0))?;
+    let deadlock = counts.deadlock.expect("a deadlock");
+    assert_eq!(deadlock.vehicles, 2);
+    assert!(
+        (deadlock.still_s - MIN_STANDSTILL_S).abs() < 0.15,
+        "{deadlock:?}"
+    );
+    assert!(
+        (deadlock.at_s - (9.9 + MIN_STANDSTILL_S)).abs() < 0.15,
+        "{deadlock:?}"
+    );
+    // The loop stopped at the deadlock, not at the trace's end (6000 steps).
+    assert_eq!(steps, (deadlock.at_s * 10.0).round() as u64);
+    Ok(())
+}
+
+#[test]
+fn a_wait_shorter_than_the_limit_is_no_deadlock() -> anyhow::Result<()> {
+    // Standing 100 s (a long red), then driving on to the trace's end.
+    let (counts, steps) = drive_trace(stop_and_go(10.0, 110.0, 200.0))?;
+    assert!(counts.deadlock.is_none(), "{:?}", counts.deadlock);
+    assert_eq!(steps, 2000);
+    Ok(())
 }

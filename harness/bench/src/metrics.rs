@@ -327,6 +327,22 @@ pub struct RunResult {
     /// A bounded sample of the inputs the predictors saw (`arena::InputSampler`).
     #[serde(default)]
     pub inputs: Vec<InputRow>,
+    /// The run ended early on a deadlock: vehicles remained and none advanced for the
+    /// standstill limit (`sim_api::standstill`), so it stopped instead of stepping to the
+    /// time cap. Its scores cover the run up to `at_s`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deadlock: Option<Deadlock>,
+}
+
+/// Where a run deadlocked (`RunResult::deadlock`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Deadlock {
+    /// Simulation time the deadlock was detected, and the run ended, s.
+    pub at_s: f64,
+    /// Vehicles standing in the network then.
+    pub vehicles: u64,
+    /// How long none of them had advanced, s (the standstill began at `at_s - still_s`).
+    pub still_s: f64,
 }
 
 impl RunResult {
@@ -348,6 +364,7 @@ impl RunResult {
             layout_seed: None,
             reference: false,
             inputs: Vec::new(),
+            deadlock: None,
         }
     }
 }

@@ -125,6 +125,8 @@ pub fn run_observed(
             d_tr: config.d_tr,
         },
     );
+    // Long enough that everyone waiting out the longest red is no deadlock.
+    let standstill_limit_s = sim_api::standstill::standstill_limit_s(net.longest_signal_cycle_s());
     let mut extractor = Extractor::new(map, config);
     let mut session = SumoSession::start(
         &StartOptions::new(scene.input.clone())
@@ -141,6 +143,7 @@ pub fn run_observed(
         &mut session,
         &mut extractor,
         end,
+        standstill_limit_s,
         |ex, snapshot, sim| observe(ex, snapshot, sim),
         |ex, out| consume(ex, out),
         |simulated| {
@@ -151,6 +154,13 @@ pub fn run_observed(
     )
     .with_context(|| format!("scene {}", scene.id))?;
     session.close()?;
+    if let Some(deadlock) = &counts.deadlock {
+        eprintln!(
+            "warning: scene {}: {}",
+            scene.id,
+            describe_deadlock(deadlock)
+        );
+    }
     // The wall time includes reading the net and building the map, as before.
     timing.wall_s = started.elapsed().as_secs_f64();
     timing.real_time_factor = if timing.wall_s > 0.0 {
@@ -159,4 +169,15 @@ pub fn run_observed(
         0.0
     };
     Ok((timing, counts, extractor))
+}
+
+/// One line for a deadlocked run, as commands print it.
+pub fn describe_deadlock(deadlock: &bench::metrics::Deadlock) -> String {
+    format!(
+        "deadlock: {} vehicles stood still from {:.1} s for {:.0} s; the run ended at {:.1} s",
+        deadlock.vehicles,
+        deadlock.at_s - deadlock.still_s,
+        deadlock.still_s,
+        deadlock.at_s
+    )
 }

@@ -67,11 +67,12 @@ fn run_with_predictors(
         serde_json::to_string_pretty(&result.timing)?.as_bytes(),
     )?;
     eprintln!(
-        "{}: {} events, {} frames scored → {}",
+        "{}: {} events, {} frames scored → {}{}",
         scene.id,
         events.len(),
         result.frames,
-        args.out.join("metrics.json").display()
+        args.out.join("metrics.json").display(),
+        ended_early(result.deadlock.as_ref())
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -150,12 +151,22 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         serde_json::to_string_pretty(&file)?.as_bytes(),
     )?;
     eprintln!(
-        "{}: {} events, {labelled} labelled frames, {} s simulated in {:.2} s (extraction {:.2} µs per vehicle-step)",
+        "{}: {} events, {labelled} labelled frames, {} s simulated in {:.2} s (extraction {:.2} µs per vehicle-step){}",
         scene.id,
         events.len(),
         timing.simulated_s,
         timing.wall_s,
-        timing.extraction_us_per_vehicle_step
+        timing.extraction_us_per_vehicle_step,
+        ended_early(counts.deadlock.as_ref())
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The summary line's note on a run that ended on a deadlock (the loop's warning above
+/// it says more; recorded as `deadlock` in metrics.json's run, and in timing.json's
+/// counts).
+fn ended_early(deadlock: Option<&bench::metrics::Deadlock>) -> String {
+    deadlock.map_or_else(String::new, |d| {
+        format!("; ended early on a deadlock at {:.1} s", d.at_s)
+    })
 }
