@@ -10,7 +10,8 @@ use scenario_gen::families::{self, Family};
 use scenario_gen::netconvert::build_net;
 use scenario_gen::sample::Sampler;
 use scenario_gen::validate::check_net;
-use scenario_gen::{Spec, Suite};
+use scenario_gen::{Regulation, Spec, Suite, generate_scene};
+use sumo_bridge::{SimInput, StartOptions, StateFields, SumoSession};
 
 fn generate(args: &[&str]) -> Vec<PathBuf> {
     let out = diabench(&[&["generate"], args].concat());
@@ -286,4 +287,59 @@ fn an_external_folder_with_net_and_routes_runs() {
     assert!(out.status.success(), "{}", stderr(&out));
     let summary: serde_json::Value = serde_json::from_str(&stdout(&out)).expect("JSON");
     assert_eq!(summary["steps"], 300);
+}
+
+/// Issue 33's case: the first draw of the default suite's traffic-light roundabout 0
+/// (`roundabout-3to5`) gridlocks after its demand ends (41 vehicles from 318.4 s), which
+/// a fixed 200 s validation run never saw; it trained the shipped model. The validation
+/// run now goes on until the network empties, so the draw is rejected and redrawn.
+#[test]
+fn the_default_suites_gridlocking_draw_is_redrawn_with_the_reason_recorded() {
+    let suite = Suite::load(&support::repo_root().join("scenarios/suites/default.toml"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let spec = suite
+        .sets
+        .iter()
+        .find(|s| s.name == "roundabout-3to5")
+        .and_then(|s| s.spec())
+        .expect("the roundabout-3to5 set");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let install = support::install();
+    let _sumo = support::sumo_lock();
+    // As `diabench generate` validates: positions for the interaction count.
+    let fields = StateFields {
+        pose: true,
+        next_signal: false,
+    };
+    let start = |cfg: &Path| {
+        SumoSession::start(
+            &StartOptions::new(SimInput::Config(cfg.to_path_buf())).with_fields(fields),
+        )
+        .map_err(|e| e.to_string())
+    };
+    let scene = generate_scene(
+        spec,
+        Regulation::TrafficLight,
+        0,
+        dir.path(),
+        &install,
+        start,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        scene.record.rejected_attempts,
+        [
+            "scene roundabout-traffic-light-s4075658508349199204-000 failed validation: \
+             empties: gridlock: 41 vehicles stood still from 318.4 s for 120 s"
+        ]
+    );
+    // The draw kept empties, and scenario.json says when.
+    let record = read_json(&scene.dir.join("scenario.json"));
+    let drain = &record["validation"]["drain"];
+    let emptied = drain["emptied_s"].as_f64().expect("emptied_s");
+    assert!(
+        emptied > 300.0 && emptied < drain["bound_s"].as_f64().unwrap_or(0.0),
+        "{drain}"
+    );
+    assert!(drain["standstill"].is_null(), "{drain}");
 }

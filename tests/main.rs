@@ -19,7 +19,8 @@
 //!   and on SUMO's ramp, two signalised grids and an OSM import: ≥ 99.5 % found and
 //!   leaders; `diabench validate` prints the table and writes JSON.
 //! - `generate`   — scenario-gen: every family × regulation validates in SUMO, runs like
-//!   plain `sumo`, is byte-reproducible; sampled nets over many seeds; specs and suites.
+//!   plain `sumo`, is byte-reproducible; sampled nets over many seeds; specs and suites;
+//!   the default suite's draw that gridlocks is redrawn, its reason recorded.
 //! - `py_predictor` — Python predictors in the loop: the numpy `cv` and `nearest` of the
 //!   `diabench` package give the Rust rows exactly (random graphs in process; the CI
 //!   suite through `bench`); raising, wrong-shape, NaN and wrong-dtype answers fail their
@@ -37,10 +38,14 @@
 //!   runnable scene, or with a net SUMO rejects, fails naming it.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
 //!   positions on every family × regulation; every shipped net builds a map.
+//! - `deadlock`   — a signalised ring that gridlocks, run as an external scene, ends
+//!   minutes in with the deadlock in timing.json and metrics.json; under light demand
+//!   the same ring empties with none.
 
 mod bench;
 mod bridge;
 mod cli;
+mod deadlock;
 mod export;
 mod external;
 mod extract;
