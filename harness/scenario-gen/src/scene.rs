@@ -73,8 +73,8 @@ pub struct Validation {
     pub checks: Vec<CheckOutcome>,
     /// The run's first `validate_s` seconds.
     pub run: RunStats,
-    /// The run after them, until the network emptied (absent when an earlier check
-    /// failed: the draw was rejected without it).
+    /// The run after them, until the network emptied (`None` only while a draw whose
+    /// earlier checks failed is rejected: every written scene has it).
     pub drain: Option<DrainStats>,
 }
 

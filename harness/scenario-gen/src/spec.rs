@@ -158,7 +158,8 @@ pub struct Spec {
     pub seed: u64,
     /// Simulated seconds of demand written into the scene.
     pub duration_s: f64,
-    /// Simulated seconds of the validation run.
+    /// Simulated seconds of the validation run that its collision, teleport, standstill
+    /// and interaction checks judge (the run then goes on until the network empties).
     pub validate_s: f64,
     /// Fewest interactions at the conflict points that the validation run must see.
     pub min_interactions: u32,
