@@ -339,6 +339,7 @@ impl Scored {
             reference: false,
             inputs: Vec::new(),
             provenance: None,
+            deadlock: counts.deadlock.clone(),
         }
     }
 }

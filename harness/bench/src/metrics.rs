@@ -390,6 +390,22 @@ pub struct RunResult {
     /// (`bench --resume` recomputes those).
     #[serde(default)]
     pub provenance: Option<RunProvenance>,
+    /// The run ended early on a deadlock: vehicles remained and none advanced for the
+    /// standstill limit (`sim_api::standstill`), so it stopped instead of stepping to the
+    /// time cap. Its scores cover the run up to `at_s`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deadlock: Option<Deadlock>,
+}
+
+/// Where a run deadlocked (`RunResult::deadlock`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Deadlock {
+    /// Simulation time the deadlock was detected, and the run ended, s.
+    pub at_s: f64,
+    /// Vehicles standing in the network then.
+    pub vehicles: u64,
+    /// How long none of them had advanced, s (the standstill began at `at_s - still_s`).
+    pub still_s: f64,
 }
 
 /// What produced a run result: `bench --resume` recomputes a run whose record differs
@@ -478,6 +494,7 @@ impl RunResult {
             reference: false,
             inputs: Vec::new(),
             provenance: None,
+            deadlock: None,
         }
     }
 }

@@ -35,4 +35,4 @@ pub use suite::{
 };
 
 /// Bumped whenever a change alters generated files for the same spec and seed.
-pub const GENERATOR_VERSION: &str = "2";
+pub const GENERATOR_VERSION: &str = "3";
