@@ -29,6 +29,15 @@ pub fn reference_of(explicit: Option<&str>, predictors: &[String]) -> Option<Str
         .or_else(|| predictors.first().cloned())
 }
 
+/// A run that ended early on a deadlock, and where.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeadlockedRun {
+    pub family: String,
+    pub scene: String,
+    #[serde(flatten)]
+    pub deadlock: crate::metrics::Deadlock,
+}
+
 /// A scene whose run has no result, and why (the worker's error, whole).
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Serialize, serde::Deserialize)]
 pub struct FailedRun {
@@ -147,6 +156,9 @@ pub struct Report {
     /// training-family reference runs).
     pub domain_shift: Option<DomainShift>,
     pub failed_runs: Vec<FailedRun>,
+    /// Runs that ended early on a deadlock (vehicles remained, none moved for the
+    /// standstill limit): scored up to then, listed so no number hides it.
+    pub deadlocked_runs: Vec<DeadlockedRun>,
     /// Artefacts by kind: hits, misses and which came from the content-addressed cache
     /// (a fact of the run, like timing; null where no cache was asked).
     pub cache: serde_json::Value,
@@ -398,6 +410,17 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         regulation_effects,
         domain_shift,
         failed_runs: failed,
+        deadlocked_runs: runs
+            .iter()
+            .chain(&references)
+            .filter_map(|r| {
+                Some(DeadlockedRun {
+                    family: r.family.clone(),
+                    scene: r.scene.clone(),
+                    deadlock: r.deadlock.clone()?,
+                })
+            })
+            .collect(),
         cache,
         timing: with_no_predictor_timing(summed_timing(runs), &references),
     }
@@ -1235,6 +1258,7 @@ impl Report {
         }
         self.own_gap_reading(&mut out);
         self.failed_markdown(&mut out);
+        self.deadlocked_markdown(&mut out);
         let _ = writeln!(out, "\n## Timing\n");
         let _ = writeln!(out, "| what | value |");
         let _ = writeln!(out, "|---|---|");
@@ -1505,6 +1529,29 @@ impl Report {
         );
     }
 
+    /// The runs that ended early on a deadlock.
+    fn deadlocked_markdown(&self, out: &mut String) {
+        if self.deadlocked_runs.is_empty() {
+            return;
+        }
+        let _ = writeln!(
+            out,
+            "\n## Runs that ended on a deadlock (scored up to then)\n"
+        );
+        let _ = writeln!(
+            out,
+            "| family | scene | ended at (s) | vehicles standing | still for (s) |"
+        );
+        let _ = writeln!(out, "|---|---|---|---|---|");
+        for d in &self.deadlocked_runs {
+            let _ = writeln!(
+                out,
+                "| {} | {} | {:.1} | {} | {:.1} |",
+                d.family, d.scene, d.deadlock.at_s, d.deadlock.vehicles, d.deadlock.still_s
+            );
+        }
+    }
+
     /// The scenes without a result, each with the worker's error.
     fn failed_markdown(&self, out: &mut String) {
         if self.failed_runs.is_empty() {
@@ -1749,6 +1796,26 @@ mod tests {
         assert_eq!(
             compared_pairs(&listed, Some("sgn")),
             [("sgn", "cv"), ("sgn", PRIOR), ("cv", PRIOR)]
+        );
+    }
+
+    #[test]
+    fn a_run_that_deadlocked_is_listed_in_the_report() {
+        let mut stuck = varied_run("p", "f", 0);
+        stuck.deadlock = Some(crate::metrics::Deadlock {
+            at_s: 438.4,
+            vehicles: 41,
+            still_s: 120.0,
+        });
+        let report = report_of(&[stuck, varied_run("p", "f", 1)], &["p"]);
+        let json = serde_json::to_value(&report).expect("json");
+        assert_eq!(json["deadlocked_runs"][0]["scene"], "f-0");
+        assert_eq!(json["deadlocked_runs"][0]["vehicles"], 41);
+        assert_eq!(json["deadlocked_runs"].as_array().map(Vec::len), Some(1));
+        assert!(
+            report
+                .markdown()
+                .contains("| f | f-0 | 438.4 | 41 | 120.0 |")
         );
     }
 

@@ -72,7 +72,10 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         std::fs::rename(&tmp, &args.out)?;
         let mut digest = samples::ContentDigest::default();
         digest.add(&header, &all);
-        eprintln!("samples digest {} (content only: paths and provenance left out)", digest.hex());
+        eprintln!(
+            "samples digest {} (content only: paths and provenance left out)",
+            digest.hex()
+        );
     }
     eprintln!(
         "{} samples → {}",
