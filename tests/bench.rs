@@ -596,6 +596,78 @@ fn two_shards_merged_give_the_unsharded_report_and_mixed_parts_are_refused() {
 }
 
 #[test]
+fn resume_recomputes_runs_of_another_predictor_list_and_report_refuses_runs_made_differently() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("r");
+    let o = bench(&out, &["--jobs", "2", "--predictors", "cv,uniform"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let old_runs = dir.path().join("old-runs");
+    copy_dir(&out.join("runs"), &old_runs);
+    // The same OUT resumed with another list: the two test runs are stale (the
+    // reference run, without predictors, is not) and run again.
+    let o = bench(
+        &out,
+        &["--jobs", "2", "--resume", "--predictors", "cv,nearest"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("2 finished run(s) were made by other"),
+        "{err}"
+    );
+    assert!(err.contains("2 to run"), "{err}");
+    let clean = dir.path().join("clean");
+    let o = bench(&clean, &["--jobs", "2", "--predictors", "cv,nearest"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stable(&report(&out)), stable(&report(&clean)));
+    // A part holding a run made by the old list is refused, naming both runs.
+    let part = dir.path().join("part");
+    copy_dir(&clean, &part);
+    let stale = std::fs::read_dir(old_runs.join("t-intersection"))
+        .expect("old runs")
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .next()
+        .expect("an old run");
+    let target = part
+        .join("runs/t-intersection")
+        .join(stale.file_name().expect("name"));
+    std::fs::copy(&stale, &target).expect("copy");
+    let merged = dir.path().join("merged");
+    let o = diabench(&[
+        "report",
+        "--runs",
+        part.to_str().expect("utf-8"),
+        "--out",
+        merged.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("were made differently: their predictors differ"),
+        "{err}"
+    );
+    assert!(err.contains("cv,uniform,prior"), "{err}");
+    assert!(!merged.join("report.json").exists());
+}
+
+/// Copies a folder tree (the test's own small outputs).
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for entry in std::fs::read_dir(from)
+        .expect("read_dir")
+        .filter_map(Result::ok)
+    {
+        let target = to.join(entry.file_name());
+        if entry.path().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).expect("copy");
+        }
+    }
+}
+
+#[test]
 fn a_second_run_with_nothing_changed_comes_from_the_cache_with_the_same_results() {
     let dir = tempfile::tempdir().expect("tempdir");
     let cache = dir.path().join("cache");

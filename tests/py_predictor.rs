@@ -208,6 +208,14 @@ fn a_predictor_that_raises_fails_every_scene_and_bench_exits_3_listing_them() {
         Some(2),
         "{report}"
     );
+    for failed in report["failed_runs"].as_array().into_iter().flatten() {
+        assert!(
+            failed["reason"]
+                .as_str()
+                .is_some_and(|r| r.contains("ValueError: the model exploded on purpose")),
+            "the worker's error is kept whole: {failed}"
+        );
+    }
     assert_eq!(
         report["results"].as_array().map(Vec::len),
         Some(0),
@@ -349,5 +357,38 @@ fn a_suite_predictor_table_passes_its_keyword_arguments_to_every_worker() {
     assert_eq!(
         std::fs::read_to_string(out.join("predictors/own.kwargs.json")).expect("kwargs"),
         r#"{"p":1.0}"#
+    );
+    // Appended after --predictors, and `prior` joins: the reference is the first, cv.
+    assert_eq!(
+        report["config"]["predictors"],
+        serde_json::json!(["cv", "prior", "own"])
+    );
+    assert_eq!(report["reference"], "cv");
+    // Named in --predictors, the table stands in that place (first: the reference).
+    let named = dir.path().join("named");
+    let o = diabench(&[
+        "bench",
+        "--suite",
+        &suite_file.to_string_lossy(),
+        "--out",
+        &named.to_string_lossy(),
+        "--jobs",
+        "2",
+        "--predictors",
+        "own,cv",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = json(&named.join("report.json"));
+    assert_eq!(
+        report["config"]["predictors"],
+        serde_json::json!(["own", "cv", "prior"])
+    );
+    assert_eq!(report["reference"], "own");
+    assert!(
+        report["comparisons"]
+            .as_array()
+            .is_some_and(|c| c.iter().any(|c| c["a"] == "own" && c["b"] == "cv")),
+        "{}",
+        report["comparisons"]
     );
 }
