@@ -9,7 +9,7 @@ PY_PACKAGE_STAMP := $(VENV)/.diabench-package-installed
 PY_PACKAGE_SRC := python/pyproject.toml $(wildcard python/diabench/*.py)
 CARGO ?= cargo
 
-.PHONY: build bench bench-speed bench-harness test demo lint clean ci-baseline fuzz ray
+.PHONY: build bench bench-speed bench-harness test demo lint clean ci-baseline fuzz ray reproduce-models
 
 build: $(VENV_STAMP) $(PY_PACKAGE_STAMP)
 	$(CARGO) build --release --locked --bin diabench
@@ -77,6 +77,27 @@ test: build $(RAY_STAMP)
 	# The CI gate: the tiny suite against its golden baseline.
 	./target/release/diabench bench --suite scenarios/suites/ci.toml --out target/ci-suite --jobs 2
 	./target/release/diabench check --report target/ci-suite/report.json --baseline scenarios/suites/ci.baseline.json
+
+# The shipped models retrained from the code with their READMEs' commands, checked
+# against models/ byte for byte (model.bpk, loss.csv; config.json and prior.json but
+# for their provenance, which names paths and the command line). CI runs it after
+# `make test`; see README "The shipped models".
+REPRODUCE := target/reproduce
+RECIPE := --interactive-only --stride 4 --seed 1
+SAME_BUT_PROVENANCE := $(VENV)/bin/python -c "import json, sys; a, b = (json.load(open(f)) for f in sys.argv[1:]); [d.pop('provenance', None) for d in (a, b)]; sys.exit(0 if a == b else 'differ: ' + ' '.join(sys.argv[1:]))"
+reproduce-models: build
+	rm -rf $(REPRODUCE) && mkdir -p $(REPRODUCE)
+	./target/release/diabench extract $$(./target/release/diabench generate --suite scenarios/suites/default.toml --set roundabout-3to5 --out $(REPRODUCE)/scenes | sed 's/^/--scenario /') --out $(REPRODUCE)/train-roundabout.diab
+	./target/release/diabench train --data $(REPRODUCE)/train-roundabout.diab --out $(REPRODUCE)/model-prior --variant prior $(RECIPE)
+	./target/release/diabench train --data $(REPRODUCE)/train-roundabout.diab --out $(REPRODUCE)/model-sgn $(RECIPE) --epochs 80 --patience 6
+	./target/release/diabench train --data $(REPRODUCE)/train-roundabout.diab --out $(REPRODUCE)/model-mlp3 --variant mlp3 $(RECIPE) --epochs 80 --patience 6
+	$(SAME_BUT_PROVENANCE) models/prior-roundabout/prior.json $(REPRODUCE)/model-prior/prior.json
+	for m in sgn mlp3; do \
+	  cmp models/$$m-roundabout/model.bpk $(REPRODUCE)/model-$$m/model.bpk && \
+	  cmp models/$$m-roundabout/loss.csv $(REPRODUCE)/model-$$m/loss.csv && \
+	  $(SAME_BUT_PROVENANCE) models/$$m-roundabout/config.json $(REPRODUCE)/model-$$m/config.json || exit 1; \
+	done
+	@echo "the shipped models reproduce from the code byte for byte"
 
 # Regenerate the CI gate's golden baseline (commit it with the change that moved it).
 ci-baseline: build

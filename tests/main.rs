@@ -38,6 +38,9 @@
 //!   runnable scene, or with a net SUMO rejects, fails naming it.
 //! - `map`        — reference paths and points against SUMO's conflict zones and lane
 //!   positions on every family × regulation; every shipped net builds a map.
+//! - `shipped`    — the shipped models' training set regenerated and extracted with
+//!   this code has the samples digest they record; the prior refits from it exactly
+//!   (the SGN and mlp3 byte for byte: `make reproduce-models`).
 //! - `deadlock`   — a signalised ring that gridlocks, run as an external scene, ends
 //!   minutes in with the deadlock in timing.json and metrics.json; under light demand
 //!   the same ring empties with none.
@@ -56,3 +59,4 @@ mod net_parser;
 mod oracle;
 mod py_predictor;
 mod ray;
+mod shipped;
