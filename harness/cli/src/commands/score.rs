@@ -87,13 +87,18 @@ fn print_table(scored: &[(String, [bench::Sums; 2])], reference: &str) {
                 m(Metric::Accuracy) - r.metric(Metric::Accuracy)
             });
             println!(
-                "| {name} ({label}) | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:+.3} | {:+.3} | {:+.3} |",
+                "| {name} ({label}) | {} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:+.3} | {:+.3} | {:+.3} |",
                 s.frames,
                 m(Metric::Accuracy),
                 m(Metric::Top2Accuracy),
                 m(Metric::NllClass),
                 m(Metric::Brier),
-                m(Metric::NllGmm),
+                // No mixture (prior, uniform, a Python predictor without one): n/a.
+                if m(Metric::NllGmm).is_finite() {
+                    format!("{:.2}", m(Metric::NllGmm))
+                } else {
+                    "n/a".to_owned()
+                },
                 skill(Metric::SkillAccuracy),
                 skill(Metric::BrierSkill),
                 against
