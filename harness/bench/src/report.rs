@@ -1142,8 +1142,14 @@ impl Report {
     /// than that gap is the true DIA, the reading says so: such a model treats the scene
     /// as "keep following", which is wrong where vehicles must merge or change lanes.
     fn own_gap_reading(&self, out: &mut String) {
+        // The prior picks the own gap by construction wherever it is the likeliest
+        // position: saying so for it would be noise.
         for r in self.results.iter().filter(|r| {
-            r.horizon == "all" && r.regulation != "all" && r.family != "all" && r.family != "macro"
+            r.horizon == "all"
+                && r.regulation != "all"
+                && r.family != "all"
+                && r.family != "macro"
+                && r.predictor != PRIOR
         }) {
             let Some(g) = r.own_gap else { continue };
             if g.top1_share - g.truth_share >= 0.15 {
@@ -1508,6 +1514,7 @@ impl Report {
                 });
             }
         }
+        self.reference_against_prior_reading(out, families);
         if unbeaten.is_empty() {
             if self.results.iter().any(|r| r.predictor == PRIOR) {
                 let _ = writeln!(
@@ -1548,6 +1555,42 @@ impl Report {
                 out,
                 "| {} | {} | {:.1} | {} | {:.1} |",
                 d.family, d.scene, d.deadlock.at_s, d.deadlock.vehicles, d.deadlock.still_s
+            );
+        }
+    }
+
+    /// Names the (family, regulation) cells where the reference's accuracy gain over the
+    /// prior has no interval above zero: there the model under test has not shown that it
+    /// reads the scene, whatever other predictors do.
+    fn reference_against_prior_reading(&self, out: &mut String, families: &[String]) {
+        let Some(reference) = self.reference.as_deref().filter(|r| *r != PRIOR) else {
+            return;
+        };
+        let cells: Vec<String> = self
+            .results
+            .iter()
+            .filter(|r| {
+                r.predictor == reference
+                    && r.horizon == "all"
+                    && r.regulation != "all"
+                    && families.contains(&r.family)
+            })
+            .filter_map(|r| {
+                let m = r.metrics.get(Metric::SkillAccuracy.name())?;
+                let beats = m.ci.is_some_and(|[lo, _]| lo > 0.0);
+                (!beats).then(|| format!("{} / {} ({})", r.family, r.regulation, fmt_signed(m)))
+            })
+            .collect();
+        if !cells.is_empty() {
+            let _ = writeln!(
+                out,
+                "- The reference `{reference}` does not beat the prior on top-1 accuracy (its accuracy gain's interval does not lie above zero) in {}: {}.",
+                if cells.len() == 1 {
+                    "one cell".to_owned()
+                } else {
+                    format!("{} cells", cells.len())
+                },
+                cells.join("; ")
             );
         }
     }
