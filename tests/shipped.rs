@@ -34,7 +34,10 @@ fn regenerated_training_set(dir: &Path) -> (PathBuf, String) {
     assert!(o.status.success(), "{}", stderr(&o));
     let printed = stderr(&o)
         .lines()
-        .find_map(|l| l.strip_prefix("samples digest ").map(|r| r[..32].to_owned()))
+        .find_map(|l| {
+            l.strip_prefix("samples digest ")
+                .map(|r| r[..32].to_owned())
+        })
         .expect("extract prints the samples digest");
     (data, printed)
 }
