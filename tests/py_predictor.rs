@@ -358,10 +358,10 @@ fn a_suite_predictor_table_passes_its_keyword_arguments_to_every_worker() {
         std::fs::read_to_string(out.join("predictors/own.kwargs.json")).expect("kwargs"),
         r#"{"p":1.0}"#
     );
-    // Appended after --predictors, and `prior` joins: the reference is the first, cv.
+    // Appended after --predictors, then `prior` joins: the reference is the first, cv.
     assert_eq!(
         report["config"]["predictors"],
-        serde_json::json!(["cv", "prior", "own"])
+        serde_json::json!(["cv", "own", "prior"])
     );
     assert_eq!(report["reference"], "cv");
     // Named in --predictors, the table stands in that place (first: the reference).

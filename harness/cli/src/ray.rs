@@ -20,7 +20,7 @@ use indicatif::ProgressBar;
 use serde::Deserialize;
 use serde_json::json;
 
-use crate::workers::{ChildJob, Failed, Piece, pieces, progress_bars, worker_error};
+use crate::workers::{ChildJob, Failed, Piece, failures, pieces, progress_bars, worker_error};
 
 /// A connection to a Ray cluster, opened on first use and closed when dropped.
 pub struct Cluster {
@@ -313,14 +313,7 @@ impl Session {
             ended.iter().all(|&e| e),
             "the Ray driver finished a batch with tasks outstanding"
         );
-        failed.sort_unstable();
-        Ok(failed
-            .into_iter()
-            .map(|(i, reason)| Failed {
-                label: todo[i].label.clone(),
-                reason,
-            })
-            .collect())
+        Ok(failures(todo, failed))
     }
 }
 

@@ -228,14 +228,19 @@ fn run_local(
         total.inc(1);
     }
     total.finish_and_clear();
+    Ok(failures(todo, failed))
+}
+
+/// The failed jobs of `todo` (by index, with why) as [`Failed`], in `todo` order.
+pub fn failures(todo: &[&ChildJob], mut failed: Vec<(usize, String)>) -> Vec<Failed> {
     failed.sort_unstable();
-    Ok(failed
+    failed
         .into_iter()
         .map(|(i, reason)| Failed {
             label: todo[i].label.clone(),
             reason,
         })
-        .collect())
+        .collect()
 }
 
 /// The bars of a batch of workers: all of them, one overall bar over `n`, and the
