@@ -668,6 +668,45 @@ fn copy_dir(from: &Path, to: &Path) {
 }
 
 #[test]
+fn an_edited_or_truncated_cache_entry_is_recomputed_with_a_warning() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cache = dir.path().join("cache");
+    let s = suite();
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let out_s = out.to_string_lossy().into_owned();
+        let args = ["bench", "--suite", &s, "--out", &out_s, "--jobs", "2"];
+        let o = support::diabench_with_cache(&args, Some(&cache));
+        assert!(o.status.success(), "{}", stderr(&o));
+        (report(&out), stderr(&o))
+    };
+    let (clean, _) = run("clean");
+    let mut entries: Vec<std::path::PathBuf> = std::fs::read_dir(cache.join("runs"))
+        .expect("run entries")
+        .filter_map(Result::ok)
+        .map(|e| e.path().join("artefact"))
+        .collect();
+    entries.sort();
+    assert_eq!(entries.len(), 3, "{entries:?}");
+    // One still-valid JSON with its frames doubled, one cut in half.
+    let text = std::fs::read_to_string(&entries[0]).expect("entry");
+    let mut edited: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    edited["frames"] = serde_json::json!(edited["frames"].as_u64().unwrap_or(1) * 2);
+    std::fs::write(&entries[0], edited.to_string()).expect("edit");
+    let bytes = std::fs::read(&entries[1]).expect("entry");
+    std::fs::write(&entries[1], &bytes[..bytes.len() / 2]).expect("truncate");
+    let (again, err) = run("again");
+    assert_eq!(err.matches("warning: cache entry").count(), 2, "{err}");
+    assert!(err.contains("does not match the digest recorded"), "{err}");
+    assert_eq!(again["cache"]["runs"]["hits"], 1, "{}", again["cache"]);
+    assert_eq!(stable(&again), stable(&clean));
+    // Recomputed, they are stored anew and served the next time.
+    let (third, err) = run("third");
+    assert!(!err.contains("warning: cache entry"), "{err}");
+    assert_eq!(third["cache"]["runs"]["hits"], 3, "{}", third["cache"]);
+}
+
+#[test]
 fn a_second_run_with_nothing_changed_comes_from_the_cache_with_the_same_results() {
     let dir = tempfile::tempdir().expect("tempdir");
     let cache = dir.path().join("cache");

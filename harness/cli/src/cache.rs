@@ -181,7 +181,17 @@ impl Cache {
             return Ok(false);
         };
         let cached = entry.join("artefact");
-        let hit = cached.exists();
+        let mut hit = cached.exists();
+        if hit && let Err(why) = verify(&entry) {
+            // Never served: an entry edited or cut short after it was stored would
+            // change or fail results. It is a miss, recomputed and stored anew.
+            eprintln!(
+                "warning: cache entry {} ({name}) {why}; it is recomputed",
+                entry.display()
+            );
+            remove(&entry)?;
+            hit = false;
+        }
         if hit {
             if target.exists() {
                 remove(target)?;
@@ -223,6 +233,9 @@ impl Cache {
         std::fs::create_dir_all(&staging)
             .with_context(|| format!("{}: cannot create", staging.display()))?;
         copy(artefact, &staging.join("artefact"))?;
+        let digest = content_digest(&staging.join("artefact"))?;
+        std::fs::write(staging.join(DIGEST_FILE), &digest)
+            .with_context(|| format!("{}: cannot write", staging.display()))?;
         if std::fs::rename(&staging, &entry).is_err() {
             // Another run stored the same key first: theirs is as good.
             remove(&staging)?;
@@ -244,6 +257,27 @@ impl Cache {
                     .collect()
             })
             .unwrap_or_default()
+    }
+}
+
+/// The file beside an entry's artefact that holds the artefact's content digest,
+/// written when it is stored and checked when it is read.
+const DIGEST_FILE: &str = "digest";
+
+/// Whether an entry's artefact still has the digest recorded when it was stored; why
+/// not, otherwise (an entry of a version that recorded none is not trusted either).
+fn verify(entry: &Path) -> Result<(), String> {
+    let recorded = std::fs::read_to_string(entry.join(DIGEST_FILE))
+        .map_err(|_| "records no digest of its content".to_owned())?;
+    let now =
+        content_digest(&entry.join("artefact")).map_err(|e| format!("cannot be read ({e:#})"))?;
+    if now == recorded.trim() {
+        Ok(())
+    } else {
+        Err(format!(
+            "does not match the digest recorded when it was stored (edited or cut short: {now} against {})",
+            recorded.trim()
+        ))
     }
 }
 
@@ -344,6 +378,23 @@ mod tests {
                 from_cache: vec!["m".into()],
             }
         );
+        // An entry edited after it was stored, or cut short, is a miss and goes away;
+        // storing again restores it.
+        let stored = dir
+            .path()
+            .join("cache/models")
+            .join(&key.0)
+            .join("artefact");
+        for damage in [&b"edited"[..], &[1u8][..]] {
+            std::fs::write(stored.join("sub/w.bin"), damage).expect("damage");
+            assert!(!c.fetch(Kind::Model, &key, "m", &target).expect("fetch"));
+            assert!(!stored.exists(), "the damaged entry is removed");
+            c.store(Kind::Model, &key, &art).expect("store");
+            assert!(c.fetch(Kind::Model, &key, "m", &target).expect("fetch"));
+        }
+        // An entry that records no digest is not trusted either.
+        std::fs::remove_file(stored.parent().expect("entry").join(DIGEST_FILE)).expect("rm");
+        assert!(!c.fetch(Kind::Model, &key, "m", &target).expect("fetch"));
         // A disabled cache neither finds nor stores.
         let off = Cache {
             root: None,
