@@ -616,6 +616,8 @@ fn resume_recomputes_runs_of_another_predictor_list_and_report_refuses_runs_made
         "{err}"
     );
     assert!(err.contains("2 to run"), "{err}");
+    // Without a terminal (this pipe) progress comes as log lines.
+    assert!(err.contains("2/2 scenes (0 failed) · last: "), "{err}");
     let clean = dir.path().join("clean");
     let o = bench(&clean, &["--jobs", "2", "--predictors", "cv,nearest"]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -20,7 +20,9 @@ use indicatif::ProgressBar;
 use serde::Deserialize;
 use serde_json::json;
 
-use crate::workers::{ChildJob, Failed, Piece, failures, pieces, progress_bars, worker_error};
+use crate::workers::{
+    ChildJob, Failed, LogLines, Piece, failures, pieces, progress_bars, worker_error,
+};
 
 /// A connection to a Ray cluster, opened on first use and closed when dropped.
 pub struct Cluster {
@@ -222,6 +224,7 @@ impl Session {
             .flush()
             .context("cannot send the tasks to the Ray driver")?;
         let (bars, total, worker_style) = progress_bars(todo.len(), what)?;
+        let mut log = LogLines::new(todo.len(), what);
         let cpus = self.cpus;
         let busy_message = |busy: usize| format!("· {busy}/{cpus} Ray workers busy");
         let mut lines: BTreeMap<usize, ProgressBar> = BTreeMap::new();
@@ -299,6 +302,7 @@ impl Session {
                         )),
                         (false, e) => Some(e.unwrap_or_else(|| "failed".into())),
                     };
+                    log.finished(why.is_some(), &job.label);
                     if let Some(why) = why {
                         bars.suspend(|| eprintln!("{} failed ({why})", job.label));
                         failed.push((task, why));

@@ -178,6 +178,7 @@ fn run_local(
         return Ok(Vec::new());
     }
     let (bars, total, worker_style) = progress_bars(todo.len(), what)?;
+    let mut log = LogLines::new(todo.len(), what);
     let (ended_tx, ended_rx) = std::sync::mpsc::channel::<(usize, Ended)>();
     let (mut next, mut running) = (0, 0);
     let mut failed = Vec::new();
@@ -219,6 +220,7 @@ fn run_local(
             Ok((status, stderr)) => Some(format!("{status}: {}", worker_error(&stderr))),
             Err(e) => Some(e.to_string()),
         };
+        log.finished(why.is_some(), &job.label);
         if let Some(why) = why {
             // `println` on a hidden bar prints nothing: the message must reach logs too.
             bars.suspend(|| eprintln!("{} failed ({why})", job.label));
@@ -241,6 +243,70 @@ pub fn failures(todo: &[&ChildJob], mut failed: Vec<(usize, String)>) -> Vec<Fai
             reason,
         })
         .collect()
+}
+
+/// Progress for logs: without a terminal (CI logs, `nohup`) the bars draw nothing, so
+/// a line per finished task — done of total, failures, elapsed, ETA — at most every
+/// [`LOG_EVERY`], and always for the last.
+pub struct LogLines {
+    on: bool,
+    what: String,
+    total: usize,
+    done: usize,
+    failed: usize,
+    started: std::time::Instant,
+    last: Option<std::time::Instant>,
+}
+
+/// How often a log line may be printed.
+const LOG_EVERY: std::time::Duration = std::time::Duration::from_secs(5);
+
+impl LogLines {
+    pub fn new(total: usize, what: &str) -> Self {
+        use std::io::IsTerminal;
+        Self {
+            on: !std::io::stderr().is_terminal(),
+            what: what.to_owned(),
+            total,
+            done: 0,
+            failed: 0,
+            started: std::time::Instant::now(),
+            last: None,
+        }
+    }
+
+    /// One task ended (`failed`: it did not succeed); prints a line when one is due.
+    pub fn finished(&mut self, failed: bool, label: &str) {
+        if let Some(line) = self.line(failed, label, std::time::Instant::now()) {
+            eprintln!("{line}");
+        }
+    }
+
+    /// The line due when a task ends at `now`, if any.
+    fn line(&mut self, failed: bool, label: &str, now: std::time::Instant) -> Option<String> {
+        self.done += 1;
+        self.failed += usize::from(failed);
+        let due = self.last.is_none_or(|t| now - t >= LOG_EVERY) || self.done == self.total;
+        if !self.on || !due {
+            return None;
+        }
+        self.last = Some(now);
+        let elapsed = (now - self.started).as_secs_f64();
+        let left = self.total.saturating_sub(self.done);
+        let eta = elapsed / self.done as f64 * left as f64;
+        Some(format!(
+            "{}/{} {} ({} failed) · last: {label} · {elapsed:.0} s elapsed{}",
+            self.done,
+            self.total,
+            self.what,
+            self.failed,
+            if left > 0 {
+                format!(", about {eta:.0} s left")
+            } else {
+                String::new()
+            }
+        ))
+    }
 }
 
 /// The bars of a batch of workers: all of them, one overall bar over `n`, and the
@@ -288,6 +354,28 @@ fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn log_lines_come_at_most_every_few_seconds_and_always_for_the_last_task() {
+        let mut log = LogLines::new(4, "scenes");
+        log.on = true;
+        let t0 = log.started;
+        let at = |s: u64| t0 + std::time::Duration::from_secs(s);
+        let first = log.line(false, "a", at(2)).expect("the first line");
+        assert_eq!(
+            first,
+            "1/4 scenes (0 failed) · last: a · 2 s elapsed, about 6 s left"
+        );
+        assert_eq!(log.line(true, "b", at(3)), None, "too soon");
+        let third = log.line(false, "c", at(8)).expect("due again");
+        assert!(third.starts_with("3/4 scenes (1 failed)"), "{third}");
+        let last = log.line(false, "d", at(9)).expect("the last task");
+        assert_eq!(last, "4/4 scenes (1 failed) · last: d · 9 s elapsed");
+        // On a terminal the bars say it: no lines.
+        let mut quiet = LogLines::new(1, "scenes");
+        quiet.on = false;
+        assert_eq!(quiet.line(false, "a", at(1)), None);
+    }
 
     #[test]
     fn a_failed_workers_message_keeps_its_error_lines() {
