@@ -331,6 +331,79 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
 }
 
 /// A suite that trains its zero-shot model and an in-domain one (two epochs, small).
+#[test]
+fn sigint_mid_run_ends_every_worker_writes_a_partial_report_and_resume_completes_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("stopped");
+    let out_s = out.to_string_lossy().into_owned();
+    let s = long_scenes_suite(dir.path());
+    let bench_run = std::process::Command::new(support::diabench_bin())
+        .args(["bench", "--suite", &s, "--out", &out_s, "--jobs", "1"])
+        .env("DIABENCH_CACHE", "off")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn bench");
+    // Once the first scene's worker is well under way (0.4 s of CPU), interrupt bench
+    // itself, as `kill -INT` does (a terminal's Ctrl-C would reach the workers too).
+    let started = std::time::Instant::now();
+    let worker = loop {
+        let busy = workers_of(&out, "bench-scene")
+            .into_iter()
+            .find(|pid| cpu_ticks(pid).is_some_and(|t| t >= 40));
+        if let Some(pid) = busy {
+            break pid;
+        }
+        assert!(started.elapsed().as_secs() < 180, "no scene got under way");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &bench_run.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(sent.success());
+    let o = bench_run.wait_with_output().expect("bench");
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("a partial report"), "{err}");
+    assert!(
+        !Path::new(&format!("/proc/{worker}")).exists(),
+        "the running worker was ended, not orphaned"
+    );
+    assert!(workers_of(&out, "bench-scene").is_empty());
+    let r = report(&out);
+    assert_eq!(r["stopped"], true, "{r}");
+    let failed = r["failed_runs"].as_array().cloned().unwrap_or_default();
+    assert_eq!(
+        failed.len(),
+        2,
+        "the killed scene and the one never started: {failed:?}"
+    );
+    assert!(
+        failed.iter().any(|f| f["reason"]
+            .as_str()
+            .is_some_and(|w| w.contains("not run: bench was stopped"))),
+        "{failed:?}"
+    );
+    assert!(
+        std::fs::read_to_string(out.join("report.md"))
+            .expect("md")
+            .contains("**Partial: the run was stopped by a signal")
+    );
+    // --resume carries on to the report of an uninterrupted run.
+    let o = bench_suite(Path::new(&s), &out, &["--jobs", "1", "--resume"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let resumed = report(&out);
+    assert_eq!(resumed["stopped"], false);
+    let clean = dir.path().join("clean");
+    assert!(
+        bench_suite(Path::new(&s), &clean, &["--jobs", "2"])
+            .status
+            .success()
+    );
+    assert_eq!(stable(&resumed), stable(&report(&clean)));
+}
+
 fn training_suite(dir: &Path) -> std::path::PathBuf {
     let specs = support::repo_root().join("scenarios");
     let text = format!(

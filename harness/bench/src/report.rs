@@ -142,6 +142,9 @@ pub struct Report {
     pub seed: u64,
     /// The predictor the paired comparisons are measured against ([`reference_of`]).
     pub reference: Option<String>,
+    /// Stopped by a signal before every scene ran: a partial report (the runs not run
+    /// are among `failed_runs`).
+    pub stopped: bool,
     /// Cells resting on fewer runs carry no interval.
     pub min_runs: usize,
     pub versions: BTreeMap<String, String>,
@@ -345,6 +348,8 @@ pub struct ReportContext<'a> {
     pub failed: Vec<FailedRun>,
     /// The reference of the paired comparisons, resolved by [`reference_of`].
     pub reference: Option<String>,
+    /// The run was stopped before every scene ran: the report is partial.
+    pub stopped: bool,
     /// When set, the transfer table compares these two predictors.
     pub transfer: Option<TransferPair<'a>>,
 }
@@ -362,6 +367,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         config,
         failed,
         reference,
+        stopped,
         transfer: transfer_pair,
     } = ctx;
     let plan = Resampling { seed, min_runs };
@@ -401,6 +407,7 @@ pub fn build_report(ctx: ReportContext<'_>, runs: &[RunResult], predictors: &[St
         suite: suite.to_owned(),
         seed,
         reference,
+        stopped,
         min_runs,
         versions,
         config,
@@ -1201,6 +1208,12 @@ impl Report {
             "# diabench report — suite `{}` (seed {})\n",
             self.suite, self.seed
         );
+        if self.stopped {
+            let _ = writeln!(
+                out,
+                "**Partial: the run was stopped by a signal before every scene ran** (the scenes not run are listed under \"Failed runs\"; `bench --resume` completes it).\n"
+            );
+        }
         let _ = writeln!(
             out,
             "Values are over interactive frames (≥ 2 candidate DIAs) unless named otherwise; brackets are 95 % intervals from a seeded bootstrap over scenario runs ({RESAMPLES} resamples); \"—\" stands where a cell rests on fewer than {} runs, too few for an interval to mean anything (suite setting `[report] min_runs`; report.json has `ci: null` there and `check` does not gate such cells).\n",
@@ -1691,6 +1704,7 @@ mod tests {
                     reason: "error: SUMO did not start the scene: the edge 'X' is not known".into(),
                 }],
                 reference: reference_of(None, &names(predictors)),
+                stopped: false,
                 transfer: None,
             },
             runs,
@@ -2012,6 +2026,7 @@ mod tests {
             config: serde_json::json!({}),
             failed: Vec::new(),
             reference: None,
+            stopped: false,
             transfer: None,
         };
         report = build_report(ctx, &runs, &["p".to_owned()]);

@@ -14,6 +14,7 @@ mod provenance;
 mod ray;
 mod scene_dir;
 mod scene_loop;
+mod stop;
 mod workers;
 
 /// mimalloc, not glibc's malloc: the loop allocates small, short-lived buffers every
@@ -34,6 +35,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match commands::run(cli.command) {
         Ok(code) => code,
+        Err(err) if err.is::<stop::Stopped>() => {
+            eprintln!(
+                "{err}: no report (stopped before any test run finished); `bench --resume` carries on with what finished"
+            );
+            ExitCode::from(stop::EXIT_STATUS)
+        }
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::FAILURE

@@ -154,6 +154,7 @@ pub fn run_children(
         Executor::Local { jobs } => run_local(exe, &todo, *jobs, what)?,
         Executor::Ray(cluster) => cluster.run_tasks(exe, &todo, what)?,
     };
+    // What finished is kept (and cached) even when the run is being stopped.
     for (job, key) in todo.iter().zip(keys) {
         if let Some((kind, key, artefact)) = key
             && !has_failed(&failed, &job.label)
@@ -162,12 +163,16 @@ pub fn run_children(
             cache.store(kind, &key, &artefact)?;
         }
     }
+    if crate::stop::requested() {
+        return Err(crate::stop::Stopped.into());
+    }
     Ok(failed)
 }
 
 /// [`run_children`] without the cache, on this machine: at most `jobs` at a time,
 /// starting the next as soon as any one ends; one progress bar over them all and a line
-/// per running worker.
+/// per running worker. On a stop request ([`crate::stop`]) it starts no more and kills
+/// the running workers, then returns what ended (the killed ones as failed).
 fn run_local(
     exe: &Path,
     todo: &[&ChildJob],
@@ -182,27 +187,34 @@ fn run_local(
     let (ended_tx, ended_rx) = std::sync::mpsc::channel::<(usize, Ended)>();
     let (mut next, mut running) = (0, 0);
     let mut failed = Vec::new();
+    // The running workers, to end them on a stop request.
+    let mut children: std::collections::BTreeMap<usize, std::sync::Arc<std::sync::Mutex<Child>>> =
+        std::collections::BTreeMap::new();
+    let mut stopping = false;
     loop {
-        while running < jobs.max(1) && next < todo.len() {
+        while running < jobs.max(1) && next < todo.len() && !crate::stop::requested() {
             let job = &todo[next];
             if let Some(parent) = job.output.parent() {
                 std::fs::create_dir_all(parent)
                     .with_context(|| format!("{}: cannot create", parent.display()))?;
             }
-            let child = Command::new(exe)
+            let mut child = Command::new(exe)
                 .args(&job.args)
                 .env(PROGRESS_ENV, "1")
                 .stdout(Stdio::null())
                 .stderr(Stdio::piped())
                 .spawn()
                 .context("cannot start a worker")?;
+            let stderr = child.stderr.take();
+            let child = std::sync::Arc::new(std::sync::Mutex::new(child));
+            children.insert(next, std::sync::Arc::clone(&child));
             let line = bars.insert_before(&total, ProgressBar::new_spinner());
             line.set_style(worker_style.clone());
             line.set_message(job.label.clone());
             let ended_tx = ended_tx.clone();
             let index = next;
             std::thread::spawn(move || {
-                let ended = watch_worker(child, &line);
+                let ended = watch_worker(stderr, &child, &line);
                 line.finish_and_clear();
                 let _ = ended_tx.send((index, ended));
             });
@@ -212,18 +224,35 @@ fn run_local(
         if running == 0 {
             break;
         }
-        let (index, ended) = ended_rx.recv().context("lost a worker")?;
+        let (index, ended) = match ended_rx.recv_timeout(STOP_POLL) {
+            Ok(message) => message,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                if crate::stop::requested() && !stopping {
+                    stopping = true;
+                    end_all(&children);
+                }
+                continue;
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                anyhow::bail!("lost a worker")
+            }
+        };
+        children.remove(&index);
         running -= 1;
         let job = &todo[index];
         let why = match ended {
             Ok((status, _)) if status.success() && job.output.exists() => None,
+            // Killed by the stop, not failed on its own: said once, by `stop`.
+            Ok(_) if stopping => Some("ended: bench was stopped by a signal".to_owned()),
             Ok((status, stderr)) => Some(format!("{status}: {}", worker_error(&stderr))),
             Err(e) => Some(e.to_string()),
         };
         log.finished(why.is_some(), &job.label);
         if let Some(why) = why {
-            // `println` on a hidden bar prints nothing: the message must reach logs too.
-            bars.suspend(|| eprintln!("{} failed ({why})", job.label));
+            if !stopping {
+                // `println` on a hidden bar prints nothing: the message must reach logs.
+                bars.suspend(|| eprintln!("{} failed ({why})", job.label));
+            }
             failed.push((index, why));
         }
         total.set_message(job.label.clone());
@@ -328,10 +357,28 @@ pub fn progress_bars(
 
 /// Reads a worker's stderr to its end — progress lines move `line`, the rest is kept —
 /// then waits for it.
-fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
+/// How often the pool looks for a stop request while its workers run.
+const STOP_POLL: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// Kills every running worker (their watchers then see them end, as failed).
+fn end_all(children: &std::collections::BTreeMap<usize, std::sync::Arc<std::sync::Mutex<Child>>>) {
+    for child in children.values() {
+        if let Ok(mut child) = child.lock() {
+            // Already gone is fine: it ended on its own (a terminal's Ctrl-C reaches
+            // the whole process group).
+            let _ = child.kill();
+        }
+    }
+}
+
+fn watch_worker(
+    stderr: Option<std::process::ChildStderr>,
+    child: &std::sync::Mutex<Child>,
+    line: &ProgressBar,
+) -> Ended {
     use std::io::BufRead;
     let mut kept = String::new();
-    if let Some(stderr) = child.stderr.take() {
+    if let Some(stderr) = stderr {
         for text in std::io::BufReader::new(stderr)
             .lines()
             .map_while(Result::ok)
@@ -348,7 +395,13 @@ fn watch_worker(mut child: Child, line: &ProgressBar) -> Ended {
             }
         }
     }
-    Ok((child.wait()?, kept))
+    // Its stderr closed: it has ended (or is ending), so the wait is short, and
+    // `end_all` never waits on this lock for long.
+    let status = child
+        .lock()
+        .map_err(|_| std::io::Error::other("a worker's handle was poisoned"))?
+        .wait()?;
+    Ok((status, kept))
 }
 
 #[cfg(test)]

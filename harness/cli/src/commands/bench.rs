@@ -111,6 +111,9 @@ pub struct ReportInputs {
     /// The paired comparisons' reference (`bench::report::reference_of`).
     #[serde(default)]
     pub reference: Option<String>,
+    /// The run was stopped by a signal before every scene ran: the report is partial.
+    #[serde(default)]
+    pub stopped: bool,
     /// `K/N` for a shard, absent for a whole run.
     #[serde(default)]
     pub shard: Option<(usize, usize)>,
@@ -146,6 +149,7 @@ pub fn write_report(
             config: inputs.config.clone(),
             failed: inputs.failed.clone(),
             reference: inputs.reference.clone(),
+            stopped: inputs.stopped,
             transfer: inputs.transfer.then_some(bench::TransferPair {
                 zero_shot: "sgn",
                 in_domain: IN_DOMAIN,
@@ -220,6 +224,7 @@ impl Models {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    crate::stop::install()?;
     let suite = Suite::load(&args.suite)?;
     // Fail early on unknown predictors or a missing model, before any scene runs (a
     // suite that trains its zero-shot models still needs the names to be valid).
@@ -309,7 +314,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             }
         })
         .collect();
-    let failed = run_children(&exe, &children, &executor, "scenes", &cache)?;
+    // Stopped here, the finished runs still make a report, marked as stopped.
+    let (failed, stopped) = match run_children(&exe, &children, &executor, "scenes", &cache) {
+        Ok(failed) => (failed, false),
+        Err(e) if e.is::<crate::stop::Stopped>() => (Vec::new(), true),
+        Err(e) => return Err(e),
+    };
     let mut runs = Vec::new();
     let mut failed_runs: Vec<bench::report::FailedRun> = Vec::new();
     for job in &jobs {
@@ -317,10 +327,13 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         match read_run(&job.result) {
             Ok(r) => runs.push(r),
             Err(unreadable) => failed_runs.push(bench::report::FailedRun {
-                reason: failed
-                    .iter()
-                    .find(|f| f.label == scene)
-                    .map_or(unreadable, |f| f.reason.clone()),
+                reason: match failed.iter().find(|f| f.label == scene) {
+                    Some(f) => f.reason.clone(),
+                    None if stopped => {
+                        "not run: bench was stopped by a signal (`--resume` runs it)".into()
+                    }
+                    None => unreadable,
+                },
                 scene,
             }),
         }
@@ -377,6 +390,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         shard: args.shard,
         min_runs: suite.report.min_runs,
         cache: cache.stats(),
+        stopped,
         regulation_order: suite
             .sets
             .iter()
@@ -402,11 +416,19 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     }
     let report = write_report(&args.out, &inputs, &runs)?;
     eprintln!(
-        "{} runs scored ({} failed) → {}",
+        "{} runs scored ({} failed{}) → {}",
         runs.iter().filter(|r| !r.reference).count(),
         report.failed_runs.len(),
+        if stopped {
+            ", stopped by a signal: a partial report"
+        } else {
+            ""
+        },
         args.out.join("report.md").display()
     );
+    if stopped {
+        return Ok(ExitCode::from(crate::stop::EXIT_STATUS));
+    }
     Ok(exit_for(&report.failed_runs))
 }
 

@@ -163,6 +163,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     failed.dedup();
     inputs.failed = failed;
     inputs.shard = None;
+    // Partial while a stopped part's unrun scenes are not run in another part.
+    inputs.stopped = parts.iter().any(|(_, p)| p.stopped) && !inputs.failed.is_empty();
     // Each part's cache facts, summed.
     inputs.cache = BTreeMap::new();
     for (_, part) in &parts {

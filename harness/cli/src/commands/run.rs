@@ -63,6 +63,7 @@ fn run_with_predictors(
             failed: Vec::new(),
             // The one rule of every command: `sgn` when scored, else the first listed.
             reference: bench::report::reference_of(None, &names),
+            stopped: false,
             transfer: None,
         },
         std::slice::from_ref(&result),
