@@ -222,19 +222,29 @@ pub(crate) fn workers_of(out: &Path, subcommand: &str) -> Vec<String> {
 }
 
 /// Waits (at most `limit_s`) for a `subcommand` worker of the bench writing to `out` for
-/// which `ready(pid)` holds, then kills it with SIGKILL.
-fn kill_a_worker(out: &Path, subcommand: &str, ready: impl Fn(&str) -> bool, limit_s: u64) {
+/// which `ready(pid)` holds; its pid.
+fn a_worker_under_way(
+    out: &Path,
+    subcommand: &str,
+    ready: impl Fn(&str) -> bool,
+    limit_s: u64,
+) -> String {
     let started = std::time::Instant::now();
-    let victim = loop {
+    loop {
         if let Some(pid) = workers_of(out, subcommand).into_iter().find(|p| ready(p)) {
-            break pid;
+            return pid;
         }
         assert!(
             started.elapsed().as_secs() < limit_s,
             "no {subcommand} worker got under way within {limit_s} s"
         );
         std::thread::sleep(std::time::Duration::from_millis(2));
-    };
+    }
+}
+
+/// [`a_worker_under_way`], then kills it with SIGKILL.
+fn kill_a_worker(out: &Path, subcommand: &str, ready: impl Fn(&str) -> bool, limit_s: u64) {
+    let victim = a_worker_under_way(out, subcommand, ready, limit_s);
     let killed = std::process::Command::new("kill")
         .args(["-9", &victim])
         .status()
@@ -251,6 +261,17 @@ pub(crate) fn cpu_ticks(pid: &str) -> Option<u64> {
     let utime: u64 = fields.get(11)?.parse().ok()?;
     let stime: u64 = fields.get(12)?.parse().ok()?;
     Some(utime + stime)
+}
+
+/// `bench` of `suite` into `out`, one worker, no cache, running in the background.
+fn spawn_bench(suite: &str, out: &str) -> std::process::Child {
+    std::process::Command::new(support::diabench_bin())
+        .args(["bench", "--suite", suite, "--out", out, "--jobs", "1"])
+        .env("DIABENCH_CACHE", "off")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn bench")
 }
 
 /// A suite whose two test scenes run long enough (several seconds each) to be killed
@@ -287,13 +308,7 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     let out = dir.path().join("killed");
     let out_s = out.to_string_lossy().into_owned();
     let s = long_scenes_suite(dir.path());
-    let bench_run = std::process::Command::new(support::diabench_bin())
-        .args(["bench", "--suite", &s, "--out", &out_s, "--jobs", "1"])
-        .env("DIABENCH_CACHE", "off")
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn bench");
+    let bench_run = spawn_bench(&s, &out_s);
     // Kill the first worker in the middle of its simulation: once it has spent 0.4 s of
     // CPU (starting Python and libsumo takes ~0.2 s; these scenes take several seconds).
     kill_a_worker(
@@ -330,33 +345,21 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     assert_eq!(stable(&r), stable(&report(&clean)));
 }
 
-/// A suite that trains its zero-shot model and an in-domain one (two epochs, small).
 #[test]
 fn sigint_mid_run_ends_every_worker_writes_a_partial_report_and_resume_completes_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("stopped");
     let out_s = out.to_string_lossy().into_owned();
     let s = long_scenes_suite(dir.path());
-    let bench_run = std::process::Command::new(support::diabench_bin())
-        .args(["bench", "--suite", &s, "--out", &out_s, "--jobs", "1"])
-        .env("DIABENCH_CACHE", "off")
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn bench");
+    let bench_run = spawn_bench(&s, &out_s);
     // Once the first scene's worker is well under way (0.4 s of CPU), interrupt bench
     // itself, as `kill -INT` does (a terminal's Ctrl-C would reach the workers too).
-    let started = std::time::Instant::now();
-    let worker = loop {
-        let busy = workers_of(&out, "bench-scene")
-            .into_iter()
-            .find(|pid| cpu_ticks(pid).is_some_and(|t| t >= 40));
-        if let Some(pid) = busy {
-            break pid;
-        }
-        assert!(started.elapsed().as_secs() < 180, "no scene got under way");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
+    let worker = a_worker_under_way(
+        &out,
+        "bench-scene",
+        |pid| cpu_ticks(pid).is_some_and(|t| t >= 40),
+        180,
+    );
     let sent = std::process::Command::new("kill")
         .args(["-INT", &bench_run.id().to_string()])
         .status()
@@ -404,6 +407,7 @@ fn sigint_mid_run_ends_every_worker_writes_a_partial_report_and_resume_completes
     assert_eq!(stable(&resumed), stable(&report(&clean)));
 }
 
+/// A suite that trains its zero-shot model and an in-domain one (two epochs, small).
 fn training_suite(dir: &Path) -> std::path::PathBuf {
     let specs = support::repo_root().join("scenarios");
     let text = format!(
