@@ -346,6 +346,23 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
 }
 
 #[test]
+fn a_worker_past_the_task_timeout_is_ended_and_fails_naming_the_limit() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("slow");
+    // Every worker takes more than 0.05 s (starting SUMO alone does): the first batch
+    // (scene generation) fails, and bench stops there.
+    let o = bench(&out, &["--jobs", "2", "--task-timeout", "0.05"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains(": over the --task-timeout of 0.05 s"), "{err}");
+    assert!(err.contains("scene generation failed"), "{err}");
+    assert!(
+        workers_of(&out, "generate-scene").is_empty(),
+        "no worker left running"
+    );
+}
+
+#[test]
 fn sigint_mid_run_ends_every_worker_writes_a_partial_report_and_resume_completes_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("stopped");

@@ -192,6 +192,40 @@ fn numpy_cv_and_nearest_through_the_plug_in_give_the_rust_rows_on_the_ci_suite()
 }
 
 #[test]
+fn a_predictor_slower_than_the_predict_timeout_fails_its_scenes_with_that_message() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("r");
+    let o = diabench(&[
+        "bench",
+        "--suite",
+        &ci_suite(),
+        "--out",
+        &out.to_string_lossy(),
+        "--jobs",
+        "2",
+        "--predictors",
+        &format!("slow={},cv", broken("Sleeps")),
+        "--predict-timeout",
+        "0.1",
+    ]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    let report = json(&out.join("report.json"));
+    let failed = report["failed_runs"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(failed.len(), 2, "{report}");
+    for f in &failed {
+        let reason = f["reason"].as_str().unwrap_or_default();
+        assert!(
+            reason.contains("predictor `slow` took ")
+                && reason.contains("over the --predict-timeout of 0.1 s"),
+            "{f}"
+        );
+    }
+}
+
+#[test]
 fn a_predictor_that_raises_fails_every_scene_and_bench_exits_3_listing_them() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("r");

@@ -45,3 +45,13 @@ class RaisesInInit:
 
     def predict(self, batch: Batch) -> Output:
         return Output(probs=_uniform(batch))
+
+
+class Sleeps:
+    """Answers, but takes 0.3 s a batch: past a --predict-timeout of 0.1 s."""
+
+    def predict(self, batch: Batch) -> Output:
+        import time
+
+        time.sleep(0.3)
+        return Output(probs=_uniform(batch))

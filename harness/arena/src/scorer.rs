@@ -37,6 +37,8 @@ pub struct Scorer<'p> {
     examples: Vec<ExampleEvent>,
     /// Steps by how many frames the step's batch held ([`BATCH_BINS`]).
     batch_sizes: [u64; BATCH_BINS.len()],
+    /// The most seconds one predictor may take on one step's batch (`--predict-timeout`).
+    predict_limit: Option<f64>,
 }
 
 /// Upper bounds of the batch-size bins the timing reports (frames per step's batch).
@@ -107,7 +109,15 @@ impl<'p> Scorer<'p> {
             predictor_s: vec![0.0; predictors.len()],
             examples: Vec::new(),
             batch_sizes: [0; BATCH_BINS.len()],
+            predict_limit: None,
         }
+    }
+
+    /// Fails the scene when one predictor takes more than `seconds` on one step's batch
+    /// (a call cannot be interrupted, so it is judged when it returns).
+    pub fn with_predict_limit(mut self, seconds: Option<f64>) -> Self {
+        self.predict_limit = seconds;
+        self
     }
 
     /// The store (for tests and diagnostics).
@@ -161,7 +171,14 @@ impl<'p> Scorer<'p> {
             let predictions = p
                 .predict_batch(&batch)
                 .map_err(|e| anyhow::anyhow!("predictor `{name}` at t = {time:.1} s: {e}"))?;
-            *seconds += t.elapsed().as_secs_f64();
+            let took = t.elapsed().as_secs_f64();
+            *seconds += took;
+            if let Some(limit) = self.predict_limit.filter(|&limit| took > limit) {
+                anyhow::bail!(
+                    "predictor `{name}` took {took:.2} s on the batch of {} frames at t = {time:.1} s, over the --predict-timeout of {limit} s",
+                    graphs.len()
+                );
+            }
             check_sizes(name, &graphs, &predictions)?;
             per_predictor.push(predictions.into_iter());
         }

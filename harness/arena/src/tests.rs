@@ -277,6 +277,62 @@ impl Predictor for Failing {
     }
 }
 
+/// Answers like `Uniform`, after a pause of `pause_ms` per batch.
+struct Slow {
+    pause_ms: u64,
+}
+
+impl Predictor for Slow {
+    fn name(&self) -> &str {
+        "slow"
+    }
+
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
+        std::thread::sleep(std::time::Duration::from_millis(self.pause_ms));
+        Uniform::default().predict(graphs)
+    }
+}
+
+#[test]
+fn a_predictor_slower_than_the_predict_timeout_fails_the_scene_naming_it_and_the_time() {
+    let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Slow { pause_ms: 30 })];
+    let mut sim = RecordedTrace::new(busy_trace());
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let mut scorer = Scorer::new(&predictors, "priority", 21.0).with_predict_limit(Some(0.01));
+    let err = drive(
+        &mut sim,
+        &mut ex,
+        1e9,
+        MIN_STANDSTILL_S,
+        |_, _, _| Ok(()),
+        |ex, out| scorer.on_step(ex, out),
+        |_| {},
+    )
+    .expect_err("too slow");
+    let text = format!("{err:#}");
+    assert!(text.contains("predictor `slow` took "), "{text}");
+    assert!(
+        text.contains("over the --predict-timeout of 0.01 s"),
+        "{text}"
+    );
+    // Under the limit, it is scored.
+    let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Slow { pause_ms: 1 })];
+    let mut sim = RecordedTrace::new(busy_trace());
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let mut scorer = Scorer::new(&predictors, "priority", 21.0).with_predict_limit(Some(10.0));
+    drive(
+        &mut sim,
+        &mut ex,
+        1e9,
+        MIN_STANDSTILL_S,
+        |_, _, _| Ok(()),
+        |ex, out| scorer.on_step(ex, out),
+        |_| {},
+    )
+    .expect("in time");
+    assert!(scorer.finish().frames > 0);
+}
+
 #[test]
 fn a_predictor_that_cannot_answer_fails_the_step_naming_it_and_the_time() {
     for (short, says) in [

@@ -16,8 +16,9 @@ use crate::scene_loop::{PROGRESS_ENV, PROGRESS_PREFIX};
 
 /// Where the children run.
 pub enum Executor {
-    /// Child processes on this machine, at most `jobs` at once.
-    Local { jobs: usize },
+    /// Child processes on this machine, at most `jobs` at once; one running longer
+    /// than `task_timeout` seconds is ended and fails.
+    Local { jobs: usize, task_timeout: f64 },
     /// Ray tasks on a cluster (connected when `bench` starts).
     Ray(crate::ray::Cluster),
 }
@@ -151,7 +152,9 @@ pub fn run_children(
         );
     }
     let failed = match executor {
-        Executor::Local { jobs } => run_local(exe, &todo, *jobs, what)?,
+        Executor::Local { jobs, task_timeout } => {
+            run_local(exe, &todo, (*jobs, *task_timeout), what)?
+        }
         Executor::Ray(cluster) => cluster.run_tasks(exe, &todo, what)?,
     };
     // What finished is kept (and cached) even when the run is being stopped.
@@ -176,7 +179,7 @@ pub fn run_children(
 fn run_local(
     exe: &Path,
     todo: &[&ChildJob],
-    jobs: usize,
+    (jobs, task_timeout): (usize, f64),
     what: &str,
 ) -> anyhow::Result<Vec<Failed>> {
     if todo.is_empty() {
@@ -191,6 +194,10 @@ fn run_local(
     let mut children: std::collections::BTreeMap<usize, std::sync::Arc<std::sync::Mutex<Child>>> =
         std::collections::BTreeMap::new();
     let mut stopping = false;
+    // When each running worker started, and those ended for running too long.
+    let mut started: std::collections::BTreeMap<usize, std::time::Instant> =
+        std::collections::BTreeMap::new();
+    let mut timed_out = std::collections::BTreeSet::new();
     loop {
         while running < jobs.max(1) && next < todo.len() && !crate::stop::requested() {
             let job = &todo[next];
@@ -208,6 +215,7 @@ fn run_local(
             let stderr = child.stderr.take();
             let child = std::sync::Arc::new(std::sync::Mutex::new(child));
             children.insert(next, std::sync::Arc::clone(&child));
+            started.insert(next, std::time::Instant::now());
             let line = bars.insert_before(&total, ProgressBar::new_spinner());
             line.set_style(worker_style.clone());
             line.set_message(job.label.clone());
@@ -224,24 +232,38 @@ fn run_local(
         if running == 0 {
             break;
         }
+        // Checked every round, however often workers end: a stop request, and workers
+        // past the task timeout.
+        if crate::stop::requested() && !stopping {
+            stopping = true;
+            end_all(&children);
+        }
+        for (index, since) in &started {
+            if since.elapsed().as_secs_f64() > task_timeout
+                && timed_out.insert(*index)
+                && let Some(Ok(mut child)) = children.get(index).map(|c| c.lock())
+            {
+                let _ = child.kill();
+            }
+        }
         let (index, ended) = match ended_rx.recv_timeout(STOP_POLL) {
             Ok(message) => message,
-            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
-                if crate::stop::requested() && !stopping {
-                    stopping = true;
-                    end_all(&children);
-                }
-                continue;
-            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
                 anyhow::bail!("lost a worker")
             }
         };
         children.remove(&index);
+        let took = started
+            .remove(&index)
+            .map_or(0.0, |t| t.elapsed().as_secs_f64());
         running -= 1;
         let job = &todo[index];
         let why = match ended {
             Ok((status, _)) if status.success() && job.output.exists() => None,
+            Ok(_) if timed_out.contains(&index) => Some(format!(
+                "ended after {took:.1} s: over the --task-timeout of {task_timeout} s"
+            )),
             // Killed by the stop, not failed on its own: said once, by `stop`.
             Ok(_) if stopping => Some("ended: bench was stopped by a signal".to_owned()),
             Ok((status, stderr)) => Some(format!("{status}: {}", worker_error(&stderr))),

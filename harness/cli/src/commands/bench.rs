@@ -58,6 +58,16 @@ pub struct Args {
     /// Simulated seconds per scene (default: until the network empties).
     #[arg(long, default_value_t = 3600.0)]
     end: f64,
+    /// The most seconds one predictor may take on one step's batch; slower fails the
+    /// scene naming the predictor and the time.
+    #[arg(long, default_value_t = super::DEFAULT_PREDICT_TIMEOUT_S, value_parser = super::positive_number)]
+    predict_timeout: f64,
+    /// The most wall-clock seconds one worker (a scene generated, extracted or run, a
+    /// model trained) may take on this machine; a slower one is ended and fails, naming
+    /// the limit. The slowest seen here take minutes (training a model); an hour is far
+    /// past any of them and still ends a worker that hangs.
+    #[arg(long, default_value_t = 3600.0, value_parser = super::positive_number)]
+    task_timeout: f64,
     /// Run only the K-th of N deterministic parts of the test scenes (`K/N`, 1 ≤ K ≤ N):
     /// results go to OUT/runs as usual, with OUT/report-inputs.json instead of a report;
     /// `diabench report --runs OUT… --out DIR` merges the parts.
@@ -71,7 +81,10 @@ impl Args {
     fn executor(&self) -> anyhow::Result<Executor> {
         Ok(match &self.ray {
             Some(address) => Executor::Ray(crate::ray::Cluster::connect(address, self.jobs)?),
-            None => Executor::Local { jobs: self.jobs },
+            None => Executor::Local {
+                jobs: self.jobs,
+                task_timeout: self.task_timeout,
+            },
         })
     }
 }
@@ -304,7 +317,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             if job.reference {
                 worker.push("--reference".into());
             } else {
-                worker.extend(["--predictors".into(), job.predictors.clone().into()]);
+                worker.extend([
+                    "--predictors".into(),
+                    job.predictors.clone().into(),
+                    "--predict-timeout".into(),
+                    args.predict_timeout.to_string().into(),
+                ]);
             }
             ChildJob {
                 label: scene_name(&job.scene),

@@ -26,6 +26,10 @@ pub struct Args {
     predictors: String,
     #[arg(long, default_value_t = 3600.0)]
     end: f64,
+    /// The most seconds one predictor may take on one step's batch; slower fails the
+    /// scene naming the predictor and the time.
+    #[arg(long, default_value_t = super::DEFAULT_PREDICT_TIMEOUT_S, value_parser = super::positive_number)]
+    predict_timeout: f64,
     /// A domain-shift reference run (a train set's scene): no predictors, only the input
     /// sample; the report compares the test families' inputs with it.
     #[arg(long, conflicts_with = "predictors")]
@@ -54,7 +58,13 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let scene = scene_loop::open(&args.scenario)?;
     let predictors = if args.reference { "" } else { &args.predictors };
     let provenance = crate::provenance::Digests::default().run(predictors, args.end)?;
-    let mut result = score_scene(&scene, &args.family, predictors, args.end, |_| {})?;
+    let mut result = score_scene(
+        &scene,
+        &args.family,
+        predictors,
+        (args.end, Some(args.predict_timeout)),
+        |_| {},
+    )?;
     result.reference = args.reference;
     result.provenance = Some(provenance);
     write_atomic(&args.out, serde_json::to_string(&result)?.as_bytes())?;
@@ -68,7 +78,7 @@ pub fn score_scene(
     scene: &scene_loop::Scene,
     family: &str,
     predictor_list: &str,
-    end: f64,
+    (end, predict_limit): (f64, Option<f64>),
     mut observe: impl FnMut(&extract::StepOutput),
 ) -> anyhow::Result<RunResult> {
     // An empty list (a reference run) asks no predictor.
@@ -78,7 +88,8 @@ pub fn score_scene(
         crate::predictors::load_list(predictor_list)?
     };
     let config = ExtractConfig::default();
-    let mut scorer = arena::Scorer::new(&predictors, &scene.regulation, config.labelling_delay());
+    let mut scorer = arena::Scorer::new(&predictors, &scene.regulation, config.labelling_delay())
+        .with_predict_limit(predict_limit);
     let mut inputs = arena::InputSampler::new();
     let (timing, counts, extractor) = scene_loop::run(scene, end, None, config, |ex, out| {
         observe(out);

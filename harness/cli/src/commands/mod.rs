@@ -40,6 +40,12 @@ pub(crate) fn at_least_one(text: &str) -> Result<usize, String> {
 }
 
 /// clap's parser for a finite number above 0 (`--lr`).
+/// `--predict-timeout`'s default, s: the most one predictor may take on one step's
+/// batch. The loop's batches hold at most a few dozen frames, which the SGN answers in
+/// milliseconds; 10 s leaves a slow Python model three orders of magnitude and still
+/// stops one that hangs.
+pub const DEFAULT_PREDICT_TIMEOUT_S: f64 = 10.0;
+
 pub(crate) fn positive_number(text: &str) -> Result<f64, String> {
     match text.trim().parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),

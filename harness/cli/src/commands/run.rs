@@ -29,6 +29,10 @@ pub struct Args {
     /// with the first.
     #[arg(long, conflicts_with = "seed")]
     predictors: Option<String>,
+    /// With predictors: the most seconds one may take on one step's batch (slower fails
+    /// the run, naming it and the time).
+    #[arg(long, default_value_t = super::DEFAULT_PREDICT_TIMEOUT_S, value_parser = super::positive_number)]
+    predict_timeout: f64,
 }
 
 /// The loop with predictors: events.jsonl as without, plus metrics.json (the scene's
@@ -46,9 +50,13 @@ fn run_with_predictors(
         .collect::<Vec<_>>()
         .join(",");
     let mut events: Vec<InsertionEvent> = Vec::new();
-    let result = super::bench_scene::score_scene(scene, &scene.family, &list, args.end, |out| {
-        events.extend(out.events.iter().cloned())
-    })?;
+    let result = super::bench_scene::score_scene(
+        scene,
+        &scene.family,
+        &list,
+        (args.end, Some(args.predict_timeout)),
+        |out| events.extend(out.events.iter().cloned()),
+    )?;
     write_events(&args.out, &mut events)?;
     let summary = bench::build_report(
         bench::ReportContext {
