@@ -100,9 +100,19 @@ fn score(
     predictors: &[Box<dyn Predictor>],
     delay: f64,
 ) -> anyhow::Result<(crate::Scored, usize)> {
+    score_within(steps, predictors, delay, None)
+}
+
+/// [`score`] with the scorer's predict limit.
+fn score_within(
+    steps: Vec<StepSnapshot>,
+    predictors: &[Box<dyn Predictor>],
+    delay: f64,
+    predict_limit: Option<f64>,
+) -> anyhow::Result<(crate::Scored, usize)> {
     let mut sim = RecordedTrace::new(steps);
     let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
-    let mut scorer = Scorer::new(predictors, "priority", delay);
+    let mut scorer = Scorer::new(predictors, "priority", delay).with_predict_limit(predict_limit);
     let mut held_at_most = 0;
     drive(
         &mut sim,
@@ -296,19 +306,7 @@ impl Predictor for Slow {
 #[test]
 fn a_predictor_slower_than_the_predict_timeout_fails_the_scene_naming_it_and_the_time() {
     let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Slow { pause_ms: 30 })];
-    let mut sim = RecordedTrace::new(busy_trace());
-    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
-    let mut scorer = Scorer::new(&predictors, "priority", 21.0).with_predict_limit(Some(0.01));
-    let err = drive(
-        &mut sim,
-        &mut ex,
-        1e9,
-        MIN_STANDSTILL_S,
-        |_, _, _| Ok(()),
-        |ex, out| scorer.on_step(ex, out),
-        |_| {},
-    )
-    .expect_err("too slow");
+    let err = score_within(busy_trace(), &predictors, 21.0, Some(0.01)).expect_err("too slow");
     let text = format!("{err:#}");
     assert!(text.contains("predictor `slow` took "), "{text}");
     assert!(
@@ -317,20 +315,8 @@ fn a_predictor_slower_than_the_predict_timeout_fails_the_scene_naming_it_and_the
     );
     // Under the limit, it is scored.
     let predictors: Vec<Box<dyn Predictor>> = vec![Box::new(Slow { pause_ms: 1 })];
-    let mut sim = RecordedTrace::new(busy_trace());
-    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
-    let mut scorer = Scorer::new(&predictors, "priority", 21.0).with_predict_limit(Some(10.0));
-    drive(
-        &mut sim,
-        &mut ex,
-        1e9,
-        MIN_STANDSTILL_S,
-        |_, _, _| Ok(()),
-        |ex, out| scorer.on_step(ex, out),
-        |_| {},
-    )
-    .expect("in time");
-    assert!(scorer.finish().frames > 0);
+    let (scored, _) = score_within(busy_trace(), &predictors, 21.0, Some(10.0)).expect("in time");
+    assert!(scored.frames > 0);
 }
 
 #[test]
