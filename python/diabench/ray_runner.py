@@ -3,12 +3,15 @@
 The Rust driver (`harness/cli/src/ray.rs`) starts this module as
 `python -m diabench.ray_runner --address ADDRESS [--cpus N]` and talks to it in JSON lines:
 
-* stdin, one line per batch: ``{"what", "binary", "inputs": [PATH…], "tasks": [TASK…]}``;
-  a TASK is ``{"label", "args", "marker"}``, each arg a list of pieces — ``{"text": S}``,
-  ``{"input": K}`` (the K-th path of ``inputs``, a file or folder the command reads) or
-  ``{"output": PATH}`` (the command's ``--out``, a file or folder it makes).
-* stdout, events: ``ready`` (cluster size), then per batch ``started``, ``progress``,
-  ``retry`` and ``ended`` of each task, and ``done``.
+* stdin, one line per task as the campaign's queue starts it:
+  ``{"op": "run", "id", "label", "binary", "inputs": [PATH…], "args", "output", "marker",
+  "timeout"}``, each arg a list of pieces — ``{"text": S}``, ``{"input": K}`` (the K-th
+  path of ``inputs``, a file or folder the command reads) or ``{"output": PATH}`` (the
+  command's ``--out``, a file or folder it makes); or ``{"op": "cancel"}`` (a stop: every
+  task not ended is cancelled and ends as failed). End of input: shut down when the
+  running tasks have ended.
+* stdout, events: ``ready`` (cluster size), then ``started``, ``progress``, ``retry``
+  and ``ended`` of each task (by its ``id``).
 
 No shared file system is assumed. Each input is packed once into Ray's object store; a
 task unpacks what it reads into a private staging folder on its node, runs the
@@ -18,7 +21,8 @@ atomically as soon as it arrives, so results already finished survive a driver t
 (``bench --resume`` then reuses them).
 
 Failures (how `bench` words them is up to it: a failed child's exit status and stderr
-come back as they are): a child killed by a signal (the OOM killer, a node going away, ``kill -9``) is
+come back as they are): a child running past its ``timeout`` seconds is killed and ends
+the task with ``timeout`` (not retried); a child killed by a signal (the OOM killer, a node going away, ``kill -9``) is
 retried, at most ``TRIES`` tries in all; a Ray worker process or node that dies is
 retried by Ray the same way. A child that exits with an error is not retried: the same
 inputs give the same error. Either ends the task as failed with the child's own message.
@@ -42,6 +46,7 @@ import subprocess
 import sys
 import tarfile
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -139,7 +144,7 @@ def assemble(args: list, inputs: dict, output: Path) -> list:
     return line
 
 
-def run_task(index, task, binary, expected_digest, progress, input_ids, *blobs):
+def run_task(index, task, binary, expected_digest, progress, *blobs):
     """Runs one worker command on this node; returns (True, packed output), or (False,
     a message), or (False, {"status", "stderr"}) of a child that failed (`bench` words
     that as it words a local worker's failure)."""
@@ -155,12 +160,12 @@ def run_task(index, task, binary, expected_digest, progress, input_ids, *blobs):
     stage = Path(tempfile.mkdtemp(prefix="diabench-ray-"))
     try:
         inputs = {}
-        for k, (input_id, blob) in enumerate(zip(input_ids, blobs)):
+        for k, blob in enumerate(blobs):
             slot = stage / "in" / str(k)
             slot.mkdir(parents=True)
-            name = Path(task["input_names"][k]).name or "input"
+            name = Path(task["inputs"][k]).name or "input"
             unpack(blob, slot / name)
-            inputs[input_id] = slot / name
+            inputs[k] = slot / name
         out_name = Path(task["output"]).name or "output"
         (stage / "out").mkdir()
         output = stage / "out" / out_name
@@ -177,21 +182,42 @@ def run_task(index, task, binary, expected_digest, progress, input_ids, *blobs):
             text=True,
             errors="replace",
         )
-        kept = []
-        last_report = 0.0
-        for line in child.stderr:
-            if line.startswith(PROGRESS_PREFIX):
-                now = time.monotonic()
-                if now - last_report >= POLL_S:
-                    last_report = now
-                    try:
-                        seconds = float(line[len(PROGRESS_PREFIX) :])
-                    except ValueError:
-                        continue
-                    progress.advanced.remote(index, seconds)
-            else:
-                kept.append(line)
+        started = time.monotonic()
+        timed_out = threading.Event()
+
+        def overdue():
+            timed_out.set()
+            child.kill()
+
+        limit = float(task.get("timeout") or 0)
+        timer = threading.Timer(min(limit, threading.TIMEOUT_MAX), overdue)
+        timer.daemon = True
+        if limit > 0:
+            timer.start()
+        try:
+            kept = []
+            last_report = 0.0
+            for line in child.stderr:
+                if line.startswith(PROGRESS_PREFIX):
+                    now = time.monotonic()
+                    if now - last_report >= POLL_S:
+                        last_report = now
+                        try:
+                            seconds = float(line[len(PROGRESS_PREFIX) :])
+                        except ValueError:
+                            continue
+                        progress.advanced.remote(index, seconds)
+                else:
+                    kept.append(line)
+        except BaseException:
+            # A cancelled task (`bench` stopped) must not leave its worker behind.
+            child.kill()
+            child.wait()
+            raise
         code = child.wait()
+        timer.cancel()
+        if timed_out.is_set():
+            return False, {"timeout": time.monotonic() - started}
         if code < 0:
             why = f"killed by {signal.Signals(-code).name} on {where}"
             progress.died.remote(index, why)
@@ -265,9 +291,9 @@ def check_reachable(address: str) -> None:
 
 
 class Inputs:
-    """Each input packed into the object store once per batch and version of it on disk,
-    and released when the last task of the batch that reads it has ended (a scene
-    folder is read by one task: 10,000 scenes must not all sit in the store)."""
+    """Each input packed into the object store once per version of it on disk while
+    tasks that read it are pending, and released when the last of them has ended (a
+    scene folder is read by one task: 10,000 scenes must not all sit in the store)."""
 
     def __init__(self, ray):
         self.ray = ray
@@ -290,18 +316,47 @@ class Inputs:
                 del self.refs[key], self.readers[key]
 
 
-def run_batch(ray, batch, remote, progress, inputs) -> None:
-    binary = batch["binary"]
-    expected = binary_digest(binary)
+def read_lines(lines: "queue.Queue") -> None:
+    """Feeds stdin's lines to `lines`, then None at its end (a thread: the driver
+    must poll Ray while no line comes)."""
+    for line in sys.stdin:
+        if line.strip():
+            lines.put(json.loads(line))
+    lines.put(None)
+
+
+def serve(ray, remote, progress, inputs) -> None:
+    """Starts each task as its line comes, reports events as they happen, and returns
+    when the input has ended and no task is pending."""
+    import queue
+
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=read_lines, args=(lines,), daemon=True).start()
     pending = {}
-    for index, task in enumerate(batch["tasks"]):
-        ids = sorted({p["input"] for arg in task["args"] for p in arg if "input" in p})
-        task = dict(task, input_names=[batch["inputs"][k] for k in ids])
-        keys, blobs = zip(*(inputs.ref(batch["inputs"][k]) for k in ids)) if ids else ((), ())
-        ref = remote.remote(index, task, binary, expected, progress, ids, *blobs)
-        pending[ref] = (index, task, keys)
     tries = {}
-    while pending:
+    expected = {}
+    open_input = True
+    while open_input or pending:
+        try:
+            while True:
+                line = lines.get(timeout=0 if pending else POLL_S)
+                if line is None:
+                    open_input = False
+                    break
+                if line.get("op") == "cancel":
+                    for ref in pending:
+                        ray.cancel(ref)
+                    continue
+                binary = line["binary"]
+                if binary not in expected:
+                    expected[binary] = binary_digest(binary)
+                keys, blobs = zip(*(inputs.ref(path) for path in line["inputs"])) if line["inputs"] else ((), ())
+                ref = remote.remote(line["id"], line, binary, expected[binary], progress, *blobs)
+                pending[ref] = (line["id"], line, keys)
+        except queue.Empty:
+            pass
+        if not pending:
+            continue
         # Everything that is ready within the poll interval, in one call (a call per
         # task would cost O(tasks²) over a run of 10,000).
         ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=POLL_S)
@@ -316,6 +371,8 @@ def run_batch(ray, batch, remote, progress, inputs) -> None:
             progress.finished.remote(index)
             try:
                 ok, value = ray.get(ref)
+            except ray.exceptions.TaskCancelledError:
+                ok, value = False, "cancelled: bench was stopped"
             except ray.exceptions.RayTaskError as error:
                 cause = error.cause if isinstance(error.cause, ChildProcessError) else error
                 ok, value = False, f"{str(cause).splitlines()[-1]} ({TRIES} tries)"
@@ -329,7 +386,6 @@ def run_batch(ray, batch, remote, progress, inputs) -> None:
                     ok, value = False, f"cannot write {task['output']}: {error}"
             failure = {} if ok else value if isinstance(value, dict) else {"error": value}
             emit("ended", task=index, ok=ok, **failure, busy=busy)
-    emit("done")
 
 
 def main() -> None:
@@ -346,10 +402,7 @@ def main() -> None:
     resources = ray.cluster_resources()
     nodes = sum(1 for node in ray.nodes() if node.get("Alive"))
     emit("ready", cpus=int(resources.get("CPU", 0)), nodes=nodes, tries=TRIES)
-    inputs = Inputs(ray)
-    for line in sys.stdin:
-        if line.strip():
-            run_batch(ray, json.loads(line), remote, progress, inputs)
+    serve(ray, remote, progress, Inputs(ray))
     ray.shutdown()
 
 

@@ -6,16 +6,12 @@ use std::process::ExitCode;
 use clap::Parser;
 
 mod atomic;
-mod cache;
 mod commands;
 mod npz;
 mod predictors;
 mod provenance;
-mod ray;
 mod scene_dir;
 mod scene_loop;
-mod stop;
-mod workers;
 
 /// mimalloc, not glibc's malloc: the loop allocates small, short-lived buffers every
 /// step (the forward pass's activations, extraction's frames, the scorer's windows).
@@ -35,12 +31,6 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match commands::run(cli.command) {
         Ok(code) => code,
-        Err(err) if err.is::<stop::Stopped>() => {
-            eprintln!(
-                "{err}: no report (stopped before any test run finished); `bench --resume` carries on with what finished"
-            );
-            ExitCode::from(stop::EXIT_STATUS)
-        }
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::FAILURE

@@ -2,7 +2,7 @@
 //! in reports, how it is written back for a worker, and how it is loaded.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
 use sgn::Predictor;
@@ -159,17 +159,6 @@ impl PredictorSpec {
         }
     }
 
-    /// This entry with its model directory set, when it names none (the shipped one).
-    pub fn with_default_dir(mut self, model: &Path) -> Self {
-        match &mut self.kind {
-            Kind::Sgn { dir, .. } | Kind::Mlp3 { dir } | Kind::Prior { dir } if dir.is_none() => {
-                *dir = Some(model.to_path_buf());
-            }
-            _ => {}
-        }
-        self
-    }
-
     /// Loads the predictor.
     pub fn load(&self) -> anyhow::Result<Box<dyn Predictor>> {
         let device = crate::commands::model_device()?;
@@ -293,6 +282,73 @@ fn python_kind(entry: &str, rest: &str) -> anyhow::Result<Kind> {
     })
 }
 
+/// An entry as the campaign plans it: its text in pieces, each file or folder it loads
+/// as an input (a shipped model as one it reads unnamed), and the zero-shot model it
+/// takes when the suite trains one (a bare `sgn`, `mlp3` or `prior`).
+pub fn planned(spec: &PredictorSpec) -> campaign::plan::Predictor {
+    use campaign::task::{Piece, PredictorEntry, Variant};
+    let text = |t: String| Piece::Text(t);
+    let mut pieces = Vec::new();
+    if let Some(label) = &spec.label {
+        pieces.push(text(format!("{label}=")));
+    }
+    let mut also_reads = Vec::new();
+    let mut model = |name: &str, dir: &Option<PathBuf>, shipped: &str| match dir {
+        Some(d) => vec![text(format!("{name}:")), Piece::Input(d.clone())],
+        None => {
+            also_reads.push(PathBuf::from(shipped));
+            vec![text(name.to_owned())]
+        }
+    };
+    pieces.extend(match &spec.kind {
+        Kind::Sgn { variant, dir } => model(variant, dir, SHIPPED_MODEL),
+        Kind::Mlp3 { dir } => model("mlp3", dir, SHIPPED_MLP3),
+        Kind::Prior { dir } => model("prior", dir, SHIPPED_PRIOR),
+        Kind::Python {
+            source,
+            class,
+            kwargs,
+        } => {
+            let mut p = match source {
+                PySource::File(file) => vec![text("py:".into()), Piece::Input(file.clone())],
+                PySource::Module(name) => vec![text(format!("py:{name}"))],
+            };
+            p.push(text(format!(":{class}")));
+            if let Some(k) = kwargs {
+                p.extend([text(":".into()), Piece::Input(k.clone())]);
+            }
+            p
+        }
+        other => vec![text(
+            PredictorSpec {
+                label: None,
+                kind: other.clone(),
+            }
+            .to_string(),
+        )],
+    });
+    let trained = match (&spec.kind, spec.label.is_none()) {
+        (
+            Kind::Sgn {
+                variant: "sgn",
+                dir: None,
+            },
+            true,
+        ) => Some(Variant::Sgn),
+        (Kind::Mlp3 { dir: None }, true) => Some(Variant::Mlp3),
+        (Kind::Prior { dir: None }, true) => Some(Variant::Prior),
+        _ => None,
+    };
+    campaign::plan::Predictor {
+        entry: PredictorEntry {
+            name: spec.name().to_owned(),
+            pieces,
+            also_reads,
+        },
+        trained,
+    }
+}
+
 /// The list with `prior` appended when it does not name one: every report measures
 /// its predictors' skill against the prior, so it is always scored.
 pub fn with_prior(mut specs: Vec<PredictorSpec>) -> Vec<PredictorSpec> {
@@ -360,7 +416,7 @@ mod tests {
         let with = PredictorSpec::parse("py:pkg.models:Net:args.json").expect("parse");
         assert!(matches!(
             with.kind,
-            Kind::Python { kwargs: Some(ref k), .. } if k == Path::new("args.json")
+            Kind::Python { kwargs: Some(ref k), .. } if k == std::path::Path::new("args.json")
         ));
         let bare = PredictorSpec::parse("py:pkg.models:Net").expect("parse");
         assert_eq!(bare.name(), "Net");
@@ -410,19 +466,56 @@ mod tests {
     }
 
     #[test]
-    fn the_default_dir_fills_only_a_bare_model() {
-        let d = Path::new("/trained");
-        let bare = PredictorSpec::parse("sgn")
-            .expect("parse")
-            .with_default_dir(d);
-        assert_eq!(bare.to_string(), "sgn:/trained");
-        let own = PredictorSpec::parse("sgn:/mine")
-            .expect("parse")
-            .with_default_dir(d);
-        assert_eq!(own.to_string(), "sgn:/mine");
-        let cv = PredictorSpec::parse("cv")
-            .expect("parse")
-            .with_default_dir(d);
-        assert_eq!(cv.to_string(), "cv");
+    fn a_planned_entry_reads_as_its_spec_names_its_files_and_takes_a_trained_model_if_bare() {
+        use campaign::task::{Piece, Variant};
+        for entry in [
+            "sgn",
+            "sgn:/mine",
+            "x=sgn-nc:/m",
+            "mlp3",
+            "prior:/p",
+            "cv",
+            "uniform",
+            "py:/a/b.py:Cls:/a/k.json",
+            "mine=py:pkg.mod:Cls",
+        ] {
+            let spec = PredictorSpec::parse(entry).expect(entry);
+            let planned = planned(&spec);
+            let text: String = planned
+                .entry
+                .pieces
+                .iter()
+                .map(|p| match p {
+                    Piece::Text(t) => t.clone(),
+                    Piece::Input(p) | Piece::Output(p) => p.display().to_string(),
+                })
+                .collect();
+            assert_eq!(text, spec.to_string(), "{entry}");
+            assert_eq!(planned.entry.name, spec.name());
+        }
+        let bare = planned(&PredictorSpec::parse("sgn").expect("parse"));
+        assert_eq!(bare.trained, Some(Variant::Sgn));
+        assert_eq!(bare.entry.also_reads, [PathBuf::from(SHIPPED_MODEL)]);
+        let own = planned(&PredictorSpec::parse("sgn:/mine").expect("parse"));
+        assert_eq!(own.trained, None);
+        assert_eq!(own.entry.pieces[1], Piece::Input("/mine".into()));
+        let py = planned(&PredictorSpec::parse("py:/a/b.py:Cls:/a/k.json").expect("parse"));
+        let inputs: Vec<&Piece> = py
+            .entry
+            .pieces
+            .iter()
+            .filter(|p| matches!(p, Piece::Input(_)))
+            .collect();
+        assert_eq!(
+            inputs,
+            [
+                &Piece::Input("/a/b.py".into()),
+                &Piece::Input("/a/k.json".into())
+            ]
+        );
+        assert_eq!(
+            planned(&PredictorSpec::parse("x=sgn").expect("parse")).trained,
+            None
+        );
     }
 }

@@ -10,8 +10,8 @@ use std::sync::OnceLock;
 use anyhow::Context;
 use bench::RunProvenance;
 
-use crate::cache::content_digest;
 use crate::predictors::{Kind, PredictorSpec, SHIPPED_MLP3, SHIPPED_MODEL, SHIPPED_PRIOR};
+use campaign::store::content_digest;
 
 /// The content digest of the running binary, computed once per process.
 fn binary_digest() -> anyhow::Result<String> {

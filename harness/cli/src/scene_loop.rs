@@ -84,8 +84,7 @@ pub use arena::{LoopTiming, RunCounts};
 
 /// Set by `bench` for its workers: the loop then prints [`PROGRESS_PREFIX`] lines on
 /// stderr (simulated seconds so far), which `bench` shows as a line per worker.
-pub const PROGRESS_ENV: &str = "DIABENCH_PROGRESS";
-pub const PROGRESS_PREFIX: &str = "diabench-progress ";
+pub use campaign::executor::{PROGRESS_ENV, PROGRESS_PREFIX};
 
 /// Runs the scene for `end` simulated seconds (earlier if it empties).
 pub fn run(

@@ -1,5 +1,5 @@
-//! Stopping `bench` cleanly. SIGINT or SIGTERM sets a flag; the worker pool stops
-//! starting workers and ends the running ones (none is left orphaned), what finished is
+//! Stopping a campaign cleanly. SIGINT or SIGTERM sets a flag; the queue stops
+//! starting tasks and the executor ends the running ones (none is left orphaned), what finished is
 //! kept (and cached), and `bench` writes a report of the finished runs marked as stopped
 //! — or, stopped before any test run, says why there is none — and exits 130. `bench
 //! --resume` carries on from what is on disk.
@@ -10,18 +10,6 @@ static STOP: AtomicBool = AtomicBool::new(false);
 
 /// The exit status of a stopped run (128 + SIGINT, as shells report it).
 pub const EXIT_STATUS: u8 = 130;
-
-/// The error a stopped phase returns.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Stopped;
-
-impl std::fmt::Display for Stopped {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("stopped by a signal (SIGINT or SIGTERM)")
-    }
-}
-
-impl std::error::Error for Stopped {}
 
 /// Turns SIGINT and SIGTERM into a stop request (once per process).
 pub fn install() -> anyhow::Result<()> {
