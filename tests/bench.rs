@@ -121,7 +121,7 @@ fn one_and_two_workers_give_the_same_report_and_resume_completes_a_lost_scene() 
     std::fs::remove_file(&runs[0]).expect("remove");
     let o = bench(&b, &["--jobs", "2", "--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("1 to run"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("scene runs: 1 run, 1 resumed"), "{}", stderr(&o));
     assert_eq!(
         std::fs::read(&runs[1]).expect("kept"),
         kept_before,
@@ -331,7 +331,7 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     let kept = std::fs::read(&runs[0]).expect("kept");
     let o = bench_suite(Path::new(&s), &out, &["--jobs", "1", "--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("1 to run"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("scene runs: 1 run, 1 resumed"), "{}", stderr(&o));
     assert_eq!(std::fs::read(&runs[0]).expect("kept"), kept);
     let r = report(&out);
     assert_eq!(r["failed_runs"].as_array().map(Vec::len), Some(0));
@@ -555,13 +555,13 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
     // --resume reuses the trained models and the finished scenes.
     let o = bench_suite(&suite, &out, &[&scored[..], &["--resume"]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("0 to run"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("tasks: 0 run, "), "{}", stderr(&o));
     assert_eq!(stable(&report(&out)), stable(&r));
 }
 
-/// A model whose training worker dies stops the run before any test scene runs (exit 1,
-/// no report, no run), although the test scenes are generated in the same worker pool as
-/// the models.
+/// A model whose training worker dies stops the run before any test scene that needs
+/// it runs (exit 1, no report, no test run), although the test scenes are generated,
+/// and the train scenes run as references, while the models train.
 #[test]
 fn a_model_that_fails_to_train_stops_the_run_before_any_test() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -582,7 +582,7 @@ fn a_model_that_fails_to_train_stops_the_run_before_any_test() {
     let o = bench_run.wait_with_output().expect("bench");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("training failed for"), "{}", stderr(&o));
-    assert!(!out.join("runs").exists(), "a test scene ran");
+    assert!(!out.join("runs/t-intersection").exists(), "a test scene ran");
     assert!(!out.join("report.json").exists(), "a report was written");
 }
 
@@ -706,12 +706,12 @@ fn resume_recomputes_runs_of_another_predictor_list_and_report_refuses_runs_made
     assert!(o.status.success(), "{}", stderr(&o));
     let err = stderr(&o);
     assert!(
-        err.contains("2 finished run(s) were made by other"),
+        err.contains("--resume: 2 finished scene run(s) were made from other inputs"),
         "{err}"
     );
-    assert!(err.contains("2 to run"), "{err}");
+    assert!(err.contains("scene runs: 2 run, 0 resumed"), "{err}");
     // Without a terminal (this pipe) progress comes as log lines.
-    assert!(err.contains("2/2 scenes (0 failed) · last: "), "{err}");
+    assert!(err.contains(" tasks (0 failed) · last: "), "{err}");
     let clean = dir.path().join("clean");
     let o = bench(&clean, &["--jobs", "2", "--predictors", "cv,nearest"]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -261,6 +261,60 @@ fn a_predictor_that_raises_fails_every_scene_and_bench_exits_3_listing_them() {
     assert_eq!(runs, 0, "no run result from a failed scene");
 }
 
+/// The CI suite with two test scenes per regulation (four runs).
+fn four_runs_suite(dir: &Path) -> PathBuf {
+    let ci = std::fs::read_to_string(ci_suite()).expect("the CI suite");
+    let text = ci
+        .replace("spec = \"../", &format!("spec = \"{}/", repo("scenarios")))
+        .replace(
+            "regulations = [\"yield\", \"stop\"]\ncount = 1",
+            "regulations = [\"yield\", \"stop\"]\ncount = 2",
+        );
+    assert!(text.contains("count = 2"), "the CI suite's test set changed");
+    let path = dir.join("four.toml");
+    std::fs::write(&path, text).expect("write");
+    path
+}
+
+#[test]
+fn a_predictor_that_cannot_answer_stops_its_runs_after_the_first_two_and_says_so_once() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let suite = four_runs_suite(dir.path());
+    let out = dir.path().join("r");
+    let o = diabench(&[
+        "bench",
+        "--suite",
+        &suite.to_string_lossy(),
+        "--out",
+        &out.to_string_lossy(),
+        "--jobs",
+        "1",
+        "--predictors",
+        &format!("boom={},cv", broken("Raises")),
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    let said = "error: the first 2 scene runs failed with the same error, so the other 2 are not started: ";
+    assert_eq!(err.matches(said).count(), 1, "said once: {err}");
+    assert!(err.contains("ValueError: the model exploded on purpose"), "{err}");
+    let report = json(&out.join("report.json"));
+    let failed = report["failed_runs"].as_array().cloned().unwrap_or_default();
+    assert_eq!(failed.len(), 4, "{report}");
+    let not_started = failed
+        .iter()
+        .filter(|f| {
+            f["reason"].as_str().is_some_and(|r| {
+                r.starts_with("not run: the first 2 scene runs failed with the same error")
+            })
+        })
+        .count();
+    assert_eq!(not_started, 2, "{failed:?}");
+    // Only the workers that ran left a trace: two failed scene runs, no others started;
+    // the reference run (another kind, without predictors) ran.
+    assert!(err.contains("scene runs: 0 run,"), "{err}");
+    assert!(out.join("runs/roundabout").is_dir(), "the reference ran");
+}
+
 /// One CI-suite-like scene (t-intersection, yield), generated once.
 fn scene(dir: &Path) -> PathBuf {
     let o = diabench(&[

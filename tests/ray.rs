@@ -257,7 +257,7 @@ fn ray_clusters_give_the_local_report_retry_a_killed_task_and_resume() {
         .output()
         .expect("bench");
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("1 to run"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("scene runs: 1 run,"), "{}", stderr(&o));
     for (path, bytes) in kept {
         assert_eq!(
             std::fs::read(&path).expect("run"),

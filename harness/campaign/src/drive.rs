@@ -373,8 +373,9 @@ fn fatal_message(origin: &Task, lost: &[Kind], resume: bool) -> Option<String> {
     }
 }
 
-/// A failure's reason with what names its task taken out, to compare failures of
-/// different scenes.
+/// A failure's reason with what names its task taken out and every number made `#`
+/// (a predictor failing at t = 10.4 s in one scene fails at 12.7 s in another), to
+/// compare failures of different scenes.
 fn normalised(reason: &str, task: &Task) -> String {
     let mut r = reason.to_owned();
     for name in [
@@ -388,12 +389,47 @@ fn normalised(reason: &str, task: &Task) -> String {
             r = r.replace(&name, "…");
         }
     }
-    r
+    let mut out = String::with_capacity(r.len());
+    for c in r.chars() {
+        if !c.is_ascii_digit() {
+            out.push(c);
+        } else if !out.ends_with('#') {
+            out.push('#');
+        }
+    }
+    out
 }
 
 enum Reuse {
     Done,
     Run(Key),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failures_of_two_scenes_compare_without_their_names_and_numbers() {
+        let run = |scene: &str| Task::Reference {
+            family: "t".into(),
+            scene: format!("/o/scenes/t/{scene}").into(),
+            out: format!("/o/runs/t/{scene}.json").into(),
+            end: 1.0,
+        };
+        let (a, b) = (run("t-yield-s1-000"), run("t-yield-s1-001"));
+        let why = |scene: &str, t: &str| {
+            format!("exit status: 1: error: scene {scene}: predictor `x` at t = {t} s: boom")
+        };
+        assert_eq!(
+            normalised(&why("t-yield-s1-000", "10.4"), &a),
+            normalised(&why("t-yield-s1-001", "12.7"), &b)
+        );
+        assert_ne!(
+            normalised(&why("t-yield-s1-000", "10.4"), &a),
+            normalised("exit status: 1: error: another thing", &b)
+        );
+    }
 }
 
 fn remove(path: &Path) -> anyhow::Result<()> {
