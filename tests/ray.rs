@@ -171,7 +171,7 @@ fn a_running_ray_scene_worker() -> Option<String> {
 }
 
 #[test]
-fn ray_clusters_give_the_local_report_retry_a_killed_task_and_resume() {
+fn ray_clusters_give_the_local_report_retry_a_killed_task_resume_stop_and_time_out() {
     let dir = tempfile::tempdir().expect("tempdir");
     let local = dir.path().join("local");
     let o = bench(&local, &["--jobs", "2"]);
@@ -267,4 +267,45 @@ fn ray_clusters_give_the_local_report_retry_a_killed_task_and_resume() {
         );
     }
     assert_same_as_local(&killed, &long_local, "resumed by a second driver");
+
+    // A stop (SIGINT to bench) cancels the running tasks: no scene worker is left on
+    // the cluster, the report is partial, and --resume completes it.
+    let stopped = dir.path().join("stopped");
+    let run = bench_command(&long, &stopped, &["--ray", &cluster.address])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn bench");
+    let started = Instant::now();
+    while a_running_ray_scene_worker().is_none() {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "no Ray scene worker got under way within 120 s"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &run.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    let o = run.wait_with_output().expect("bench");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(a_running_ray_scene_worker().is_none(), "a Ray scene worker was left");
+    assert_eq!(report(&stopped)["stopped"], true);
+    let o = bench_command(&long, &stopped, &["--ray", &cluster.address, "--resume"])
+        .output()
+        .expect("bench");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same_as_local(&stopped, &long_local, "stopped, then resumed");
+
+    // The task timeout holds on Ray too: every worker takes longer than 0.05 s.
+    let slow = dir.path().join("slow");
+    let o = bench(&slow, &["--ray", &cluster.address, "--task-timeout", "0.05"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(": over the --task-timeout of 0.05 s"),
+        "{}",
+        stderr(&o)
+    );
 }
