@@ -121,7 +121,11 @@ fn one_and_two_workers_give_the_same_report_and_resume_completes_a_lost_scene() 
     std::fs::remove_file(&runs[0]).expect("remove");
     let o = bench(&b, &["--jobs", "2", "--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("scene runs: 1 run, 1 resumed"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("scene runs: 1 run, 1 resumed"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(
         std::fs::read(&runs[1]).expect("kept"),
         kept_before,
@@ -331,7 +335,11 @@ fn killing_a_worker_loses_only_its_scene_and_resume_completes_the_run() {
     let kept = std::fs::read(&runs[0]).expect("kept");
     let o = bench_suite(Path::new(&s), &out, &["--jobs", "1", "--resume"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("scene runs: 1 run, 1 resumed"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("scene runs: 1 run, 1 resumed"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(std::fs::read(&runs[0]).expect("kept"), kept);
     let r = report(&out);
     assert_eq!(r["failed_runs"].as_array().map(Vec::len), Some(0));
@@ -582,7 +590,10 @@ fn a_model_that_fails_to_train_stops_the_run_before_any_test() {
     let o = bench_run.wait_with_output().expect("bench");
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("training failed for"), "{}", stderr(&o));
-    assert!(!out.join("runs/t-intersection").exists(), "a test scene ran");
+    assert!(
+        !out.join("runs/t-intersection").exists(),
+        "a test scene ran"
+    );
     assert!(!out.join("report.json").exists(), "a report was written");
 }
 

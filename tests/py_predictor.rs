@@ -270,7 +270,10 @@ fn four_runs_suite(dir: &Path) -> PathBuf {
             "regulations = [\"yield\", \"stop\"]\ncount = 1",
             "regulations = [\"yield\", \"stop\"]\ncount = 2",
         );
-    assert!(text.contains("count = 2"), "the CI suite's test set changed");
+    assert!(
+        text.contains("count = 2"),
+        "the CI suite's test set changed"
+    );
     let path = dir.join("four.toml");
     std::fs::write(&path, text).expect("write");
     path
@@ -296,9 +299,15 @@ fn a_predictor_that_cannot_answer_stops_its_runs_after_the_first_two_and_says_so
     assert_eq!(o.status.code(), Some(3), "{err}");
     let said = "error: the first 2 scene runs failed with the same error, so the other 2 are not started: ";
     assert_eq!(err.matches(said).count(), 1, "said once: {err}");
-    assert!(err.contains("ValueError: the model exploded on purpose"), "{err}");
+    assert!(
+        err.contains("ValueError: the model exploded on purpose"),
+        "{err}"
+    );
     let report = json(&out.join("report.json"));
-    let failed = report["failed_runs"].as_array().cloned().unwrap_or_default();
+    let failed = report["failed_runs"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
     assert_eq!(failed.len(), 4, "{report}");
     let not_started = failed
         .iter()

@@ -291,7 +291,10 @@ fn ray_clusters_give_the_local_report_retry_a_killed_task_resume_stop_and_time_o
     assert!(status.success());
     let o = run.wait_with_output().expect("bench");
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
-    assert!(a_running_ray_scene_worker().is_none(), "a Ray scene worker was left");
+    assert!(
+        a_running_ray_scene_worker().is_none(),
+        "a Ray scene worker was left"
+    );
     assert_eq!(report(&stopped)["stopped"], true);
     let o = bench_command(&long, &stopped, &["--ray", &cluster.address, "--resume"])
         .output()
@@ -301,7 +304,10 @@ fn ray_clusters_give_the_local_report_retry_a_killed_task_resume_stop_and_time_o
 
     // The task timeout holds on Ray too: every worker takes longer than 0.05 s.
     let slow = dir.path().join("slow");
-    let o = bench(&slow, &["--ray", &cluster.address, "--task-timeout", "0.05"]);
+    let o = bench(
+        &slow,
+        &["--ray", &cluster.address, "--task-timeout", "0.05"],
+    );
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains(": over the --task-timeout of 0.05 s"),

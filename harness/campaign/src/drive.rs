@@ -86,21 +86,28 @@ pub fn run(
         resume: c.resume,
     };
     d.progress.set_total(d.queue.len());
+    // The queue is looked at again only when a task ended or a stop came: progress
+    // events are many, and the driver shares the cores with its workers.
+    let mut dirty = true;
     loop {
         if (c.stop_requested)() && d.halt.is_none() {
             d.halt = Some(Halt::Stop);
             d.outcome.stopped = true;
             executor.end_all();
+            dirty = true;
         }
-        let changed = d.settle(executor, c)?;
-        d.end_if_fatal(executor);
-        if changed {
-            continue;
+        if dirty {
+            dirty = d.settle(executor, c)?;
+            d.end_if_fatal(executor);
+            if dirty {
+                continue;
+            }
         }
         if d.running == 0 {
             break;
         }
         if let Some(event) = executor.next_event(POLL)? {
+            dirty = matches!(event, Event::Ended { .. });
             d.on_event(event, c)?;
             d.end_if_fatal(executor);
         }
@@ -405,6 +412,18 @@ enum Reuse {
     Run(Key),
 }
 
+fn remove(path: &Path) -> anyhow::Result<()> {
+    use anyhow::Context;
+    if path.is_dir() {
+        std::fs::remove_dir_all(path)
+    } else if path.exists() {
+        std::fs::remove_file(path)
+    } else {
+        return Ok(());
+    }
+    .with_context(|| format!("{}: cannot remove", path.display()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -430,16 +449,4 @@ mod tests {
             normalised("exit status: 1: error: another thing", &b)
         );
     }
-}
-
-fn remove(path: &Path) -> anyhow::Result<()> {
-    use anyhow::Context;
-    if path.is_dir() {
-        std::fs::remove_dir_all(path)
-    } else if path.exists() {
-        std::fs::remove_file(path)
-    } else {
-        return Ok(());
-    }
-    .with_context(|| format!("{}: cannot remove", path.display()))
 }

@@ -29,8 +29,12 @@ use crate::predictors::PredictorSpec;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// The suite (TOML): its sets of scenes, training recipe and report settings
+    /// (scenarios/suites/default.toml shows every key).
     #[arg(long)]
     suite: PathBuf,
+    /// The output folder: report.md, report.json, results.csv, plots/, and
+    /// the scenes, samples, models and runs they rest on.
     #[arg(long)]
     out: PathBuf,
     /// Worker processes (each runs one scene with its own SUMO).
@@ -52,7 +56,8 @@ pub struct Args {
     /// Predictors (see `diabench score --help`); the first is compared with the others.
     #[arg(long, default_value = "sgn,mlp3,cv,nearest")]
     predictors: String,
-    /// Simulated seconds per scene (default: until the network empties).
+    /// Simulated seconds per scene at most: a scene ends earlier when its network
+    /// empties (every generated scene does well before an hour).
     #[arg(long, default_value_t = 3600.0)]
     end: f64,
     /// The most seconds one predictor may take on one step's batch; slower fails the
@@ -196,27 +201,35 @@ pub fn write_report(
 /// The label of the conventional model in reports.
 pub use campaign::plan::IN_DOMAIN;
 
-pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    campaign::stop::install()?;
-    let suite = Suite::load(&args.suite)?;
-    // Fail early on unknown predictors or a missing model, before any scene runs (a
-    // suite that trains its zero-shot models still needs the names to be valid).
+/// The predictors scored: `--predictors` with the suite's `[[predictor]]` tables and
+/// `prior`, each loaded once now (an unknown name or a missing model fails here, before
+/// any scene runs; a suite that trains its zero-shot models still needs valid names),
+/// none labelled `sgn-in-domain`, and the suite's `[report] reference` among them.
+fn scored_predictors(args: &Args, suite: &Suite) -> anyhow::Result<Vec<PredictorSpec>> {
     let specs =
-        crate::predictors::with_prior(PredictorSpec::parse_list(&predictor_list(args, &suite)?)?);
+        crate::predictors::with_prior(PredictorSpec::parse_list(&predictor_list(args, suite)?)?);
     crate::predictors::load_all(&specs)?;
-    let mut predictor_names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
+    let names: Vec<&str> = specs.iter().map(PredictorSpec::name).collect();
     anyhow::ensure!(
-        !predictor_names.iter().any(|n| n == IN_DOMAIN),
+        !names.contains(&IN_DOMAIN),
         "the label `{IN_DOMAIN}` is reserved for the suite's in-domain models"
     );
     if let Some(reference) = &suite.report.reference {
         anyhow::ensure!(
-            predictor_names.contains(reference) || reference == IN_DOMAIN,
+            names.contains(&reference.as_str()) || reference == IN_DOMAIN,
             "{}: [report] reference = \"{reference}\" is not a scored predictor ({})",
             args.suite.display(),
-            predictor_names.join(", ")
+            names.join(", ")
         );
     }
+    Ok(specs)
+}
+
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    campaign::stop::install()?;
+    let suite = Suite::load(&args.suite)?;
+    let specs = scored_predictors(args, &suite)?;
+    let mut predictor_names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
     let settings = campaign::Settings {
         out: args.out.clone(),
         end: args.end,
@@ -273,6 +286,11 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         stopped,
         regulation_order: regulation_order(&suite),
     };
+    finish(args, &inputs, &runs)
+}
+
+/// Writes OUT/report-inputs.json and, for a whole run, the report; the exit status.
+fn finish(args: &Args, inputs: &ReportInputs, runs: &[RunResult]) -> anyhow::Result<ExitCode> {
     write_atomic(
         &args.out.join(REPORT_INPUTS),
         serde_json::to_string_pretty(&inputs)?.as_bytes(),
@@ -286,19 +304,19 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         );
         return Ok(exit_for(&inputs.failed));
     }
-    let report = write_report(&args.out, &inputs, &runs)?;
+    let report = write_report(&args.out, inputs, runs)?;
     eprintln!(
         "{} runs scored ({} failed{}) → {}",
         runs.iter().filter(|r| !r.reference).count(),
         report.failed_runs.len(),
-        if stopped {
+        if inputs.stopped {
             ", stopped by a signal: a partial report"
         } else {
             ""
         },
         args.out.join("report.md").display()
     );
-    if stopped {
+    if inputs.stopped {
         return Ok(ExitCode::from(campaign::stop::EXIT_STATUS));
     }
     Ok(exit_for(&report.failed_runs))

@@ -10,8 +10,10 @@ use serde_json::Value;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
+    /// The report to check (a `bench` or `report` run's report.json).
     #[arg(long)]
     report: PathBuf,
+    /// The report it must not be worse than (e.g. scenarios/suites/ci.baseline.json).
     #[arg(long)]
     baseline: PathBuf,
     /// Allowed worsening: absolute for rates in [0, 1] (accuracy, Brier, ECE, coverage,

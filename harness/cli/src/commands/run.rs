@@ -18,7 +18,8 @@ pub struct Args {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Simulated seconds (default: the whole demand, until the network empties).
+    /// Simulated seconds at most: the run ends earlier when the network empties (the
+    /// whole demand has then driven through).
     #[arg(long, default_value_t = 3600.0)]
     end: f64,
     /// SUMO's random seed (default: the scenario configuration's).
