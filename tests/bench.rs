@@ -164,6 +164,34 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
         "{}",
         stdout(&o)
     );
+    assert!(
+        stdout(&o)
+            .lines()
+            .next()
+            .is_some_and(|l| l.contains(" row(s) against ") && l.ends_with("; the worst:")),
+        "a summary first: {}",
+        stdout(&o)
+    );
+    // A baseline of another suite is named as such, not compared row by row.
+    let mut other = report(&out);
+    other["suite"] = serde_json::json!("default");
+    let other_path = dir.path().join("other.json");
+    std::fs::write(&other_path, serde_json::to_string(&other).expect("JSON")).expect("write");
+    let o = diabench(&[
+        "check",
+        "--report",
+        &r,
+        "--baseline",
+        &other_path.to_string_lossy(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stdout(&o).contains("come from different runs")
+            && stdout(&o).contains("suite: \"ci\" in the report, \"default\" in the baseline")
+            && !stdout(&o).contains("row missing"),
+        "{}",
+        stdout(&o)
+    );
 }
 
 #[test]

@@ -39,9 +39,61 @@ fn too_few_runs(row: &Value, baseline: &Value) -> bool {
         .is_some_and(|runs| runs < min_runs)
 }
 
+/// What makes two reports comparable — the suite, its seed, the extraction settings and
+/// `--end` — where they differ, one line each (empty: comparable). Rows of reports of
+/// different suites never pair, and a gate over them would list every row as missing.
+pub fn differences(report: &Value, baseline: &Value) -> Vec<String> {
+    let fields: [(&str, &[&str]); 4] = [
+        ("suite", &["suite"]),
+        ("seed", &["seed"]),
+        ("extraction settings", &["config", "extraction"]),
+        ("--end", &["config", "end_s"]),
+    ];
+    fields
+        .iter()
+        .filter_map(|(name, path)| {
+            let at = |v: &Value| path.iter().fold(v.clone(), |v, k| v[*k].clone());
+            let (a, b) = (at(report), at(baseline));
+            (a != b).then(|| format!("{name}: {a} in the report, {b} in the baseline"))
+        })
+        .collect()
+}
+
+/// The regressions, worst first (by how far past its tolerance each is: a row missing or
+/// a value broken counts as the worst), and the rows they fall in.
+pub fn summary(regressions: &[Regression]) -> (Vec<&Regression>, usize) {
+    let mut worst: Vec<&Regression> = regressions.iter().collect();
+    worst.sort_by(|a, b| b.excess.total_cmp(&a.excess).then(a.text.cmp(&b.text)));
+    let mut rows: Vec<&str> = regressions.iter().map(|r| r.row.as_str()).collect();
+    rows.sort_unstable();
+    rows.dedup();
+    (worst, rows.len())
+}
+
+/// One regression: its row, what it says, and how many tolerances past the allowed
+/// worsening it is (∞ for a missing row or a broken value).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Regression {
+    pub row: String,
+    pub text: String,
+    pub excess: f64,
+}
+
+impl std::fmt::Display for Regression {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
+    }
+}
+
 /// Every gated metric of every baseline row against the report: (metrics compared, the
 /// regressions). A row or metric the report lacks, or a value it cannot give, fails.
 pub fn regressions(report: &Value, baseline: &Value, tolerance: f64) -> (usize, Vec<String>) {
+    let (n, r) = gated(report, baseline, tolerance);
+    (n, r.into_iter().map(|r| r.text).collect())
+}
+
+/// [`regressions`], each as a [`Regression`].
+pub fn gated(report: &Value, baseline: &Value, tolerance: f64) -> (usize, Vec<Regression>) {
     let rows: Vec<&Value> = report["results"]
         .as_array()
         .map(|v| v.iter().collect())
@@ -54,12 +106,20 @@ pub fn regressions(report: &Value, baseline: &Value, tolerance: f64) -> (usize, 
             continue;
         }
         let Some(now) = rows.iter().find(|r| key(r) == k) else {
-            out.push(format!("{k}: row missing from the report"));
+            out.push(Regression {
+                row: k.clone(),
+                text: format!("{k}: row missing from the report"),
+                excess: f64::INFINITY,
+            });
             continue;
         };
         for (name, b) in base["metrics"].as_object().into_iter().flatten() {
             let Some(metric) = Metric::from_name(name) else {
-                out.push(format!("{k}: the baseline's metric `{name}` is unknown"));
+                out.push(Regression {
+                    row: k.clone(),
+                    text: format!("{k}: the baseline's metric `{name}` is unknown"),
+                    excess: f64::INFINITY,
+                });
                 continue;
             };
             // Nothing to hold the report to where the baseline had no number.
@@ -73,7 +133,11 @@ pub fn regressions(report: &Value, baseline: &Value, tolerance: f64) -> (usize, 
             let nv = match found(now, name) {
                 Found::Value(v) => v,
                 Found::Broken(why) => {
-                    out.push(format!("{k}: {name} {bv:.4} in the baseline, {why}"));
+                    out.push(Regression {
+                        row: k.clone(),
+                        text: format!("{k}: {name} {bv:.4} in the baseline, {why}"),
+                        excess: f64::INFINITY,
+                    });
                     continue;
                 }
             };
@@ -85,11 +149,15 @@ pub fn regressions(report: &Value, baseline: &Value, tolerance: f64) -> (usize, 
             let higher_better = metric.direction() == Direction::HigherIsBetter;
             let worse = if higher_better { bv - nv } else { nv - bv };
             if worse > allowed {
-                out.push(format!(
-                    "{k}: {name} {bv:.4} → {nv:.4} ({}{:.4}, tolerance {allowed:.4})",
-                    if higher_better { "−" } else { "+" },
-                    worse
-                ));
+                out.push(Regression {
+                    row: k.clone(),
+                    text: format!(
+                        "{k}: {name} {bv:.4} → {nv:.4} ({}{:.4}, tolerance {allowed:.4})",
+                        if higher_better { "−" } else { "+" },
+                        worse
+                    ),
+                    excess: worse / allowed.max(1e-12),
+                });
             }
         }
     }
@@ -161,6 +229,39 @@ mod tests {
     fn a_missing_row_fails() {
         let (_, r) = regressions(&json!({"results": []}), &baseline(), 0.02);
         assert_eq!(r, ["sgn / t / all / all: row missing from the report"]);
+    }
+
+    #[test]
+    fn reports_of_another_suite_seed_or_setting_are_named_not_compared_row_by_row() {
+        let a =
+            json!({"suite": "ci", "seed": 7, "config": {"extraction": {"h": 1}, "end_s": 3600.0}});
+        assert!(differences(&a, &a).is_empty());
+        let mut b = a.clone();
+        b["suite"] = json!("default");
+        b["config"]["end_s"] = json!(60.0);
+        assert_eq!(
+            differences(&a, &b),
+            [
+                "suite: \"ci\" in the report, \"default\" in the baseline",
+                "--end: 3600.0 in the report, 60.0 in the baseline"
+            ]
+        );
+    }
+
+    #[test]
+    fn the_summary_puts_the_worst_first_and_counts_rows() {
+        let (_, r) = gated(
+            &report(json!({
+                "accuracy": {"value": 0.5, "ci": [0.4, 0.6]},
+                "nll_class": {"value": 0.6, "ci": [0.5, 0.7]},
+            })),
+            &baseline(),
+            0.02,
+        );
+        let (worst, rows) = summary(&r);
+        assert_eq!(rows, 1);
+        assert!(worst[0].text.contains("accuracy"), "{worst:?}");
+        assert!(worst[0].excess > worst[1].excess);
     }
 
     #[test]

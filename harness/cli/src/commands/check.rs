@@ -43,22 +43,40 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     );
     let report = load(&args.report)?;
     let baseline = load(&args.baseline)?;
-    let (compared, regressions) = bench::gate::regressions(&report, &baseline, args.tolerance);
+    let differ = bench::gate::differences(&report, &baseline);
+    if !differ.is_empty() {
+        println!(
+            "{} and {} come from different runs, so their rows do not pair:",
+            args.report.display(),
+            args.baseline.display()
+        );
+        for d in &differ {
+            println!("  {d}");
+        }
+        return Ok(ExitCode::FAILURE);
+    }
+    let (compared, regressions) = bench::gate::gated(&report, &baseline, args.tolerance);
     if regressions.is_empty() {
         println!(
             "ok: {compared} metrics within tolerance of {}",
             args.baseline.display()
         );
-        Ok(ExitCode::SUCCESS)
-    } else {
-        println!(
-            "{} regression(s) against {}:",
-            regressions.len(),
-            args.baseline.display()
-        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let (worst, rows) = bench::gate::summary(&regressions);
+    println!(
+        "{} regression(s) in {rows} row(s) against {} ({compared} metrics compared); the worst:",
+        regressions.len(),
+        args.baseline.display()
+    );
+    for r in worst.iter().take(5) {
+        println!("  {r}");
+    }
+    if regressions.len() > 5 {
+        println!("all of them:");
         for r in &regressions {
             println!("  {r}");
         }
-        Ok(ExitCode::FAILURE)
     }
+    Ok(ExitCode::FAILURE)
 }
