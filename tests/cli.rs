@@ -170,6 +170,29 @@ fn run_with_predictors_writes_events_and_metrics() {
             "{p}"
         );
     }
+    // It ends with a table of the main metrics, a row per predictor, read from the run.
+    let table = support::stdout(&o);
+    let lines: Vec<&str> = table.lines().collect();
+    assert!(
+        lines[0].starts_with("predictor") && lines[0].contains("top-1"),
+        "{table}"
+    );
+    let sgn_accuracy = rows
+        .iter()
+        .find(|r| {
+            r["predictor"] == "sgn"
+                && r["family"] == "all"
+                && r["regulation"] == "all"
+                && r["horizon"] == "all"
+        })
+        .and_then(|r| r["metrics"]["accuracy"]["value"].as_f64())
+        .expect("sgn's accuracy");
+    let sgn_line = lines
+        .iter()
+        .find(|l| l.starts_with("sgn "))
+        .expect("a sgn row");
+    assert!(sgn_line.contains(&format!("{sgn_accuracy:.3}")), "{table}");
+    assert_eq!(lines.len(), 1 + 4, "sgn, cv, nearest and prior: {table}");
     let o = diabench(&[
         "run",
         "--scenario",

@@ -95,7 +95,48 @@ fn run_with_predictors(
         args.out.join("metrics.json").display(),
         ended_early(result.deadlock.as_ref())
     );
+    print!("{}", main_metrics(&summary));
     Ok(ExitCode::SUCCESS)
+}
+
+/// The metrics people look at first, a row per predictor over the run's interactive
+/// frames (all regulations and horizons): top-1 accuracy and its gain over the prior,
+/// the Brier skill score, class NLL, ECE, the time error. "n/a" where a metric has no
+/// value.
+fn main_metrics(report: &bench::Report) -> String {
+    const COLUMNS: [(&str, &str); 6] = [
+        ("accuracy", "top-1"),
+        ("skill_accuracy", "top-1 − prior"),
+        ("brier_skill", "Brier skill"),
+        ("nll_class", "NLL"),
+        ("ece", "ECE"),
+        ("rmse_t", "RMSE t (s)"),
+    ];
+    let mut out = format!("{:<16}", "predictor");
+    for (_, title) in COLUMNS {
+        out.push_str(&format!(" {title:>14}"));
+    }
+    out.push('\n');
+    for row in report
+        .results
+        .iter()
+        .filter(|r| r.family == "all" && r.regulation == "all" && r.horizon == "all")
+    {
+        out.push_str(&format!("{:<16}", row.predictor));
+        for (metric, _) in COLUMNS {
+            let value = row
+                .metrics
+                .get(metric)
+                .map(|m| m.value)
+                .filter(|v| v.is_finite());
+            match value {
+                Some(v) => out.push_str(&format!(" {v:>14.3}")),
+                None => out.push_str(&format!(" {:>14}", "n/a")),
+            }
+        }
+        out.push('\n');
+    }
+    out
 }
 
 fn write_events(out: &std::path::Path, events: &mut [InsertionEvent]) -> anyhow::Result<()> {
@@ -137,17 +178,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             labelled += out.labelled.len() as u64;
             Ok(())
         })?;
-    events.sort_by(|a, b| {
-        a.time
-            .total_cmp(&b.time)
-            .then_with(|| a.vehicle.cmp(&b.vehicle))
-    });
-    let mut lines = String::new();
-    for event in &events {
-        lines.push_str(&serde_json::to_string(event)?);
-        lines.push('\n');
-    }
-    write_atomic(&args.out.join("events.jsonl"), lines.as_bytes())?;
+    write_events(&args.out, &mut events)?;
     let file = TimingFile {
         scene: &scene.id,
         timing: &timing,
