@@ -191,15 +191,7 @@ impl PredictorSpec {
             } => {
                 let kwargs = kwargs
                     .as_ref()
-                    .map(|path| {
-                        std::fs::read_to_string(path).with_context(|| {
-                            format!(
-                                "predictor `{}`: cannot read its keyword arguments {}",
-                                self.name(),
-                                path.display()
-                            )
-                        })
-                    })
+                    .map(|path| read_kwargs(self.name(), path))
                     .transpose()?;
                 Box::new(
                     sumo_bridge::PyPredictor::load(self.name(), source, class, kwargs.as_deref())
@@ -207,6 +199,37 @@ impl PredictorSpec {
                 )
             }
         })
+    }
+}
+
+/// A Python predictor's keyword-argument file: checked here to be a JSON object, so a
+/// mistake is reported against the file (line and column) before Python sees it.
+fn read_kwargs(name: &str, path: &std::path::Path) -> anyhow::Result<String> {
+    let text = std::fs::read_to_string(path).with_context(|| {
+        format!(
+            "predictor `{name}`: cannot read its keyword arguments {}",
+            path.display()
+        )
+    })?;
+    match serde_json::from_str::<serde_json::Value>(&text) {
+        Ok(serde_json::Value::Object(_)) => Ok(text),
+        Ok(other) => anyhow::bail!(
+            "predictor `{name}`: {}: keyword arguments must be a JSON object, not {}",
+            path.display(),
+            match other {
+                serde_json::Value::Array(_) => "an array",
+                serde_json::Value::String(_) => "a string",
+                serde_json::Value::Number(_) => "a number",
+                serde_json::Value::Bool(_) => "a boolean",
+                _ => "null",
+            }
+        ),
+        Err(e) => anyhow::bail!(
+            "predictor `{name}`: {}: not valid JSON at line {} column {} ({e})",
+            path.display(),
+            e.line(),
+            e.column()
+        ),
     }
 }
 
@@ -463,6 +486,30 @@ mod tests {
             .to_string();
         assert!(e.contains("twice"), "{e}");
         assert!(PredictorSpec::parse_list(" , ").is_err());
+    }
+
+    #[test]
+    fn bad_keyword_arguments_are_named_by_file_line_and_column() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let file = dir.path().join("k.json");
+        std::fs::write(&file, "{\"hidden\": 64,\n  \"depth\": }").expect("write");
+        let e = read_kwargs("mine", &file)
+            .expect_err("bad JSON")
+            .to_string();
+        assert!(
+            e.contains("predictor `mine`") && e.contains("k.json") && e.contains("line 2 column"),
+            "{e}"
+        );
+        std::fs::write(&file, "[1, 2]").expect("write");
+        let e = read_kwargs("mine", &file)
+            .expect_err("an array")
+            .to_string();
+        assert!(e.contains("must be a JSON object, not an array"), "{e}");
+        std::fs::write(&file, "{\"hidden\": 64}").expect("write");
+        assert_eq!(
+            read_kwargs("mine", &file).expect("fine"),
+            "{\"hidden\": 64}"
+        );
     }
 
     #[test]
