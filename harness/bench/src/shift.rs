@@ -22,6 +22,8 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use crate::report::percentile;
+
 /// Default cap on rows per side in [`mmd2_test`]: larger samples are subsampled
 /// (seeded, without replacement) so one test costs at most a 1000 × 1000 kernel matrix.
 pub const MAX_N: usize = 500;
@@ -387,14 +389,6 @@ fn resampled_mmd2(k: &[f64], ca: &[f64], cb: &[f64]) -> f64 {
     let squares = |c: &[f64]| c.iter().map(|x| x * x).sum::<f64>();
     let (mf, nf) = (m as f64, n as f64);
     saa / (mf * mf - squares(ca)) + sbb / (nf * nf - squares(cb)) - 2.0 * sab / (mf * nf)
-}
-
-/// Nearest-rank percentile of sorted values (the report's convention); NaN if empty.
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    sorted[((sorted.len() as f64 - 1.0) * q).round() as usize]
 }
 
 /// Kernel two-sample test of "`a` and `b` come from one distribution" (Gretton et al.

@@ -19,6 +19,7 @@ mod sections;
 mod stats;
 
 pub use aggregate::summed_timing;
+pub(crate) use stats::percentile;
 pub use stats::{RESAMPLES, Resampling};
 
 use aggregate::{

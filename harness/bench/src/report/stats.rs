@@ -12,7 +12,10 @@ use crate::metrics::Sums;
 /// Bootstrap resamples per interval.
 pub const RESAMPLES: usize = 1000;
 
-pub(super) fn percentile(sorted: &[f64], q: f64) -> f64 {
+/// Nearest-rank percentile of sorted values: the value at rank round((n − 1)·q); NaN if
+/// empty. The one definition behind every interval: the report's run bootstrap and
+/// `shift`'s MMD² bootstrap.
+pub(crate) fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
     }
