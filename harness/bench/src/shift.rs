@@ -592,61 +592,20 @@ pub fn standardize_pooled<R: AsRef<[f64]>>(a: &[R], b: &[R]) -> (Vec<Vec<f64>>, 
     (s.transform(a), s.transform(b))
 }
 
-/// Eigen-decomposition of a symmetric d × d matrix (row-major) by cyclic Jacobi
-/// rotations: returns (eigenvalues, eigenvectors as columns of a row-major d × d
-/// matrix). Deterministic, accurate to round-off, O(d³) per sweep; fine for feature
-/// counts in the hundreds.
-fn jacobi_eigen(mut a: Vec<f64>, d: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut v = vec![0.0; d * d];
-    for i in 0..d {
-        v[i * d + i] = 1.0;
+/// Eigen-decomposition of a symmetric d × d matrix (row-major), by nalgebra's
+/// `SymmetricEigen`: returns (eigenvalues, eigenvectors as columns of a row-major d × d
+/// matrix), in no particular order and with either sign (the caller sorts and
+/// [`fix_sign`]s). Deterministic, accurate to round-off.
+fn symmetric_eigen(a: Vec<f64>, d: usize) -> (Vec<f64>, Vec<f64>) {
+    if d == 0 {
+        return (Vec::new(), Vec::new());
     }
-    let total: f64 = a.iter().map(|x| x * x).sum();
-    for _sweep in 0..100 {
-        let mut off = 0.0;
-        for p in 0..d {
-            for q in p + 1..d {
-                off += a[p * d + q] * a[p * d + q];
-            }
-        }
-        if off <= 1e-30 * total || off == 0.0 {
-            break;
-        }
-        for p in 0..d {
-            for q in p + 1..d {
-                let apq = a[p * d + q];
-                if apq == 0.0 {
-                    continue;
-                }
-                let theta = (a[q * d + q] - a[p * d + p]) / (2.0 * apq);
-                let t = if theta.abs() > 1e150 {
-                    0.5 / theta
-                } else {
-                    let sign = if theta < 0.0 { -1.0 } else { 1.0 };
-                    sign / (theta.abs() + (theta * theta + 1.0).sqrt())
-                };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let s = t * c;
-                // A ← Jᵀ A J with J the rotation in the (p, q) plane; V ← V J.
-                for k in 0..d {
-                    let (akp, akq) = (a[k * d + p], a[k * d + q]);
-                    a[k * d + p] = c * akp - s * akq;
-                    a[k * d + q] = s * akp + c * akq;
-                }
-                for k in 0..d {
-                    let (apk, aqk) = (a[p * d + k], a[q * d + k]);
-                    a[p * d + k] = c * apk - s * aqk;
-                    a[q * d + k] = s * apk + c * aqk;
-                }
-                for k in 0..d {
-                    let (vkp, vkq) = (v[k * d + p], v[k * d + q]);
-                    v[k * d + p] = c * vkp - s * vkq;
-                    v[k * d + q] = s * vkp + c * vkq;
-                }
-            }
-        }
-    }
-    ((0..d).map(|i| a[i * d + i]).collect(), v)
+    let eigen = nalgebra::DMatrix::from_row_slice(d, d, &a).symmetric_eigen();
+    let vectors = (0..d)
+        .flat_map(|i| (0..d).map(move |j| (i, j)))
+        .map(|(i, j)| eigen.eigenvectors[(i, j)])
+        .collect();
+    (eigen.eigenvalues.iter().copied().collect(), vectors)
 }
 
 /// Flips `v` so its largest-magnitude entry is positive (ties within 1e-9 relative go
@@ -714,7 +673,7 @@ pub fn pca_2d_fit<R: AsRef<[f64]>>(rows: &[R]) -> Pca2 {
         }
     }
     let trace: f64 = (0..d).map(|i| cov[i * d + i]).sum();
-    let (vals, vecs) = jacobi_eigen(cov, d);
+    let (vals, vecs) = symmetric_eigen(cov, d);
     let mut order: Vec<usize> = (0..d).collect();
     order.sort_by(|&x, &y| vals[y].total_cmp(&vals[x]));
 

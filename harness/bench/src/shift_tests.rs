@@ -344,8 +344,8 @@ fn shift_pca_degenerate_inputs() {
 }
 
 #[test]
-fn shift_jacobi_known_matrix() {
-    let (vals, vecs) = jacobi_eigen(vec![2.0, 1.0, 1.0, 2.0], 2);
+fn shift_symmetric_eigen_known_matrix() {
+    let (vals, vecs) = symmetric_eigen(vec![2.0, 1.0, 1.0, 2.0], 2);
     let mut v = vals.clone();
     v.sort_by(f64::total_cmp);
     assert!(close(v[0], 1.0, 1e-14) && close(v[1], 3.0, 1e-14));
