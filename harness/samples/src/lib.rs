@@ -75,10 +75,19 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> SampleError + '_ {
 }
 
 /// Writes samples; `finish` patches nothing (the count is in the header), so callers
-/// collect first or write to a temp file and rename.
+/// collect first or write to a temp file and rename ([`write_to`]).
 pub fn write(path: &Path, header: &SampleHeader, samples: &[Sample]) -> Result<(), SampleError> {
     let file = std::fs::File::create(path).map_err(io(path))?;
-    let mut w = BufWriter::new(file);
+    write_to(BufWriter::new(file), path, header, samples)
+}
+
+/// As [`write`], into `w` (an atomic writer's temp file); errors name `path`.
+pub fn write_to(
+    mut w: impl Write,
+    path: &Path,
+    header: &SampleHeader,
+    samples: &[Sample],
+) -> Result<(), SampleError> {
     let mut header = header.clone();
     header.count = samples.len() as u64;
     let json = serde_json::to_vec(&header).map_err(|e| SampleError::Format {

@@ -26,6 +26,9 @@ pub enum GenError {
         scene: String,
         source: sumo_net::NetError,
     },
+    /// A scene folder that could not be staged or moved into place.
+    #[error(transparent)]
+    Write(#[from] sim_api::fs::WriteError),
 }
 
 impl GenError {

@@ -171,13 +171,12 @@ where
     )?;
     let sumo_seed = u32::try_from(seed % (1 << 31)).unwrap_or(0);
 
-    std::fs::create_dir_all(out_dir).map_err(|e| GenError::io(out_dir, e))?;
-    let staging = out_dir.join(format!(".tmp-{id}-{}", std::process::id()));
+    let dir = out_dir.join(&id);
+    // Built in a staging folder beside `dir` and renamed into place: an error (the
+    // staging folder's guard removes it) or a crash leaves no half-built scene.
+    let staged = sim_api::fs::staging_dir(&dir)?;
+    let staging = staged.path();
     let result = (|| {
-        if staging.exists() {
-            std::fs::remove_dir_all(&staging).map_err(|e| GenError::io(&staging, e))?;
-        }
-        std::fs::create_dir_all(&staging).map_err(|e| GenError::io(&staging, e))?;
         let write = |name: &str, text: &str| {
             let path = staging.join(name);
             std::fs::write(&path, text).map_err(|e| GenError::io(&path, e))
@@ -192,7 +191,7 @@ where
         let netconvert = build_net(
             &install.netconvert(),
             install.sumo_home(),
-            &staging,
+            staging,
             &blueprint.netconvert_args,
             &id,
         )?;
@@ -273,29 +272,18 @@ where
             },
         };
         let json = serde_json::to_string_pretty(&record)
-            .map_err(|e| GenError::io(&staging, std::io::Error::other(e)))?;
+            .map_err(|e| GenError::io(staging, std::io::Error::other(e)))?;
         write("scenario.json", &(json + "\n"))?;
         Ok((record, netconvert.seconds))
     })();
-    match result {
-        Ok((record, netconvert_s)) => {
-            let dir = out_dir.join(&id);
-            if dir.exists() {
-                std::fs::remove_dir_all(&dir).map_err(|e| GenError::io(&dir, e))?;
-            }
-            std::fs::rename(&staging, &dir).map_err(|e| GenError::io(&dir, e))?;
-            Ok(GeneratedScene {
-                dir,
-                record,
-                netconvert_s,
-                total_s: started.elapsed().as_secs_f64(),
-            })
-        }
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&staging);
-            Err(e)
-        }
-    }
+    let (record, netconvert_s) = result?;
+    sim_api::fs::replace_dir(staged, &dir)?;
+    Ok(GeneratedScene {
+        dir,
+        record,
+        netconvert_s,
+        total_s: started.elapsed().as_secs_f64(),
+    })
 }
 
 /// Every option the harness simulates with, so `sumo -c scene.sumocfg` (or sumo-gui)

@@ -12,6 +12,7 @@
 //! - **fingerprint**: a 64-bit hash of a snapshot sequence; equal seeds must give equal hashes.
 
 pub mod fnv;
+pub mod fs;
 pub mod install;
 pub mod queries;
 pub mod standstill;

@@ -12,7 +12,7 @@ use extract::{ExtractConfig, Extractor, FEATURE_NAMES, LabelledFrame};
 use samples::{Sample, SampleHeader, SceneInfo};
 use serde_json::json;
 
-use crate::atomic::write_atomic;
+use crate::atomic::{write_atomic, write_atomic_with};
 use crate::scene_loop::{self, Scene};
 
 #[derive(Debug, clap::Args)]
@@ -65,11 +65,14 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             count: 0,
             provenance: json!({ "command": "diabench extract", "scenarios": args.scenario, "end": args.end, "config": config }),
         };
-        let tmp = args
-            .out
-            .with_extension(format!("tmp-{}", std::process::id()));
-        samples::write(&tmp, &header, &all)?;
-        std::fs::rename(&tmp, &args.out)?;
+        write_atomic_with(&args.out, |file| {
+            Ok(samples::write_to(
+                std::io::BufWriter::new(file),
+                &args.out,
+                &header,
+                &all,
+            )?)
+        })?;
         let mut digest = samples::ContentDigest::default();
         digest.add(&header, &all);
         eprintln!(

@@ -221,12 +221,12 @@ fn fit_prior(args: &Args, examples: &[Example]) -> anyhow::Result<ExitCode> {
     let mut prior =
         sgn::prior::PositionPrior::fit(examples, options.seed, options.validation_fraction)?;
     prior.provenance = provenance(args)?;
-    let staging = staging_dir(&args.out)?;
+    let staging = sim_api::fs::staging_dir(&args.out)?;
     write_atomic(
-        &staging.join(sgn::prior::PRIOR_FILE),
+        &staging.path().join(sgn::prior::PRIOR_FILE),
         prior.to_json()?.as_bytes(),
     )?;
-    replace_dir(&staging, &args.out)?;
+    sim_api::fs::replace_dir(staging, &args.out)?;
     eprintln!(
         "prior: {} frames of {} training runs counted → {}",
         prior.frames(),
@@ -262,16 +262,6 @@ pub fn samples_digest(files: &[PathBuf]) -> anyhow::Result<String> {
         digest.add(&header, &samples);
     }
     Ok(digest.hex())
-}
-
-/// Renames a finished staging folder to `out`, replacing what was there: a killed run
-/// leaves no half-written folder behind.
-fn replace_dir(staging: &Path, out: &Path) -> anyhow::Result<()> {
-    if out.exists() {
-        std::fs::remove_dir_all(out)
-            .with_context(|| format!("{}: cannot replace", out.display()))?;
-    }
-    std::fs::rename(staging, out).with_context(|| format!("{}: cannot write", out.display()))
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
@@ -377,39 +367,26 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         ));
     }
     trained.card().provenance = provenance(args)?;
-    // Written to a staging folder and renamed: a killed run leaves no half model behind.
-    let staging = staging_dir(&args.out)?;
-    trained.save(&staging)?;
-    write_atomic(&staging.join("loss.csv"), curve.as_bytes())?;
+    // Written to a staging folder and renamed: a killed run leaves no half model behind,
+    // and a failed one removes its staging folder.
+    let staging = sim_api::fs::staging_dir(&args.out)?;
+    trained.save(staging.path())?;
+    write_atomic(&staging.path().join("loss.csv"), curve.as_bytes())?;
     write_atomic(
-        &staging.join("loss.svg"),
+        &staging.path().join("loss.svg"),
         loss_svg(&trained.card().epochs).as_bytes(),
     )?;
     write_atomic(
-        &staging.join("loss.png"),
+        &staging.path().join("loss.png"),
         &loss_png(&trained.card().epochs)?,
     )?;
-    replace_dir(&staging, &args.out)?;
+    sim_api::fs::replace_dir(staging, &args.out)?;
     eprintln!(
         "best epoch {} → {}",
         trained.card().best_epoch,
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// A fresh sibling of `out` to write the model into before renaming it.
-fn staging_dir(out: &Path) -> anyhow::Result<PathBuf> {
-    let name = out
-        .file_name()
-        .and_then(|n| n.to_str())
-        .with_context(|| format!("{}: not a folder name", out.display()))?;
-    let staging = out.with_file_name(format!(".{name}.partial-{}", std::process::id()));
-    if staging.exists() {
-        std::fs::remove_dir_all(&staging)
-            .with_context(|| format!("{}: cannot clear", staging.display()))?;
-    }
-    Ok(staging)
 }
 
 /// The loss curves (train loss, validation NLL) against epoch, on one shared scale.
