@@ -12,6 +12,8 @@
 //! ```
 //! `run` groups samples of one scenario run: validation splits by run, never by frame.
 
+pub mod npz;
+
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 

@@ -6,13 +6,15 @@
 //!
 //! Layout follows burn's examples: `model` (modules and `forward`), `data` (batching and
 //! standardisation), `loss` (mixture NLL + β·CE), `training`, `predictor` (the trait,
-//! baselines, and the learned models behind it). Two f32 paths bypass burn's per-op
-//! overhead where speed matters, each tested against burn: `fast` (inference) and
-//! `backprop` (SGN's training step). The device is chosen once, at the edge.
+//! baselines, and the learned models behind it), `export` (the weights as safetensors for
+//! PyTorch). Two f32 paths bypass burn's per-op overhead where speed matters, each
+//! tested against burn: `fast` (inference) and `backprop` (SGN's training step). The
+//! device is chosen once, at the edge.
 
 pub mod backprop;
 pub mod baselines;
 pub mod data;
+pub mod export;
 pub mod fast;
 mod head_loss;
 mod heads;

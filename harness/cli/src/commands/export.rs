@@ -40,10 +40,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
+use samples::npz::{self, Dtype, NpzWriter};
 use samples::{Sample, SampleHeader, SceneInfo};
 
 use crate::atomic::write_atomic_with;
-use crate::npz::{self, Dtype, NpzWriter};
 
 /// Bumped when an array's name, dtype or meaning changes.
 pub const FORMAT_VERSION: i64 = 1;
