@@ -12,7 +12,10 @@
 //! ```
 //! `run` groups samples of one scenario run: validation splits by run, never by frame.
 
+mod load;
 pub mod npz;
+
+pub use load::{SampleFile, load_examples, read_all};
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};

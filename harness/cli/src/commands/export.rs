@@ -29,19 +29,20 @@
 //! | `file_provenance` | unicode | `[D]` | each file's provenance (command, scenarios, configuration), JSON text |
 //!
 //! Unicode arrays are numpy's fixed-width `<U…`; nothing needs `allow_pickle`. A file's
-//! own `run` numbers are shifted past the previous files' (as `train` does), so runs of
-//! different files never collide. Every input must have the same feature names and
-//! history; an unreadable, truncated or mismatched file is an error naming it, and the
-//! output is written to a temp file and renamed, so an error leaves no output. No zip64:
-//! an array or the archive past 4 GiB is an error (export fewer files at a time).
+//! own `run` numbers are shifted past the previous files' (`samples::read_all`, the
+//! loader `train` and `score` share), so runs of different files never collide. Every
+//! input must have the same feature names and history; an unreadable, truncated or
+//! mismatched file is an error naming it, and the output is written to a temp file and
+//! renamed, so an error leaves no output. No zip64: an array or the archive past 4 GiB is
+//! an error (export fewer files at a time).
 
 use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
+use samples::SceneInfo;
 use samples::npz::{self, Dtype, NpzWriter};
-use samples::{Sample, SampleHeader, SceneInfo};
 
 use crate::atomic::write_atomic_with;
 
@@ -61,31 +62,9 @@ pub struct Args {
     out: PathBuf,
 }
 
-/// One input file, read and checked.
-struct Input {
-    header: SampleHeader,
-    samples: Vec<Sample>,
-}
-
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let mut inputs: Vec<Input> = Vec::with_capacity(args.data.len());
-    for file in &args.data {
-        let (header, samples) = samples::read(file)?;
-        if let Some(first) = inputs.first() {
-            let h0 = &first.header;
-            anyhow::ensure!(
-                header.feature_names == h0.feature_names && header.history == h0.history,
-                "{}: features {:?} with history {}, but {} has {:?} with history {}; one export holds one layout (extract all data with the same diabench)",
-                file.display(),
-                header.feature_names,
-                header.history,
-                args.data[0].display(),
-                h0.feature_names,
-                h0.history
-            );
-        }
-        inputs.push(Input { header, samples });
-    }
+    // One layout for all files, runs numbered across them (`samples::read_all`).
+    let inputs = samples::read_all(&args.data)?;
     let history = inputs[0].header.history;
     let feature_names = inputs[0].header.feature_names.clone();
     let f = feature_names.len();
@@ -104,9 +83,8 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mut event_kind = Vec::with_capacity(graphs);
     let mut scenes: Vec<SceneInfo> = Vec::new();
     let mut nodes: i64 = 0;
-    let mut run_base: u64 = 0;
-    for (k, (input, path)) in inputs.iter().zip(&args.data).enumerate() {
-        let name = || path.display().to_string();
+    for (k, input) in inputs.iter().enumerate() {
+        let name = || input.path.display().to_string();
         // The file's scene indices → the export's (parse checked them against the header).
         let mut scene_map = Vec::with_capacity(input.header.scenes.len());
         for info in &input.header.scenes {
@@ -120,7 +98,6 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
             scene_map
                 .push(i32::try_from(at).with_context(|| format!("{}: too many scenes", name()))?);
         }
-        let mut max_run = 0u64;
         for (i, s) in input.samples.iter().enumerate() {
             nodes += i64::from(s.nodes);
             offsets.push(nodes);
@@ -135,17 +112,16 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
                     scene_map.len()
                 )
             })?);
-            let r = run_base + u64::from(s.run);
-            run.push(i32::try_from(r).with_context(|| {
-                format!("{}: sample {i}: run {r} does not fit an int32", name())
+            run.push(i32::try_from(s.run).with_context(|| {
+                format!(
+                    "{}: sample {i}: run {} does not fit an int32",
+                    name(),
+                    s.run
+                )
             })?);
-            max_run = max_run.max(u64::from(s.run));
             file_index.push(i32::try_from(k)?);
             interactive.push(s.interactive);
             event_kind.push(s.event_kind);
-        }
-        if !input.samples.is_empty() {
-            run_base += max_run + 1;
         }
     }
     let n = usize::try_from(nodes)?;

@@ -7,8 +7,6 @@ use std::process::ExitCode;
 
 use bench::Metric;
 
-use super::train::load_examples;
-
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Sample files (binary form).
@@ -20,7 +18,7 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let (examples, _) = load_examples(&args.data)?;
+    let (examples, _) = samples::load_examples(&args.data)?;
     let graphs: Vec<sgn::Graph> = examples.iter().map(|e| e.graph.clone()).collect();
     println!(
         "{} samples ({} interactive)",

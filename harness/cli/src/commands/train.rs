@@ -9,7 +9,7 @@ use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 use sgn::training::{Example, Progress, TrainOptions, save, train};
-use sgn::{Graph, SgnConfig, Variant};
+use sgn::{SgnConfig, Variant};
 
 use crate::atomic::write_atomic;
 
@@ -86,55 +86,10 @@ pub fn file_hash(path: &Path) -> anyhow::Result<String> {
     Ok(format!("{:016x}", sim_api::Fnv1a::hash(&bytes)))
 }
 
-/// Reads sample files into examples; runs are numbered across files.
+/// Reads sample files into examples, runs numbered across files: `samples::load_examples`
+/// (kept here for `bench`).
 pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)> {
-    let mut examples = Vec::new();
-    let mut history = 0;
-    let mut run_base = 0u32;
-    let mut first: Option<(&PathBuf, Vec<String>, usize)> = None;
-    for file in files {
-        let (header, samples) = samples::read(file)?;
-        // A model reads features by position: every file must lay them out the same way.
-        match &first {
-            None => first = Some((file, header.feature_names.clone(), header.history)),
-            Some((f0, names, h)) => anyhow::ensure!(
-                *names == header.feature_names && *h == header.history,
-                "{}: features {:?} with history {}, but {} has {:?} with history {}; extract all data with the same diabench",
-                file.display(),
-                header.feature_names,
-                header.history,
-                f0.display(),
-                names,
-                h
-            ),
-        }
-        anyhow::ensure!(
-            header.feature_names == predict_api_names(),
-            "{}: features {:?}, but the models read {:?}",
-            file.display(),
-            header.feature_names,
-            predict_api_names()
-        );
-        history = header.history;
-        let f = header.feature_names.len();
-        let mut max_run = 0;
-        for s in samples {
-            max_run = max_run.max(s.run);
-            examples.push(Example {
-                graph: Graph {
-                    nodes: usize::from(s.nodes),
-                    history: header.history,
-                    features_per_step: f,
-                    features: s.features,
-                },
-                class: usize::from(s.class),
-                y: s.y,
-                run: run_base + s.run,
-            });
-        }
-        run_base += max_run + 1;
-    }
-    Ok((examples, history))
+    Ok(samples::load_examples(files)?)
 }
 
 /// The training recipe's choice of examples: interactive ones only (if asked), every
@@ -155,14 +110,6 @@ pub fn select(
         .map(|(_, e)| e)
         .collect();
     thin(examples, max)
-}
-
-/// The feature layout every model reads (Table I, in order).
-fn predict_api_names() -> Vec<String> {
-    extract::FEATURE_NAMES
-        .iter()
-        .map(|s| (*s).to_owned())
-        .collect()
 }
 
 /// Keeps exactly `max` examples spread evenly over the set (all when there are no more):
@@ -434,6 +381,8 @@ fn loss_png(epochs: &[sgn::training::EpochStats]) -> anyhow::Result<Vec<u8>> {
 
 #[cfg(test)]
 mod tests {
+    use sgn::Graph;
+
     use super::*;
 
     fn examples(n: usize) -> Vec<Example> {
