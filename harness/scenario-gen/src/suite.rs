@@ -118,7 +118,6 @@ pub enum ZeroShot {
     Train,
 }
 
-/// How `diabench bench` trains models: the in-domain (conventional) ones always, the
 /// How the report treats its cells (`[report]`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -142,7 +141,9 @@ impl Default for ReportPlan {
     }
 }
 
-/// zero-shot one when `zero_shot = "train"`. Defaults: the shipped model's recipe.
+/// How `diabench bench` trains models: the in-domain (conventional) ones always, the
+/// zero-shot one when `zero_shot = "train"`. Defaults: the shipped models' recipe
+/// (`sgn::training::Recipe::SHIPPED`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainingPlan {
@@ -163,16 +164,18 @@ pub struct TrainingPlan {
     pub max_growth: u32,
 }
 
+/// The recipe's settings from `sgn::training::Recipe::SHIPPED`, their one home.
 impl Default for TrainingPlan {
     fn default() -> Self {
+        let recipe = sgn::training::Recipe::SHIPPED;
         Self {
             zero_shot: ZeroShot::Shipped,
-            epochs: 80,
-            stride: 4,
-            patience: 6,
-            seed: 1,
-            interactive_only: true,
-            max_samples: 18_000,
+            epochs: recipe.epochs,
+            stride: recipe.stride,
+            patience: recipe.patience,
+            seed: recipe.seed,
+            interactive_only: recipe.interactive_only,
+            max_samples: recipe.max_samples,
             match_zero_shot: true,
             max_growth: 8,
         }

@@ -8,7 +8,7 @@ use crate::data::{Normalizer, batch};
 use crate::loss::{insertion_probabilities, loss, mixture_log_density};
 use crate::model::{SgnConfig, Variant};
 use crate::predictor::Graph;
-use crate::training::{Example, TrainOptions, load, save, train};
+use crate::training::{Example, Recipe, TrainOptions, load, save, select, train};
 
 fn device() -> Device {
     Device::flex()
@@ -1105,4 +1105,89 @@ fn small_products_compute_nalgebras_values_in_bounds() {
             }
         }
     }
+}
+
+/// `n` one-node examples whose single feature is their index.
+fn numbered(n: usize) -> Vec<Example> {
+    (0..n)
+        .map(|i| Example {
+            graph: Graph {
+                nodes: 1,
+                history: 1,
+                features_per_step: 1,
+                features: vec![i as f32],
+            },
+            class: 0,
+            y: [0.0; 3],
+            run: 0,
+        })
+        .collect()
+}
+
+fn kept(e: &[Example]) -> Vec<f32> {
+    e.iter().map(|x| x.graph.features[0]).collect()
+}
+
+#[test]
+fn thinning_keeps_exactly_max_spread_evenly() {
+    let thin = |n, max| select(numbered(n), false, 1, max);
+    assert_eq!(kept(&thin(10, Some(4))), [0.0, 2.0, 5.0, 7.0]);
+    // Just over the cap: every k-th with k = ⌈n/max⌉ would keep 5 of max 9.
+    assert_eq!(thin(10, Some(9)).len(), 9);
+    assert_eq!(thin(10, Some(10)).len(), 10);
+    assert_eq!(thin(10, None).len(), 10);
+    assert_eq!(thin(10, Some(0)).len(), 10);
+    assert_eq!(thin(10_001, Some(5_000)).len(), 5_000);
+}
+
+#[test]
+fn selection_takes_interactive_frames_then_every_stride_th() {
+    let mut e = numbered(8);
+    for (i, x) in e.iter_mut().enumerate() {
+        x.graph.nodes = if i % 2 == 0 { 2 } else { 1 };
+        x.graph.features = vec![i as f32; x.graph.nodes];
+    }
+    assert_eq!(kept(&select(e.clone(), true, 2, None)), [0.0, 4.0]);
+    let recipe = Recipe {
+        interactive_only: true,
+        stride: 2,
+        max_samples: 1,
+        ..Recipe::PAPER
+    };
+    assert_eq!(kept(&recipe.select(e)), [0.0]);
+}
+
+#[test]
+fn the_recipes_hold_the_papers_and_the_shipped_models_settings() {
+    assert_eq!(Recipe::default(), Recipe::PAPER);
+    assert_eq!(TrainOptions::default(), Recipe::PAPER.options());
+    // Paper §VI: Adam, learning rate 1e-3, batches of 512.
+    let paper = Recipe::PAPER;
+    assert_eq!((paper.learning_rate, paper.batch_size), (1e-3, 512));
+    assert_eq!((paper.seed, paper.epochs, paper.patience), (0, 30, 5));
+    assert_eq!(
+        (paper.interactive_only, paper.stride, paper.max_samples),
+        (false, 1, 0)
+    );
+    // The shipped SGN's card records the options it was trained with.
+    let card: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../models/sgn-roundabout/config.json"
+        ))
+        .unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let shipped: TrainOptions =
+        serde_json::from_value(card["options"].clone()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(shipped, Recipe::SHIPPED.options());
+    let command = card["provenance"]["command"].as_str().unwrap_or_default();
+    assert!(
+        command.contains("--interactive-only --stride 4"),
+        "{command}"
+    );
+    assert_eq!(
+        (Recipe::SHIPPED.interactive_only, Recipe::SHIPPED.stride),
+        (true, 4)
+    );
 }

@@ -104,18 +104,141 @@ impl TrainOptions {
     }
 }
 
+/// [`Recipe::PAPER`]'s optimisation settings.
 impl Default for TrainOptions {
     fn default() -> Self {
-        Self {
-            seed: 0,
-            epochs: 30,
-            batch_size: 512,
-            learning_rate: 1e-3,
-            beta: 1.0,
-            patience: 5,
-            validation_fraction: 0.2,
+        Recipe::PAPER.options()
+    }
+}
+
+/// A training recipe: which examples a model trains on and how it is optimised — every
+/// setting and its default in one place. `diabench train`'s flags default to
+/// [`Recipe::PAPER`] (`Recipe::default()`), a suite's `[training]` to
+/// [`Recipe::SHIPPED`], and [`TrainOptions::default`] is the paper's optimisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Recipe {
+    pub seed: u64,
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    /// β in L = L_regress + β·L_class (eq. 16).
+    pub beta: f64,
+    /// Epochs without validation improvement before stopping.
+    pub patience: usize,
+    /// Share of scenario runs held out for validation.
+    pub validation_fraction: f64,
+    /// Train on interactive frames only (two or more candidate DIAs).
+    pub interactive_only: bool,
+    /// Keep every k-th frame of each run (consecutive 0.1 s frames are nearly identical).
+    pub stride: usize,
+    /// At most this many examples after the two above, thinned evenly; 0: no limit.
+    pub max_samples: usize,
+}
+
+impl Recipe {
+    /// The paper's recipe (§VI: Adam, learning rate 1e-3, batches of 512), 30 epochs
+    /// with early stopping after 5 without improvement, every frame: `diabench train`'s
+    /// defaults.
+    pub const PAPER: Self = Self {
+        seed: 0,
+        epochs: 30,
+        batch_size: 512,
+        learning_rate: 1e-3,
+        beta: 1.0,
+        patience: 5,
+        validation_fraction: 0.2,
+        interactive_only: false,
+        stride: 1,
+        max_samples: 0,
+    };
+
+    /// What the shipped models were trained with (models/sgn-roundabout/config.json's
+    /// command: interactive frames, every 4th, 80 epochs, patience 6, seed 1), and the
+    /// cap of 18 000 samples `bench` puts on the models it trains (so in-domain models see
+    /// about as much data as the zero-shot one): a suite's `[training]` defaults.
+    pub const SHIPPED: Self = Self {
+        seed: 1,
+        epochs: 80,
+        patience: 6,
+        interactive_only: true,
+        stride: 4,
+        max_samples: 18_000,
+        ..Self::PAPER
+    };
+
+    /// The optimisation settings (recorded next to the weights).
+    pub fn options(&self) -> TrainOptions {
+        TrainOptions {
+            seed: self.seed,
+            epochs: self.epochs,
+            batch_size: self.batch_size,
+            learning_rate: self.learning_rate,
+            beta: self.beta,
+            patience: self.patience,
+            validation_fraction: self.validation_fraction,
         }
     }
+
+    /// The examples of `all` this recipe trains on ([`select`]).
+    pub fn select(&self, all: Vec<Example>) -> Vec<Example> {
+        select(
+            all,
+            self.interactive_only,
+            self.stride,
+            Some(self.max_samples),
+        )
+    }
+}
+
+impl Default for Recipe {
+    fn default() -> Self {
+        Self::PAPER
+    }
+}
+
+/// The training recipe's choice of examples: interactive ones only (if asked), every
+/// `stride`-th of those, then thinned evenly to at most `max` (none or 0: no limit).
+/// `bench` sizes in-domain sets with it, so it counts what `train` will train on.
+pub fn select(
+    all: Vec<Example>,
+    interactive_only: bool,
+    stride: usize,
+    max: Option<usize>,
+) -> Vec<Example> {
+    let stride = stride.max(1);
+    let examples: Vec<Example> = all
+        .into_iter()
+        .filter(|e| !interactive_only || e.graph.nodes >= 2)
+        .enumerate()
+        .filter(|(i, _)| i % stride == 0)
+        .map(|(_, e)| e)
+        .collect();
+    thin(examples, max)
+}
+
+/// Keeps exactly `max` examples spread evenly over the set (all when there are no more):
+/// example ⌊i·n/max⌋ for i < max, so runs stay represented in proportion. (Keeping every
+/// k-th, k = ⌈n/max⌉, could leave little more than half of `max`.)
+fn thin(examples: Vec<Example>, max: Option<usize>) -> Vec<Example> {
+    let Some(max) = max.filter(|&m| m > 0 && examples.len() > m) else {
+        return examples;
+    };
+    let n = examples.len();
+    let mut next = 0;
+    let mut kept = 0;
+    examples
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| {
+            let keep = *i == next && kept < max;
+            if keep {
+                kept += 1;
+                next = kept * n / max;
+            }
+            keep
+        })
+        .map(|(_, e)| e)
+        .collect()
 }
 
 /// One labelled graph for training.

@@ -8,7 +8,7 @@ use anyhow::Context;
 use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use sgn::training::{Example, Progress, TrainOptions, save, train};
+use sgn::training::{Example, Progress, Recipe, save, train};
 use sgn::{SgnConfig, Variant};
 
 use crate::atomic::write_atomic;
@@ -27,30 +27,31 @@ pub struct Args {
     /// written as prior.json; the epochs, batch and learning rate do not apply).
     #[arg(long, default_value = "full")]
     variant: String,
-    #[arg(long, default_value_t = 0)]
+    // The defaults are the paper's recipe (`sgn::training::Recipe::PAPER`).
+    #[arg(long, default_value_t = Recipe::PAPER.seed)]
     seed: u64,
-    #[arg(long, default_value_t = 30, value_parser = super::at_least_one)]
+    #[arg(long, default_value_t = Recipe::PAPER.epochs, value_parser = super::at_least_one)]
     epochs: usize,
     /// Graphs per batch.
-    #[arg(long, default_value_t = 512, value_parser = super::at_least_one)]
+    #[arg(long, default_value_t = Recipe::PAPER.batch_size, value_parser = super::at_least_one)]
     batch: usize,
     /// Adam's learning rate (a positive number).
-    #[arg(long, default_value_t = 1e-3, value_parser = super::positive_number)]
+    #[arg(long, default_value_t = Recipe::PAPER.learning_rate, value_parser = super::positive_number)]
     lr: f64,
     /// Train on interactive frames only (two or more candidate DIAs).
     #[arg(long)]
     interactive_only: bool,
     /// Keep every k-th frame of each run (consecutive 0.1 s frames are nearly identical).
-    #[arg(long, default_value_t = 1, value_parser = super::at_least_one)]
+    #[arg(long, default_value_t = Recipe::PAPER.stride, value_parser = super::at_least_one)]
     stride: usize,
     /// Epochs without validation improvement before stopping.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = Recipe::PAPER.patience)]
     patience: usize,
     /// At most this many samples (after --interactive-only and --stride): a larger set is
     /// thinned evenly, keeping every k-th sample. 0: no limit (as a suite's
     /// `training.max_samples = 0`).
-    #[arg(long)]
-    max_samples: Option<usize>,
+    #[arg(long, default_value_t = Recipe::PAPER.max_samples)]
+    max_samples: usize,
     /// Worker threads for burn's CPU backend, which trains the mlp3 baseline (SGN trains
     /// through its own reverse pass on one thread). 1 (the default) makes training
     /// bit-reproducible: with more, rayon's adaptive splitting changes the order of float
@@ -60,6 +61,26 @@ pub struct Args {
     /// Compute device: `flex` (CPU, the default and the only one this build has).
     #[arg(long, default_value = "flex")]
     device: String,
+}
+
+// A flag can only turn `--interactive-only` on: the recipe's default must be off.
+const _: () = assert!(!Recipe::PAPER.interactive_only);
+
+impl Args {
+    /// The recipe these flags ask for.
+    fn recipe(&self) -> Recipe {
+        Recipe {
+            seed: self.seed,
+            epochs: self.epochs,
+            batch_size: self.batch,
+            learning_rate: self.lr,
+            patience: self.patience,
+            interactive_only: self.interactive_only,
+            stride: self.stride,
+            max_samples: self.max_samples,
+            ..Recipe::PAPER
+        }
+    }
 }
 
 pub fn parse_variant(name: &str) -> anyhow::Result<Variant> {
@@ -92,50 +113,9 @@ pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)>
     Ok(samples::load_examples(files)?)
 }
 
-/// The training recipe's choice of examples: interactive ones only (if asked), every
-/// `stride`-th of those, then thinned evenly to at most `max`. `bench` sizes in-domain
-/// sets with it, so it counts what `train` will train on.
-pub fn select(
-    all: Vec<Example>,
-    interactive_only: bool,
-    stride: usize,
-    max: Option<usize>,
-) -> Vec<Example> {
-    let stride = stride.max(1);
-    let examples: Vec<Example> = all
-        .into_iter()
-        .filter(|e| !interactive_only || e.graph.nodes >= 2)
-        .enumerate()
-        .filter(|(i, _)| i % stride == 0)
-        .map(|(_, e)| e)
-        .collect();
-    thin(examples, max)
-}
-
-/// Keeps exactly `max` examples spread evenly over the set (all when there are no more):
-/// example ⌊i·n/max⌋ for i < max, so runs stay represented in proportion. (Keeping every
-/// k-th, k = ⌈n/max⌉, could leave little more than half of `max`.)
-fn thin(examples: Vec<Example>, max: Option<usize>) -> Vec<Example> {
-    let Some(max) = max.filter(|&m| m > 0 && examples.len() > m) else {
-        return examples;
-    };
-    let n = examples.len();
-    let mut next = 0;
-    let mut kept = 0;
-    examples
-        .into_iter()
-        .enumerate()
-        .filter(|(i, _)| {
-            let keep = *i == next && kept < max;
-            if keep {
-                kept += 1;
-                next = kept * n / max;
-            }
-            keep
-        })
-        .map(|(_, e)| e)
-        .collect()
-}
+/// The training recipe's choice of examples: `sgn::training::select` (kept here for
+/// `bench`).
+pub use sgn::training::select;
 
 /// What `train` produced.
 enum Model {
@@ -161,10 +141,7 @@ impl Model {
 
 /// `--variant prior`: counts the selected examples' training runs into OUT/prior.json.
 fn fit_prior(args: &Args, examples: &[Example]) -> anyhow::Result<ExitCode> {
-    let options = TrainOptions {
-        seed: args.seed,
-        ..TrainOptions::default()
-    };
+    let options = args.recipe().options();
     let mut prior =
         sgn::prior::PositionPrior::fit(examples, options.seed, options.validation_fraction)?;
     prior.provenance = provenance(args)?;
@@ -220,33 +197,28 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         parse_variant(&args.variant)?
     };
     let device = device(&args.device)?;
+    let recipe = args.recipe();
     let (all, _) = load_examples(&args.data)?;
     let total = all.len();
-    let stride = args.stride;
-    let examples = select(all, args.interactive_only, stride, args.max_samples);
+    let examples = recipe.select(all);
     anyhow::ensure!(
         !examples.is_empty(),
         "no samples to train on in {:?}",
         args.data
     );
     eprintln!(
-        "{} of {total} samples kept (interactive only: {}, stride {stride}, at most {:?})",
+        "{} of {total} samples kept (interactive only: {}, stride {}, at most {:?})",
         examples.len(),
-        args.interactive_only,
-        args.max_samples
+        recipe.interactive_only,
+        recipe.stride,
+        // As `--max-samples` printed when it was optional: None for no limit.
+        Some(recipe.max_samples).filter(|&m| m > 0)
     );
     if prior {
         return fit_prior(args, &examples);
     }
     let config = SgnConfig::new(variant);
-    let options = TrainOptions {
-        seed: args.seed,
-        epochs: args.epochs,
-        batch_size: args.batch,
-        learning_rate: args.lr,
-        patience: args.patience,
-        ..TrainOptions::default()
-    };
+    let options = recipe.options();
     eprintln!(
         "training {} on {} samples from {} file(s)",
         args.variant,
@@ -377,52 +349,4 @@ fn loss_png(epochs: &[sgn::training::EpochStats]) -> anyhow::Result<Vec<u8>> {
             ("1", &last),
         )?,
     )
-}
-
-#[cfg(test)]
-mod tests {
-    use sgn::Graph;
-
-    use super::*;
-
-    fn examples(n: usize) -> Vec<Example> {
-        (0..n)
-            .map(|i| Example {
-                graph: Graph {
-                    nodes: 1,
-                    history: 1,
-                    features_per_step: 1,
-                    features: vec![i as f32],
-                },
-                class: 0,
-                y: [0.0; 3],
-                run: 0,
-            })
-            .collect()
-    }
-
-    fn kept(e: &[Example]) -> Vec<f32> {
-        e.iter().map(|x| x.graph.features[0]).collect()
-    }
-
-    #[test]
-    fn thinning_keeps_exactly_max_spread_evenly() {
-        assert_eq!(kept(&thin(examples(10), Some(4))), [0.0, 2.0, 5.0, 7.0]);
-        // Just over the cap: every k-th with k = ⌈n/max⌉ would keep 5 of max 9.
-        assert_eq!(thin(examples(10), Some(9)).len(), 9);
-        assert_eq!(thin(examples(10), Some(10)).len(), 10);
-        assert_eq!(thin(examples(10), None).len(), 10);
-        assert_eq!(thin(examples(10_001), Some(5_000)).len(), 5_000);
-    }
-
-    #[test]
-    fn selection_takes_interactive_frames_then_every_stride_th() {
-        let mut e = examples(8);
-        for (i, x) in e.iter_mut().enumerate() {
-            x.graph.nodes = if i % 2 == 0 { 2 } else { 1 };
-            x.graph.features = vec![i as f32; x.graph.nodes];
-        }
-        let s = select(e, true, 2, None);
-        assert_eq!(kept(&s), [0.0, 4.0]);
-    }
 }
