@@ -7,7 +7,6 @@ use clap::Parser;
 
 mod atomic;
 mod commands;
-mod npz;
 mod predictors;
 mod provenance;
 mod scene_dir;

@@ -1,5 +1,6 @@
 //! numpy's `.npy` arrays and `.npz` archives, written without numpy: what
-//! `diabench export` writes, so that `numpy.load` reads it with no project code.
+//! `diabench export` writes of sample files, so that `numpy.load` reads it with no
+//! project code.
 //!
 //! An `.npy` file is the magic `\x93NUMPY`, the version (1.0), a little-endian `u16`
 //! header length and an ASCII header — a Python dict literal with `descr`,
@@ -16,7 +17,37 @@
 
 use std::io::{self, Seek, SeekFrom, Write};
 
-use anyhow::{Context, bail};
+/// Why an array or the archive could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum NpzError {
+    #[error(transparent)]
+    Io(#[from] io::Error),
+    #[error(
+        "array `{name}` ({descr} {shape:?}) would take {bytes} bytes ({gib:.2} GiB), but a .npz entry must stay under 4 GiB (this writer has no zip64): export fewer samples at a time"
+    )]
+    ArrayTooLarge {
+        name: String,
+        descr: String,
+        shape: Vec<usize>,
+        bytes: u64,
+        gib: f64,
+    },
+    #[error(
+        "the archive would pass 4 GiB at array `{name}` ({end} bytes so far), but this .npz writer has no zip64: export fewer samples at a time"
+    )]
+    ArchiveTooLarge { name: String, end: u64 },
+    #[error("array `{name}`: {written} bytes written, but {shape:?} needs {bytes}")]
+    WrongLength {
+        name: String,
+        written: u64,
+        shape: Vec<usize>,
+        bytes: u64,
+    },
+    #[error("more .npz entries than a zip without zip64 holds")]
+    TooManyEntries,
+    #[error("the archive would pass 4 GiB, but this .npz writer has no zip64")]
+    DirectoryTooLarge,
+}
 
 /// The element types `export` needs, as numpy names them (`descr`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -162,7 +193,7 @@ impl<W: Write + Seek> NpzWriter<W> {
         dtype: Dtype,
         shape: &[usize],
         data: impl FnOnce(&mut dyn Write) -> io::Result<()>,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), NpzError> {
         let entry_name = format!("{name}.npy");
         let header = npy_header(dtype, shape);
         let bytes = shape
@@ -171,18 +202,21 @@ impl<W: Write + Seek> NpzWriter<W> {
             .and_then(|n| n.checked_add(header.len() as u64))
             .unwrap_or(u64::MAX);
         if bytes > ZIP32_LIMIT {
-            bail!(
-                "array `{name}` ({} {shape:?}) would take {bytes} bytes ({:.2} GiB), but a .npz entry must stay under 4 GiB (this writer has no zip64): export fewer samples at a time",
-                dtype.descr(),
-                bytes as f64 / f64::from(1u32 << 30)
-            );
+            return Err(NpzError::ArrayTooLarge {
+                name: name.to_owned(),
+                descr: dtype.descr(),
+                shape: shape.to_vec(),
+                bytes,
+                gib: bytes as f64 / f64::from(1u32 << 30),
+            });
         }
         let local_len = 30 + entry_name.len() as u64;
         let end = self.at + local_len + bytes;
         if end > ZIP32_LIMIT {
-            bail!(
-                "the archive would pass 4 GiB at array `{name}` ({end} bytes so far), but this .npz writer has no zip64: export fewer samples at a time"
-            );
+            return Err(NpzError::ArchiveTooLarge {
+                name: name.to_owned(),
+                end,
+            });
         }
         let offset = self.at;
         let size = bytes as u32;
@@ -198,7 +232,12 @@ impl<W: Write + Seek> NpzWriter<W> {
         data(&mut tap)?;
         let (crc, written) = (tap.crc.finalize(), tap.written);
         if written != bytes {
-            bail!("array `{name}`: {written} bytes written, but {shape:?} needs {bytes}");
+            return Err(NpzError::WrongLength {
+                name: name.to_owned(),
+                written,
+                shape: shape.to_vec(),
+                bytes,
+            });
         }
         self.out.seek(SeekFrom::Start(offset + 14))?;
         self.out.write_all(&crc.to_le_bytes())?;
@@ -214,29 +253,29 @@ impl<W: Write + Seek> NpzWriter<W> {
     }
 
     /// A 0-d or n-d array of `f32`.
-    pub fn f32s(&mut self, name: &str, shape: &[usize], values: &[f32]) -> anyhow::Result<()> {
+    pub fn f32s(&mut self, name: &str, shape: &[usize], values: &[f32]) -> Result<(), NpzError> {
         self.array(name, Dtype::F32, shape, |w| {
             write_le(w, values, |v| v.to_le_bytes())
         })
     }
 
-    pub fn i64s(&mut self, name: &str, shape: &[usize], values: &[i64]) -> anyhow::Result<()> {
+    pub fn i64s(&mut self, name: &str, shape: &[usize], values: &[i64]) -> Result<(), NpzError> {
         self.array(name, Dtype::I64, shape, |w| {
             write_le(w, values, |v| v.to_le_bytes())
         })
     }
 
-    pub fn i32s(&mut self, name: &str, shape: &[usize], values: &[i32]) -> anyhow::Result<()> {
+    pub fn i32s(&mut self, name: &str, shape: &[usize], values: &[i32]) -> Result<(), NpzError> {
         self.array(name, Dtype::I32, shape, |w| {
             write_le(w, values, |v| v.to_le_bytes())
         })
     }
 
-    pub fn u8s(&mut self, name: &str, shape: &[usize], values: &[u8]) -> anyhow::Result<()> {
+    pub fn u8s(&mut self, name: &str, shape: &[usize], values: &[u8]) -> Result<(), NpzError> {
         self.array(name, Dtype::U8, shape, |w| w.write_all(values))
     }
 
-    pub fn bools(&mut self, name: &str, values: &[bool]) -> anyhow::Result<()> {
+    pub fn bools(&mut self, name: &str, values: &[bool]) -> Result<(), NpzError> {
         self.array(name, Dtype::Bool, &[values.len()], |w| {
             write_le(w, values, |&b| [u8::from(b)])
         })
@@ -244,7 +283,7 @@ impl<W: Write + Seek> NpzWriter<W> {
 
     /// A 1-d unicode array (`<U{n}`, `n` the longest string's length in code points,
     /// at least 1 as numpy makes it).
-    pub fn strings<S: AsRef<str>>(&mut self, name: &str, values: &[S]) -> anyhow::Result<()> {
+    pub fn strings<S: AsRef<str>>(&mut self, name: &str, values: &[S]) -> Result<(), NpzError> {
         let width = values
             .iter()
             .map(|s| s.as_ref().chars().count())
@@ -266,7 +305,7 @@ impl<W: Write + Seek> NpzWriter<W> {
     }
 
     /// Writes the central directory and the end record; returns the output.
-    pub fn finish(mut self) -> anyhow::Result<W> {
+    pub fn finish(mut self) -> Result<W, NpzError> {
         let start = self.at;
         let mut dir = Vec::new();
         for e in &self.entries {
@@ -283,9 +322,9 @@ impl<W: Write + Seek> NpzWriter<W> {
         let count = u16::try_from(self.entries.len())
             .ok()
             .filter(|&n| n < u16::MAX)
-            .context("more .npz entries than a zip without zip64 holds")?;
+            .ok_or(NpzError::TooManyEntries)?;
         if start + dir.len() as u64 > ZIP32_LIMIT {
-            bail!("the archive would pass 4 GiB, but this .npz writer has no zip64");
+            return Err(NpzError::DirectoryTooLarge);
         }
         let mut end = Vec::with_capacity(22);
         end.extend_from_slice(&END_OF_CENTRAL_DIRECTORY.to_le_bytes());
