@@ -14,8 +14,10 @@
 
 mod load;
 pub mod npz;
+mod recipe;
 
-pub use load::{SampleFile, load_examples, read_all};
+pub use load::{SampleFile, format_error, read_all};
+pub use recipe::Recipe;
 
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};

@@ -143,7 +143,7 @@ impl Default for ReportPlan {
 
 /// How `diabench bench` trains models: the in-domain (conventional) ones always, the
 /// zero-shot one when `zero_shot = "train"`. Defaults: the shipped models' recipe
-/// (`sgn::training::Recipe::SHIPPED`).
+/// (`samples::Recipe::SHIPPED`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrainingPlan {
@@ -164,10 +164,10 @@ pub struct TrainingPlan {
     pub max_growth: u32,
 }
 
-/// The recipe's settings from `sgn::training::Recipe::SHIPPED`, their one home.
+/// The recipe's settings from `samples::Recipe::SHIPPED`, their one home.
 impl Default for TrainingPlan {
     fn default() -> Self {
-        let recipe = sgn::training::Recipe::SHIPPED;
+        let recipe = samples::Recipe::SHIPPED;
         Self {
             zero_shot: ZeroShot::Shipped,
             epochs: recipe.epochs,

@@ -19,6 +19,7 @@ pub mod fast;
 mod head_loss;
 mod heads;
 pub mod inference;
+pub mod load;
 pub mod loss;
 pub mod mlp3;
 pub mod model;

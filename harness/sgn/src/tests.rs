@@ -8,7 +8,7 @@ use crate::data::{Normalizer, batch};
 use crate::loss::{insertion_probabilities, loss, mixture_log_density};
 use crate::model::{SgnConfig, Variant};
 use crate::predictor::Graph;
-use crate::training::{Example, Recipe, TrainOptions, load, save, select, train};
+use crate::training::{Example, Recipe, RecipeExt, TrainOptions, load, save, select, train};
 
 fn device() -> Device {
     Device::flex()

@@ -18,7 +18,7 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let (examples, _) = samples::load_examples(&args.data)?;
+    let (examples, _) = sgn::load::load_examples(&args.data)?;
     let graphs: Vec<sgn::Graph> = examples.iter().map(|e| e.graph.clone()).collect();
     println!(
         "{} samples ({} interactive)",

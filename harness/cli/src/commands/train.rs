@@ -8,7 +8,7 @@ use anyhow::Context;
 use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use sgn::training::{Example, Progress, Recipe, save, train};
+use sgn::training::{Example, Progress, Recipe, RecipeExt, save, train};
 use sgn::{SgnConfig, Variant};
 
 use crate::atomic::write_atomic;
@@ -107,10 +107,10 @@ pub fn file_hash(path: &Path) -> anyhow::Result<String> {
     Ok(format!("{:016x}", sim_api::Fnv1a::hash(&bytes)))
 }
 
-/// Reads sample files into examples, runs numbered across files: `samples::load_examples`
+/// Reads sample files into examples, runs numbered across files: `sgn::load::load_examples`
 /// (kept here for `bench`).
 pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)> {
-    Ok(samples::load_examples(files)?)
+    Ok(sgn::load::load_examples(files)?)
 }
 
 /// The training recipe's choice of examples: `sgn::training::select` (kept here for
