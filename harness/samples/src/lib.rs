@@ -249,7 +249,16 @@ impl<'a> Cursor<'a> {
 pub fn parse(bytes: &[u8]) -> Result<(SampleHeader, Vec<Sample>), (usize, String)> {
     let mut c = Cursor { bytes, at: 0 };
     if c.take(MAGIC.len(), "the magic").ok() != Some(MAGIC.as_slice()) {
-        return Err((0, "not a diabench sample file (bad magic)".into()));
+        // `extract --out FILE.jsonl` writes JSON lines, for people: say so.
+        let json_lines = bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
+        return Err((
+            0,
+            if json_lines {
+                "JSON lines, not the binary sample format that train, score and export read: extract it again with an --out that does not end in .jsonl (e.g. FILE.diab)".into()
+            } else {
+                "not a diabench sample file (bad magic)".into()
+            },
+        ));
     }
     let len = c.u32("the header length")? as usize;
     let json = c.take(len, "the header")?;
@@ -345,6 +354,15 @@ pub fn parse(bytes: &[u8]) -> Result<(SampleHeader, Vec<Sample>), (usize, String
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn json_lines_are_named_as_such_with_what_to_do() {
+        let (at, why) = parse(b"{\"scene\": 0}\n").expect_err("JSON lines");
+        assert_eq!(at, 0);
+        assert!(why.contains("JSON lines") && why.contains(".diab"), "{why}");
+        let (_, why) = parse(b"PK\x03\x04").expect_err("a zip");
+        assert!(why.contains("bad magic"), "{why}");
+    }
 
     fn header() -> SampleHeader {
         SampleHeader {

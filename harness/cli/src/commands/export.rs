@@ -57,12 +57,25 @@ pub struct Args {
     /// Sample files (the binary form `diabench extract` writes).
     #[arg(long, required = true, num_args = 1..)]
     data: Vec<PathBuf>,
-    /// The `.npz` to write (replaced atomically).
+    /// The `.npz` to write (replaced atomically); `.npz` is appended to a name without
+    /// it, as `numpy.savez` does.
     #[arg(long)]
     out: PathBuf,
 }
 
+/// `out`, ending in `.npz`.
+fn npz_path(out: &std::path::Path) -> PathBuf {
+    if out.extension().is_some_and(|e| e == "npz") {
+        out.to_path_buf()
+    } else {
+        let mut name = out.as_os_str().to_owned();
+        name.push(".npz");
+        PathBuf::from(name)
+    }
+}
+
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
+    let out = npz_path(&args.out);
     // One layout for all files, runs numbered across them (`samples::read_all`).
     let inputs = samples::read_all(&args.data)?;
     let history = inputs[0].header.history;
@@ -134,7 +147,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         scenes.iter().map(|s| get(s).as_str()).collect()
     };
 
-    write_atomic_with(&args.out, |file| {
+    write_atomic_with(&out, |file| {
         let mut zip = NpzWriter::new(BufWriter::new(file));
         zip.i64s("format_version", &[], &[FORMAT_VERSION])?;
         // The big ones first: past the zip32 limit fails before the rest is written.
@@ -169,12 +182,27 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         zip.finish()?.into_inner().map_err(|e| e.into_error())?;
         Ok(())
     })
-    .with_context(|| format!("{}: cannot write the export", args.out.display()))?;
+    .with_context(|| format!("{}: cannot write the export", out.display()))?;
     eprintln!(
         "{graphs} graphs ({n} nodes, {} interactive) from {} files → {}",
         interactive.iter().filter(|&&i| i).count(),
         args.data.len(),
-        args.out.display()
+        out.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_name_without_npz_gets_it_as_numpy_does() {
+        assert_eq!(npz_path("data/s".as_ref()), PathBuf::from("data/s.npz"));
+        assert_eq!(npz_path("data/s.npz".as_ref()), PathBuf::from("data/s.npz"));
+        assert_eq!(
+            npz_path("data/s.v2".as_ref()),
+            PathBuf::from("data/s.v2.npz")
+        );
+    }
 }
