@@ -17,13 +17,14 @@ use crate::scene_loop::{self, Scene};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scenario folder(s).
-    #[arg(long, required = true)]
+    /// Scenario folder(s): `--scenario A B` or `--scenario A --scenario B`.
+    #[arg(long, required = true, num_args = 1..)]
     scenario: Vec<PathBuf>,
     /// Output file: `.jsonl` for JSON lines, anything else for the binary format.
     #[arg(long)]
     out: PathBuf,
-    /// Simulated seconds per scene.
+    /// Simulated seconds per scene at most (a scene ends earlier when its network
+    /// empties).
     #[arg(long, default_value_t = 3600.0)]
     end: f64,
 }
