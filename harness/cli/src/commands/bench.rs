@@ -30,7 +30,7 @@ use crate::predictors::PredictorSpec;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The suite (TOML): its sets of scenes, training recipe and report settings
-    /// (scenarios/suites/default.toml shows every key).
+    /// (scenarios/suites/default.toml shows every key, the optional ones in comments).
     #[arg(long)]
     suite: PathBuf,
     /// The output folder: report.md, report.json, results.csv, plots/, and
