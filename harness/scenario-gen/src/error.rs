@@ -8,10 +8,12 @@ pub enum GenError {
     Spec { path: PathBuf, message: String },
     #[error("parameter `{parameter}`: {message}")]
     Parameter { parameter: String, message: String },
-    #[error("{path}: {source}")]
+    /// (The OS error is part of the message, not a source: printed with its chain, it
+    /// would say the same twice.)
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("netconvert failed for scene {scene}: {message}")]
     Netconvert { scene: String, message: String },
@@ -42,7 +44,7 @@ impl GenError {
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
         Self::Io {
             path: path.to_path_buf(),
-            source,
+            error: source,
         }
     }
 }

@@ -247,7 +247,10 @@ impl Suite {
         let base = path.parent().unwrap_or(Path::new("."));
         let mut sets = Vec::new();
         for set in file.set {
-            let source = match (set.spec, set.scenes) {
+            check_set_keys(&set, text, path)?;
+            // `family = "merge"` alone: the shipped spec of that family.
+            let spec = set.spec.clone().or_else(|| shipped_spec(&set.overrides));
+            let source = match (spec, set.scenes) {
                 (Some(spec), None) => SetSource::Generated(Box::new(set_spec(
                     &base.join(spec),
                     set.overrides,
@@ -354,6 +357,60 @@ impl Suite {
 
 /// A generated set's spec: the family spec file with the set's overrides and seed. Test
 /// sets pair their regulations unless they say otherwise (`paired_regulations = false`).
+/// The keys a `[[set]]` takes besides a family spec's.
+const SET_KEYS: [&str; 5] = ["role", "name", "spec", "scenes", "pairs_with"];
+
+/// A family spec's top-level keys (`spec::SpecFile`'s fields).
+const SPEC_KEYS: [&str; 12] = [
+    "family",
+    "regulations",
+    "count",
+    "seed",
+    "duration_s",
+    "validate_s",
+    "min_interactions",
+    "max_attempts",
+    "paired_regulations",
+    "geometry",
+    "demand",
+    "drivers",
+];
+
+/// An unknown key in a set is a typo in the suite: named there, with its line, before
+/// it is merged into the spec (where the spec's parser would report it against a line
+/// of the merged text).
+fn check_set_keys(set: &SetFile, text: &str, path: &Path) -> Result<(), GenError> {
+    let Some(key) = set
+        .overrides
+        .keys()
+        .find(|k| !SPEC_KEYS.contains(&k.as_str()))
+    else {
+        return Ok(());
+    };
+    let line = text
+        .lines()
+        .position(|l| l.trim_start().starts_with(key.as_str()) && l.contains('='))
+        .map_or(String::new(), |i| format!(" (line {})", i + 1));
+    Err(GenError::Spec {
+        path: path.to_path_buf(),
+        message: format!(
+            "set `{}`: unknown key `{key}`{line}; a set takes {} or a family spec's keys: {}",
+            set.name,
+            SET_KEYS.join(", "),
+            SPEC_KEYS.join(", ")
+        ),
+    })
+}
+
+/// The shipped spec of a set's `family` (scenarios/FAMILY.toml) when it names one that
+/// exists.
+fn shipped_spec(overrides: &toml::Table) -> Option<PathBuf> {
+    let family = overrides.get("family")?.as_str()?;
+    let shipped = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios"))
+        .join(format!("{family}.toml"));
+    shipped.is_file().then_some(shipped)
+}
+
 fn set_spec(
     spec_path: &Path,
     overrides: toml::Table,
@@ -362,7 +419,13 @@ fn set_spec(
     set_name: &str,
     suite_path: &Path,
 ) -> Result<Spec, GenError> {
-    let spec_text = std::fs::read_to_string(spec_path).map_err(|e| GenError::io(spec_path, e))?;
+    let spec_text = std::fs::read_to_string(spec_path).map_err(|e| GenError::Spec {
+        path: suite_path.to_path_buf(),
+        message: format!(
+            "set `{set_name}`: cannot read its spec {}: {e}",
+            spec_path.display()
+        ),
+    })?;
     let mut table: toml::Table = toml::from_str(&spec_text).map_err(|e| GenError::Spec {
         path: spec_path.to_path_buf(),
         message: e.to_string(),
@@ -401,6 +464,62 @@ fn set_seed(suite_seed: u64, name: &str) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn suite_with_set(set: &str) -> Result<Suite, GenError> {
+        let text =
+            format!("name = \"x\"\nseed = 1\n[[set]]\nrole = \"test\"\nname = \"t\"\n{set}\n");
+        Suite::parse(&text, Path::new("/suites/x.toml"))
+    }
+
+    #[test]
+    fn a_typo_in_a_set_is_named_in_the_suite_with_its_line() {
+        let e = suite_with_set("family = \"merge\"\nduraton_s = 300.0")
+            .expect_err("a typo")
+            .to_string();
+        assert!(
+            e.starts_with("/suites/x.toml: set `t`: unknown key `duraton_s` (line 7)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_set_keys_are_the_spec_parsers_own() {
+        // The spec parser lists the keys it knows when it meets another.
+        let e = crate::Spec::parse("family = \"merge\"\nnot_a_key = 1\n", Path::new("s.toml"))
+            .expect_err("unknown")
+            .to_string();
+        let listed: Vec<&str> = e
+            .split("expected one of ")
+            .nth(1)
+            .expect("a list")
+            .split(", ")
+            .map(|k| k.trim().trim_matches('`'))
+            .collect();
+        assert_eq!(listed, SPEC_KEYS, "{e}");
+    }
+
+    #[test]
+    fn a_missing_spec_names_the_suite_and_the_set_once() {
+        let e = suite_with_set("spec = \"nope.toml\"")
+            .expect_err("no spec")
+            .to_string();
+        assert!(
+            e.starts_with("/suites/x.toml: set `t`: cannot read its spec /suites/nope.toml: "),
+            "{e}"
+        );
+        assert_eq!(e.matches("os error").count(), 1, "{e}");
+    }
+
+    #[test]
+    fn a_family_without_a_spec_takes_the_shipped_one() {
+        let suite =
+            suite_with_set("family = \"merge\"\ncount = 2").expect("the shipped merge spec");
+        let spec = suite.sets[0].spec().expect("generated");
+        assert_eq!(spec.count, 2);
+        assert_eq!(format!("{:?}", spec.family).to_lowercase(), "merge");
+        let e = suite_with_set("family = \"nope\"").expect_err("no such family");
+        assert!(e.to_string().contains("needs `spec`"), "{e}");
+    }
 
     #[test]
     fn overrides_merge_into_nested_tables() {
