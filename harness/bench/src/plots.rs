@@ -205,7 +205,7 @@ fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
         let (x, _) = CHART.at(q, 0.0);
         s.text(
             (x, H - PAD + 14.0),
-            &format!("{:.1}", (start - e.event_time) * (1.0 - q)),
+            &plot::tick_label((start - e.event_time) * (1.0 - q), 1),
             TextStyle::new(10.0).anchor(Anchor::Middle),
         );
     }

@@ -100,7 +100,7 @@ impl Chart {
             let (_, y) = self.at(0.0, v);
             s.text(
                 (pad - 4.0, y + 3.0),
-                &format!("{v:.2}"),
+                &crate::tick_label(v, 2),
                 TextStyle::new(10.0).anchor(Anchor::End),
             )
             .line((pad, y), (w - pad, y), Stroke::new("#eee", 1.0));
@@ -151,7 +151,7 @@ impl Chart {
         for q in [0.0, 0.5, 1.0] {
             let v = lo + q * (hi - lo);
             let (_, y) = self.at(0.0, v);
-            let label = format!("{v:.2}");
+            let label = crate::tick_label(v, 2);
             c.line((pad - 4.0, y), (pad, y), grey, 1);
             c.text(
                 (pad as i64) - 6 - Canvas::text_width(&label, 1),
