@@ -588,6 +588,16 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
             "{prefix}: {plots:?}"
         );
     }
+    // The reliability diagram labels its confidence axis as well as its accuracy axis:
+    // each tick value is written twice.
+    let reliability = plots
+        .iter()
+        .find(|p| p.starts_with("reliability_"))
+        .expect("a reliability diagram");
+    let svg = std::fs::read_to_string(out.join("plots").join(reliability)).expect("svg");
+    for tick in [">0.00<", ">0.25<", ">0.50<", ">0.75<", ">1.00<"] {
+        assert_eq!(svg.matches(tick).count(), 2, "{tick} in {reliability}");
+    }
     // --resume reuses the trained models and the finished scenes.
     let o = bench_suite(&suite, &out, &[&scored[..], &["--resume"]].concat());
     assert!(o.status.success(), "{}", stderr(&o));

@@ -80,6 +80,15 @@ pub fn plots(report: &Report) -> Vec<(String, String)> {
             CHART.at(1.0, 1.0),
             Stroke::new("#999", 1.0).dash("4 3"),
         );
+        // The confidence axis's ticks (the frame labels only the y axis).
+        for q in [0.0, 0.25, 0.5, 0.75, 1.0] {
+            let (x, _) = CHART.at(q, 0.0);
+            s.text(
+                (x, H - PAD + 14.0),
+                &plot::tick_label(q, 2),
+                TextStyle::new(10.0).anchor(Anchor::Middle),
+            );
+        }
         for (i, p) in predictors.iter().enumerate() {
             let Some(row) = report.results.iter().find(|r| {
                 r.predictor == *p
