@@ -113,6 +113,13 @@ impl Queue {
         self.nodes[id].state = State::Done;
         let output = self.nodes[id].task.output().to_path_buf();
         if self.producer.get(&output) == Some(&id) {
+            // A scene just generated: the runs of it can now be estimated from its
+            // scenario.json (added before it existed, they counted the default).
+            for node in &mut self.nodes {
+                if node.task.scene() == Some(output.as_path()) {
+                    node.own = expected_seconds(&node.task);
+                }
+            }
             self.made.insert(output);
         }
     }
@@ -344,6 +351,37 @@ mod tests {
             &State::Failed("not run: scene generation of b failed".into())
         );
         assert_eq!(q.counts(), (1, 2, 0, 1));
+    }
+
+    #[test]
+    fn a_runs_estimate_comes_from_its_scene_once_generated() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let spec = dir.path().join("spec.json");
+        std::fs::write(&spec, "{}").expect("write");
+        let scene = dir.path().join("scene");
+        let scene_s = scene.to_string_lossy().into_owned();
+        let mut q = Queue::new([
+            generate_with(&spec, &scene_s),
+            Task::Run {
+                family: "s".into(),
+                scene: scene.clone(),
+                out: dir.path().join("r.json"),
+                end: 1.0,
+                predictors: vec![],
+                predict_timeout: 1.0,
+            },
+        ]);
+        assert_eq!(
+            q.critical_paths()[1],
+            10.0,
+            "not generated yet: the default"
+        );
+        std::fs::create_dir_all(&scene).expect("mkdir");
+        let scenario = r#"{"demand": {"vehicles": 4000}, "conflict_junctions": [1, 2, 3]}"#;
+        std::fs::write(scene.join("scenario.json"), scenario).expect("write");
+        q.finish(0);
+        // 4,000 vehicles × (3 junctions + 1) / 2,000 a second.
+        assert_eq!(q.critical_paths()[1], 8.0);
     }
 
     #[test]
