@@ -38,6 +38,17 @@ $(RAY_STAMP): $(VENV_STAMP) requirements-ray.txt
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements-ray.txt
 	touch $@
 
+# The browser test of report.html: Debian's Chromium (apt, as root or through sudo) and
+# Playwright (pinned in requirements-browser.txt), which drives it without downloading a
+# browser of its own.
+BROWSER_STAMP := $(VENV)/.browser-installed
+$(BROWSER_STAMP): $(VENV_STAMP) requirements-browser.txt
+	@command -v chromium >/dev/null || { \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq chromium; \
+	  else sudo apt-get update -qq && sudo apt-get install -y -qq chromium; fi; }
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements-browser.txt
+	touch $@
+
 bench: build
 	./target/release/diabench bench --suite scenarios/suites/default.toml --out results/default --jobs 2
 	@echo "report: results/default/report.md (machine-readable: report.json, results.csv)"
@@ -72,11 +83,13 @@ demo:
 	@echo "events by kind:" && cut -d'"' -f12 $(DEMO)/run/events.jsonl | sort | uniq -c
 	@echo "timing and counts: $(DEMO)/run/timing.json"; head -c 1200 $(DEMO)/run/timing.json; echo
 
-test: build $(RAY_STAMP)
+test: build $(RAY_STAMP) $(BROWSER_STAMP)
 	$(CARGO) test --release --locked --workspace
 	# The CI gate: the tiny suite against its golden baseline.
 	./target/release/diabench bench --suite scenarios/suites/ci.toml --out target/ci-suite --jobs 2
 	./target/release/diabench check --report target/ci-suite/report.json --baseline scenarios/suites/ci.baseline.json
+	# Its report.html in headless Chromium, opened from disk (tests/browser/report_html.py).
+	$(VENV)/bin/python tests/browser/report_html.py target/ci-suite/report.html --screenshots target/ci-suite/screenshots
 
 # The shipped models retrained from the code with their READMEs' commands, checked
 # against models/ byte for byte (model.bpk, loss.csv; config.json and prior.json but

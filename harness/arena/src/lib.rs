@@ -13,6 +13,7 @@
 //! - **frame key**: (ego vehicle, step number) — a frame's identity across the protocol.
 //! - **cell**: (predictor, regulation, horizon bin, interactive) — what scores add into.
 
+mod drill;
 mod driver;
 mod graph;
 mod inputs;

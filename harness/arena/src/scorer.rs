@@ -9,6 +9,7 @@ use bench::{Cell, FrameInput, FrameScore, RunResult, Sums, horizon_bin};
 use extract::{Extractor, LabelledFrame, StepOutput};
 use predict_api::{Batch, FrameInfo, Graph, Prediction, Predictor};
 
+use crate::drill::DrillRecorder;
 use crate::graph::graph_of;
 use crate::store::PredictionStore;
 
@@ -35,6 +36,8 @@ pub struct Scorer<'p> {
     /// Each predictor's own `predict` calls, s.
     predictor_s: Vec<f64>,
     examples: Vec<ExampleEvent>,
+    /// What report.html's drill-down shows of this run.
+    drill: DrillRecorder,
     /// Steps by how many frames the step's batch held ([`BATCH_BINS`]).
     batch_sizes: [u64; BATCH_BINS.len()],
     /// The most seconds one predictor may take on one step's batch (`--predict-timeout`).
@@ -84,6 +87,8 @@ pub struct Scored {
     /// (predictor name, its own `predict` seconds).
     pub predictor_s: Vec<(String, f64)>,
     pub examples: Vec<ExampleEvent>,
+    /// The drill-down's events of this run (`None`: none worth showing).
+    pub drill: Option<bench::drill::Drill>,
     /// Steps with frames, by the size of their batch ([`BATCH_BINS`]).
     pub batch_sizes: [u64; BATCH_BINS.len()],
 }
@@ -96,9 +101,11 @@ impl<'p> Scorer<'p> {
         regulation: &str,
         labelling_delay: f64,
     ) -> Self {
+        let names: Vec<String> = predictors.iter().map(|p| p.name().to_owned()).collect();
         Self {
             predictors,
-            names: predictors.iter().map(|p| p.name().to_owned()).collect(),
+            drill: DrillRecorder::new(&names),
+            names,
             regulation: regulation.to_owned(),
             labelling_delay,
             store: PredictionStore::default(),
@@ -133,6 +140,7 @@ impl<'p> Scorer<'p> {
         self.events += out.events.len() as u64;
         let by_event = self.score_labelled(out)?;
         self.keep_example(ex, out, &by_event);
+        self.keep_drill(ex, out, &by_event);
         self.add_events(out, &by_event);
         // Nothing taken before this can still be labelled.
         if let Some(first) = out.frames.first() {
@@ -265,6 +273,24 @@ impl<'p> Scorer<'p> {
         }
     }
 
+    /// Offers each event labelled this step to the drill-down's recorder.
+    fn keep_drill(
+        &mut self,
+        ex: &Extractor,
+        out: &StepOutput,
+        by_event: &[(EventKey, Vec<EventFrame>)],
+    ) {
+        for ((_, event_bits), list) in by_event {
+            let frames: Vec<&LabelledFrame> = list
+                .iter()
+                .filter(|(_, q, _)| *q == 0)
+                .map(|&(i, _, _)| &out.labelled[i])
+                .collect();
+            self.drill
+                .observe(ex, &frames, &self.store, f64::from_bits(*event_bits));
+        }
+    }
+
     /// Anticipation time and flips per event and predictor (the `event` horizon cells).
     fn add_events(&mut self, out: &StepOutput, by_event: &[(EventKey, Vec<EventFrame>)]) {
         for ((_, event_bits), list) in by_event {
@@ -317,6 +343,7 @@ impl<'p> Scorer<'p> {
             predict_s: self.predict_s,
             predictor_s: self.names.into_iter().zip(self.predictor_s).collect(),
             examples: self.examples,
+            drill: self.drill.finish(),
             batch_sizes: self.batch_sizes,
         }
     }
@@ -357,6 +384,7 @@ impl Scored {
             inputs: Vec::new(),
             provenance: None,
             deadlock: counts.deadlock.clone(),
+            drill: self.drill,
         }
     }
 }
@@ -398,7 +426,7 @@ fn check_sizes(name: &str, graphs: &[Graph], predictions: &[Prediction]) -> anyh
 }
 
 /// A DIA's label in plots: its stable id, as in events.jsonl (`p<path>|<front>|<rear>`).
-fn dia_label(ex: &Extractor, dia: &extract::Dia) -> String {
+pub(crate) fn dia_label(ex: &Extractor, dia: &extract::Dia) -> String {
     extract::labels::dia_id(dia, |v| ex.vehicle_name(v).to_owned())
 }
 

@@ -453,3 +453,47 @@ fn a_wait_shorter_than_the_limit_is_no_deadlock() -> anyhow::Result<()> {
     assert_eq!(steps, 2000);
     Ok(())
 }
+
+#[test]
+fn the_drill_down_keeps_a_few_mispredicted_events_with_every_predictors_probabilities() {
+    use bench::drill::{EVENTS_PER_RUN, FRAMES_PER_EVENT};
+    // Uniform probabilities are a tie, never a unique top choice: every event is a miss.
+    let predictors: Vec<Box<dyn Predictor>> =
+        vec![Box::new(Uniform::default()), Box::new(Uniform::default())];
+    let delay = ExtractConfig::default().labelling_delay();
+    let (scored, _) = score(busy_trace(), &predictors, delay).expect("scores");
+    let drill = scored.drill.expect("an event worth drilling into");
+    assert_eq!(drill.predictors, ["uniform", "uniform"]);
+    assert!(!drill.events.is_empty() && drill.events.len() <= EVENTS_PER_RUN);
+    for event in &drill.events {
+        assert!(event.mispredicted, "a tie is not a correct prediction");
+        assert_eq!(event.correct, [false, false]);
+        assert!(event.inserted < event.dias.len());
+        assert!(!event.frames.is_empty() && event.frames.len() <= FRAMES_PER_EVENT);
+        let times: Vec<f64> = event.frames.iter().map(|f| f.time).collect();
+        assert!(
+            times.windows(2).all(|w| w[0] < w[1]),
+            "frames in time order"
+        );
+        assert!(times.iter().all(|&t| t <= event.event_time));
+        for frame in &event.frames {
+            assert_eq!(frame.probs.len(), 2, "one row per predictor");
+            for probs in &frame.probs {
+                assert_eq!(probs.len(), frame.dias.len());
+            }
+            for &(ix, rear, front, _) in &frame.dias {
+                let dia = &event.dias[usize::from(ix)];
+                assert!(
+                    drill.paths.iter().any(|p| p.id == dia.path),
+                    "{} drawn",
+                    dia.id
+                );
+                assert!(rear.is_finite() && front.is_finite(), "{}", dia.id);
+            }
+        }
+    }
+    assert!(!drill.lanes.is_empty());
+    // The same trace gives the same drill-down.
+    let (again, _) = score(busy_trace(), &predictors, delay).expect("scores");
+    assert_eq!(again.drill.as_ref(), Some(&drill));
+}

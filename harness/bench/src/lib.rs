@@ -7,6 +7,7 @@
 //! bootstrap of the difference. Metric definitions: DESIGN.md, "Benchmark protocol".
 
 pub mod domain;
+pub mod drill;
 pub mod gate;
 pub mod metric;
 pub mod metrics;

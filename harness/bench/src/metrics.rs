@@ -395,6 +395,9 @@ pub struct RunResult {
     /// time cap. Its scores cover the run up to `at_s`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub deadlock: Option<Deadlock>,
+    /// What report.html's drill-down draws of this run (a few events, bounded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drill: Option<crate::drill::Drill>,
 }
 
 /// Where a run deadlocked (`RunResult::deadlock`).
@@ -495,6 +498,7 @@ impl RunResult {
             inputs: Vec::new(),
             provenance: None,
             deadlock: None,
+            drill: None,
         }
     }
 }

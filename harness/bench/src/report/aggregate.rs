@@ -12,7 +12,7 @@ use super::{
 use crate::metric::Metric;
 use crate::metrics::{RunResult, Sums};
 
-fn cell_sums(
+pub(super) fn cell_sums(
     run: &RunResult,
     predictor: &str,
     regulation: &str,

@@ -13,12 +13,14 @@ use crate::domain::DomainShift;
 use crate::metrics::RunResult;
 
 mod aggregate;
+mod html;
 mod readings;
 mod render;
 mod sections;
 mod stats;
 
 pub use aggregate::summed_timing;
+pub use html::html;
 pub(crate) use stats::percentile;
 pub use stats::{RESAMPLES, Resampling};
 

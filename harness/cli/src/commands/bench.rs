@@ -157,7 +157,7 @@ pub struct ReportInputs {
 /// The file `bench` leaves beside runs/ for `diabench report`.
 pub const REPORT_INPUTS: &str = "report-inputs.json";
 
-/// Builds and writes report.json, report.md, results.csv and plots/ into `out`.
+/// Builds and writes report.json, report.md, report.html, results.csv and plots/ into `out`.
 pub fn write_report(
     out: &Path,
     inputs: &ReportInputs,
@@ -189,10 +189,15 @@ pub fn write_report(
     )?;
     write_atomic(&out.join("report.md"), report.markdown().as_bytes())?;
     write_atomic(&out.join("results.csv"), &report.to_csv()?)?;
-    for (name, svg) in bench::plots::plots(&report)
+    let plots: Vec<(String, String)> = bench::plots::plots(&report)
         .into_iter()
         .chain(bench::plots::example_plots(runs))
-    {
+        .collect();
+    write_atomic(
+        &out.join("report.html"),
+        bench::report::html(&report, runs, &inputs.predictors, &plots).as_bytes(),
+    )?;
+    for (name, svg) in &plots {
         write_atomic(&out.join("plots").join(name), svg.as_bytes())?;
     }
     Ok(report)
