@@ -110,6 +110,33 @@ fn one_and_two_workers_give_the_same_report_and_resume_completes_a_lost_scene() 
             .expect("md")
             .contains("## Reading")
     );
+    // report.html: one file with its data inline and nothing fetched; its drill-down
+    // comes from the simulation alone, so it is the same whatever the worker count.
+    let html = std::fs::read_to_string(a.join("report.html")).expect("html");
+    assert!(html.contains("<script type=\"application/json\" id=\"data\">"));
+    assert!(!html.contains("src=\"http") && !html.contains("href=\"http"));
+    let drills = |out: &std::path::Path| -> Vec<serde_json::Value> {
+        let mut files: Vec<_> = std::fs::read_dir(out.join("runs/t-intersection"))
+            .expect("runs")
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .collect();
+        files.sort();
+        files
+            .iter()
+            .map(|f| {
+                let run: serde_json::Value =
+                    serde_json::from_slice(&std::fs::read(f).expect("run")).expect("json");
+                run["drill"].clone()
+            })
+            .collect()
+    };
+    assert!(
+        drills(&a)
+            .iter()
+            .any(|d| d["events"].as_array().is_some_and(|e| !e.is_empty()))
+    );
+    assert_eq!(drills(&a), drills(&b));
     // A worker lost its scene: its result is gone. --resume runs only that scene.
     let runs: Vec<_> = std::fs::read_dir(b.join("runs/t-intersection"))
         .expect("runs")

@@ -66,13 +66,20 @@ pub struct DrillDiaId {
 /// One frame: the active point, each candidate DIA as (index into the event's `dias`,
 /// s of its rear boundary, s of its front boundary, bit 0: the rear is a vehicle, bit 1:
 /// the front is a vehicle), and per predictor the probability of each candidate in that
-/// order. The ego's front bumper is the rear boundary of node 0 (the reference DIA).
+/// order, in thousandths (integers: a third of the JSON of decimals). The ego's front
+/// bumper is the rear boundary of node 0 (the reference DIA).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DrillFrame {
     pub time: f64,
     pub active: [f32; 2],
     pub dias: Vec<(u16, f32, f32, u8)>,
-    pub probs: Vec<Vec<f32>>,
+    pub probs: Vec<Vec<u16>>,
+}
+
+/// A run result's drill-down, or `None` where it does not parse (an older layout).
+pub fn lenient<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Drill>, D::Error> {
+    let value = Option::<serde_json::Value>::deserialize(d)?;
+    Ok(value.and_then(|v| serde_json::from_value(v).ok()))
 }
 
 /// A coordinate to 0.1 m (what a drawing needs; a third of the JSON of full precision).
@@ -81,9 +88,13 @@ pub fn decimetres(v: f64) -> f32 {
     ((v * 10.0).round() / 10.0 + 0.0) as f32
 }
 
-/// A probability to 0.001.
-pub fn thousandths(p: f64) -> f32 {
-    ((p * 1000.0).round() / 1000.0) as f32
+/// A probability in thousandths (0 … 1000; a value outside [0, 1] is clamped to it).
+pub fn thousandths(p: f64) -> u16 {
+    if p.is_finite() {
+        (p.clamp(0.0, 1.0) * 1000.0).round() as u16
+    } else {
+        0
+    }
 }
 
 /// Douglas–Peucker: the vertices of `points` that keep the line within `tolerance`
@@ -141,9 +152,18 @@ mod tests {
     }
 
     #[test]
+    fn an_unreadable_drill_down_is_dropped_and_the_rest_of_the_run_kept() {
+        let json = r#"{"scene":"s","family":"f","regulation":"r","cells":[],"events":3,"frames":0,
+            "dropped_frames":0,"collisions":0,"teleports":0,"timing":{},"drill":{"lanes":"old"}}"#;
+        let run: crate::RunResult = serde_json::from_str(json).expect("the run still reads");
+        assert_eq!((run.events, run.drill), (3, None));
+    }
+
+    #[test]
     fn rounding_is_to_the_stated_unit() {
         assert_eq!(decimetres(12.345), 12.3);
         assert_eq!(decimetres(-0.04).to_bits(), 0.0f32.to_bits());
-        assert_eq!(thousandths(0.12345), 0.123);
+        assert_eq!(thousandths(0.12345), 123);
+        assert_eq!(thousandths(1.0000001), 1000);
     }
 }

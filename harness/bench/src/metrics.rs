@@ -395,8 +395,14 @@ pub struct RunResult {
     /// time cap. Its scores cover the run up to `at_s`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub deadlock: Option<Deadlock>,
-    /// What report.html's drill-down draws of this run (a few events, bounded).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// What report.html's drill-down draws of this run (a few events, bounded). Read
+    /// leniently: it is only drawn, so a result file of an older layout loses its
+    /// drill-down, not its scores.
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::drill::lenient"
+    )]
     pub drill: Option<crate::drill::Drill>,
 }
 

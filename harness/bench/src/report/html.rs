@@ -68,7 +68,9 @@ pub fn html(
             .map(|r| page_run(r, predictors))
             .collect(),
     };
-    let data = serde_json::to_string(&page).expect("a report serialises");
+    let mut data = serde_json::to_value(&page).expect("a report serialises");
+    round_floats(&mut data);
+    let data = data.to_string();
     let mut out = String::with_capacity(data.len() + 64 * 1024);
     out.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
     out.push_str("<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n");
@@ -152,6 +154,29 @@ fn page_run<'a>(run: &'a RunResult, predictors: &'a [String]) -> PageRun<'a> {
     }
 }
 
+/// Every non-integer number to [`PAGE_DECIMALS`] decimals: the page shows three, and
+/// full precision (report.json keeps it) would double its size.
+fn round_floats(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Number(n) if n.is_f64() => {
+            let scale = 10f64.powi(PAGE_DECIMALS);
+            if let Some(rounded) = n
+                .as_f64()
+                .map(|x| (x * scale).round() / scale + 0.0)
+                .and_then(serde_json::Number::from_f64)
+            {
+                *n = rounded;
+            }
+        }
+        serde_json::Value::Array(items) => items.iter_mut().for_each(round_floats),
+        serde_json::Value::Object(fields) => fields.values_mut().for_each(round_floats),
+        _ => {}
+    }
+}
+
+/// Decimals of the numbers in the page's data.
+const PAGE_DECIMALS: i32 = 4;
+
 fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
@@ -195,6 +220,17 @@ mod tests {
         assert!(!safe.contains("</"), "{safe}");
         let back: String = serde_json::from_str(&safe).expect("still JSON");
         assert_eq!(back, "a</script><b>");
+    }
+
+    #[test]
+    fn the_page_data_is_rounded_but_integers_and_text_are_kept() {
+        let mut v =
+            serde_json::json!({"a": 0.123456789, "b": [12, -0.00001, "0.123456"], "c": 1e-9});
+        round_floats(&mut v);
+        assert_eq!(
+            v.to_string(),
+            r#"{"a":0.1235,"b":[12,0.0,"0.123456"],"c":0.0}"#
+        );
     }
 
     #[test]

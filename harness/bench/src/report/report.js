@@ -10,6 +10,8 @@ const app = document.getElementById("app");
 const PALETTE = ["#0072b2", "#d55e00", "#009e73", "#e69f00", "#cc79a7", "#56b4e9",
   "#f0e442", "#000000", "#332288", "#882255", "#117733", "#999933"];
 const SVGNS = "http://www.w3.org/2000/svg";
+// Kept frames are 0.2 s apart (bench::drill::FRAME_EVERY_STEPS); a longer step is a gap.
+const FRAME_GAP_S = 0.3;
 
 // ---------- small helpers ----------
 
@@ -190,8 +192,11 @@ function heatMap(metric) {
   });
   const predictors = scored.filter((p) => p !== "prior" && rows.some((r) => r.predictor === p));
   const find = (p, f, g) => rows.find((r) => r.predictor === p && r.family === f && r.regulation === g);
-  const values = rows.filter((r) => r.predictor !== "prior").map((r) => r.metrics[metric].value).filter(Number.isFinite);
-  const scale = Math.max(1e-9, ...values.map(Math.abs));
+  // The colour saturates at the 90th percentile of |value|, so one far-off cell (a
+  // Brier skill of −3) does not wash out every other; the cell text is exact.
+  const magnitudes = rows.filter((r) => r.predictor !== "prior").map((r) => Math.abs(r.metrics[metric].value))
+    .filter(Number.isFinite).sort((a, b) => a - b);
+  const scale = Math.max(1e-9, magnitudes[Math.floor(0.9 * (magnitudes.length - 1))] ?? 0);
   const head1 = el("tr", {}, el("th", { class: "text" }, "predictor"));
   for (const f of families) {
     const n = columns.filter(([g]) => g === f).length;
@@ -210,9 +215,9 @@ function heatMap(metric) {
     }, signed(m.value), el("small", {}, m.ci ? `[${signed(m.ci[0])}, ${signed(m.ci[1])}]` : "too few runs"));
     return td;
   })));
-  const legend = el("div", { class: "legend-bar" }, signed(-scale),
+  const legend = el("div", { class: "legend-bar" }, "≤ " + signed(-scale),
     el("span", { class: "swatch", style: `background:linear-gradient(90deg, ${diverging(-1)}, ${diverging(0)}, ${diverging(1)})` }),
-    signed(scale), " (worse than the prior … better)");
+    "≥ " + signed(scale), " (worse than the prior … better)");
   return el("div", {}, el("div", { class: "table-wrap" }, el("table", { class: "heat" }, el("thead", {}, head1, head2), el("tbody", {}, ...body))), el("p", {}, legend));
 }
 
@@ -428,7 +433,7 @@ function drawScene(root, drill, event, frame, p, paths) {
     if (ix === event.inserted) {
       g.push(svg("polyline", { class: "inserted", points: line(pts), fill: "none", stroke: "#000", "stroke-width": (2.6 * k + 3).toFixed(1), "stroke-dasharray": "6 3", "stroke-linecap": "butt" }));
     }
-    const prob = probs[node] ?? 0;
+    const prob = (probs[node] ?? 0) / 1000;
     g.push(svg("polyline", { class: "dia", "data-dia": ix, points: line(pts), fill: "none", stroke: PALETTE[ix % PALETTE.length],
       "stroke-width": (2.6 * k).toFixed(1), "stroke-opacity": (0.12 + 0.88 * prob).toFixed(3), "stroke-linecap": "butt" },
       svg("title", {}, `A${ix} ${event.dias[ix].id}: P = ${num(prob)}`)));
@@ -480,10 +485,15 @@ function drawProbabilities(root, drill, event, current, p) {
   event.dias.forEach((d, ix) => {
     let run = [];
     const runs = [];
+    let last = -Infinity;
     for (const f of event.frames) {
       const node = f.dias.findIndex((e) => e[0] === ix);
-      if (node < 0) { if (run.length) runs.push(run); run = []; continue; }
-      run.push([x(f.time), y((f.probs[p] || [])[node] ?? 0)]);
+      // A line breaks where the DIA was not a candidate, and where the ego had no frame
+      // (kept frames are 0.2 s apart): no value is drawn that was not predicted.
+      if (node < 0 || f.time - last > FRAME_GAP_S) { if (run.length) runs.push(run); run = []; }
+      last = f.time;
+      if (node < 0) continue;
+      run.push([x(f.time), y(((f.probs[p] || [])[node] ?? 0) / 1000)]);
     }
     if (run.length) runs.push(run);
     for (const r of runs) {
