@@ -40,10 +40,11 @@ fn too_few_runs(row: &Value, baseline: &Value) -> bool {
 }
 
 /// What makes two reports comparable — the suite, its seed, the extraction settings and
-/// `--end` — where they differ, one line each (empty: comparable). Rows of reports of
-/// different suites never pair, and a gate over them would list every row as missing.
-pub fn differences(report: &Value, baseline: &Value) -> Vec<String> {
-    let fields: [(&str, &[&str]); 4] = [
+/// `--end` — where they differ: (what, `a`'s value, `b`'s value), one entry each (empty:
+/// comparable). Rows of reports of different suites never pair, and a gate over them
+/// would list every row as missing. The one list `check` and `compare` share.
+pub fn differing(a: &Value, b: &Value) -> Vec<(&'static str, Value, Value)> {
+    let fields: [(&'static str, &[&str]); 4] = [
         ("suite", &["suite"]),
         ("seed", &["seed"]),
         ("extraction settings", &["config", "extraction"]),
@@ -51,11 +52,19 @@ pub fn differences(report: &Value, baseline: &Value) -> Vec<String> {
     ];
     fields
         .iter()
-        .filter_map(|(name, path)| {
+        .filter_map(|&(name, path)| {
             let at = |v: &Value| path.iter().fold(v.clone(), |v, k| v[*k].clone());
-            let (a, b) = (at(report), at(baseline));
-            (a != b).then(|| format!("{name}: {a} in the report, {b} in the baseline"))
+            let (x, y) = (at(a), at(b));
+            (x != y).then_some((name, x, y))
         })
+        .collect()
+}
+
+/// [`differing`] as `check` prints it, one line each (empty: comparable).
+pub fn differences(report: &Value, baseline: &Value) -> Vec<String> {
+    differing(report, baseline)
+        .into_iter()
+        .map(|(name, a, b)| format!("{name}: {a} in the report, {b} in the baseline"))
         .collect()
 }
 
