@@ -6,6 +6,7 @@
 //! frames, for its 95 % intervals ([`report`]), and compares two predictors with a paired
 //! bootstrap of the difference. Metric definitions: DESIGN.md, "Benchmark protocol".
 
+pub mod compare;
 pub mod domain;
 pub mod gate;
 pub mod metric;

@@ -12,7 +12,9 @@ use super::{
 use crate::metric::Metric;
 use crate::metrics::{RunResult, Sums};
 
-fn cell_sums(
+/// The sums of one run's cells of `predictor` in a (regulation, horizon) slice, `all`
+/// meaning every one; `interactive` `None` takes every frame.
+pub(crate) fn cell_sums(
     run: &RunResult,
     predictor: &str,
     regulation: &str,

@@ -18,9 +18,10 @@ mod render;
 mod sections;
 mod stats;
 
+pub(crate) use aggregate::cell_sums;
 pub use aggregate::summed_timing;
-pub(crate) use stats::percentile;
 pub use stats::{RESAMPLES, Resampling};
+pub(crate) use stats::{cell_key, percentile, resampled, total, with_interval};
 
 use aggregate::{
     compared_pairs, family_comparisons, family_rows, macro_rows, regulation_effects, transfer_rows,

@@ -28,7 +28,7 @@ pub(super) fn seed_for(base: u64, key: &str) -> u64 {
         .finish()
 }
 
-pub(super) fn total(runs: &[Sums], picks: impl Iterator<Item = usize>) -> Sums {
+pub(crate) fn total(runs: &[Sums], picks: impl Iterator<Item = usize>) -> Sums {
     let mut s = Sums::default();
     for k in picks {
         s.merge(&runs[k]);
@@ -67,7 +67,7 @@ fn resamples(n: usize, plan: Resampling, cell: &str) -> Option<Vec<Vec<usize>>> 
 
 /// Each of `stats` over all `n` runs, and its values over the cell's resamples (sorted,
 /// the undefined ones left out) — none below `min_runs` or for an undefined value.
-pub(super) fn resampled(
+pub(crate) fn resampled(
     n: usize,
     plan: Resampling,
     cell: &str,
@@ -99,7 +99,7 @@ pub(super) fn resampled(
 }
 
 /// The value and the 95 % percentile interval of resampled draws.
-pub(super) fn with_interval((value, draws): (f64, Option<Vec<f64>>)) -> MetricValue {
+pub(crate) fn with_interval((value, draws): (f64, Option<Vec<f64>>)) -> MetricValue {
     MetricValue {
         value,
         ci: draws
@@ -132,7 +132,7 @@ pub(super) fn paired(
 }
 
 /// The bootstrap key of a (family, regulation, horizon) cell.
-pub(super) fn cell_key(family: &str, regulation: &str, horizon: &str) -> String {
+pub(crate) fn cell_key(family: &str, regulation: &str, horizon: &str) -> String {
     format!("{family}|{regulation}|{horizon}")
 }
 
