@@ -113,6 +113,7 @@ fn every_subcommand_has_help() {
         "score",
         "bench",
         "check",
+        "compare",
         "bench-model",
         "bench-bridge",
         "bench-generate",

@@ -11,6 +11,10 @@
 //!   independent reader and with hand counts; broken files give positioned errors.
 //! - `bridge`     — libsumo in-process: start/step/read/close, determinism, restart, and
 //!   typed errors (missing net, bad route, unknown vehicle, a second session).
+//! - `compare`    — `diabench compare` on CI-suite reports: a report against itself (no
+//!   differences, the same bytes twice), another suite (exit 1 naming it), a model change
+//!   (only its rows, paired intervals), the golden baseline (no runs: no intervals),
+//!   three reports (a leaderboard), unreadable inputs.
 //! - `cli`        — the `diabench` binary: doctor, net, simulate, exit codes and messages.
 //! - `extract`    — leaders of insertion events against SUMO's own lane occupancy, on
 //!   every family and SUMO's example nets; 1 vs 2 rayon threads give identical bytes.
@@ -48,6 +52,7 @@
 mod bench;
 mod bridge;
 mod cli;
+mod compare;
 mod deadlock;
 mod export;
 mod external;

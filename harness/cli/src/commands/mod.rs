@@ -12,6 +12,7 @@ mod bench_map;
 mod bench_model;
 mod bench_scene;
 mod check;
+mod compare;
 mod doctor;
 mod export;
 mod export_model;
@@ -98,6 +99,17 @@ pub enum Command {
     Report(report::Args),
     /// The CI gate: compare a report with a baseline; exit 1 listing what regressed.
     Check(check::Args),
+    /// Reports side by side: what differs in how they were made, then B − A per metric and cell.
+    ///
+    /// First checks the reports are comparable (suite, seed, extraction settings, --end)
+    /// and names what differs; other predictor lists, models or binaries are named but
+    /// still compared. Two reports: every metric of every row (predictor × family ×
+    /// regulation × horizon) as B − A, with a paired run-bootstrap 95 % interval where
+    /// the cell's runs pair (the same scenes in both folders' runs/), and a summary of
+    /// what got better and what got worse beyond the intervals. Three or more:
+    /// leaderboards of predictors by skill over the prior, one column per report.
+    /// Prints Markdown; --out also writes compare.md, compare.json and compare.html.
+    Compare(compare::Args),
     /// The speed table of a report: stages per vehicle-step and against plain SUMO.
     Speed(speed::Args),
     /// Train SGN (or an ablation) on labelled samples.
@@ -130,6 +142,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Score(args) => score::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Check(args) => check::run(&args),
+        Command::Compare(args) => compare::run(&args),
         Command::Speed(args) => speed::run(&args),
         Command::Report(args) => report::run(&args),
         Command::BenchScene(args) => bench_scene::run(&args),
