@@ -647,17 +647,23 @@ impl Extractor {
             push(front, self.boundary_of(u, s, false));
             front = self.boundary_of(u, s, true);
         }
-        let limit = (s_p - range).max(0.0);
-        push(
-            front,
-            Boundary {
-                kind: BoundaryKind::Range,
-                s: s_p - range,
-                v: self.index.speed_limit_at(path, limit),
-                a: 0.0,
-                d_lat: 0.0,
-            },
-        );
+        // The last gap ends at the range limit, when one is left: a vehicle whose front
+        // bumper is within range but whose rear bumper is not leaves no gap within range
+        // behind it (DESIGN.md: the gaps "within the observation range"), and a
+        // candidate of negative length would be a gap nobody can insert into.
+        let limit_s = s_p - range;
+        if front.s > limit_s {
+            push(
+                front,
+                Boundary {
+                    kind: BoundaryKind::Range,
+                    s: limit_s,
+                    v: self.index.speed_limit_at(path, limit_s.max(0.0)),
+                    a: 0.0,
+                    d_lat: 0.0,
+                },
+            );
+        }
     }
 
     /// The gap in front of the ego on its chain: the reference DIA (node 0).

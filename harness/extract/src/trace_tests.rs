@@ -637,3 +637,36 @@ fn switching_internal_lanes_does_not_pass_the_other_links_crossing() {
         r.events
     );
 }
+
+#[test]
+fn a_vehicle_straddling_the_range_limit_bounds_no_gap_behind_it() {
+    // The crossing is at s ≈ 98.4 on F's path, so the 80 m range ends at s ≈ 18.4: F's
+    // front bumper (s = 20) is inside it, its rear bumper (s = 15) outside. No gap within
+    // range lies behind F, so [F, range] is no candidate (DESIGN.md: the gaps "within the
+    // observation range"); once F is wholly inside, it is.
+    let mut ex = Extractor::new(crossing_map(), ExtractConfig::default());
+    let (mut straddling, mut inside) = (0, 0);
+    for snap in &trace(&[sn("F", 20.0, 2.0), we("E", 30.0, 10.0)], 4.0, None) {
+        let out = ex.step(snap);
+        for f in out.frames.iter().filter(|f| ex.vehicle_name(f.vehicle) == "E") {
+            for d in &f.dias {
+                assert!(
+                    d.front.s > d.rear.s,
+                    "t = {}: {:?} has length {}",
+                    f.time,
+                    d.key,
+                    d.front.s - d.rear.s
+                );
+            }
+            let f_bounds_front = |d: &&crate::Dia| {
+                matches!(d.key.front, crate::BoundaryKind::Vehicle(u) if ex.vehicle_name(u) == "F")
+            };
+            let behind_f = f.dias.iter().filter(f_bounds_front).count();
+            match behind_f {
+                0 => straddling += 1,
+                _ => inside += 1,
+            }
+        }
+    }
+    assert!(straddling > 0 && inside > 0, "{straddling} straddling frames, {inside} inside");
+}
