@@ -1,8 +1,14 @@
 //! The chart frame every line chart shares: a plot box inside a margin, a y range, the
 //! title, axes, ticks and labels, and the mapping from data to pixels.
 
+use crate::legend::{Entry, GAP, Legend};
 use crate::raster::{Canvas, Rgb};
 use crate::svg::{Anchor, Stroke, Svg, TextStyle};
+
+/// The class of x-axis tick labels (`inspect::tick_labels` finds them by it).
+pub const TICK_X: &str = "plot-tick-x";
+/// The class of y-axis tick labels.
+pub const TICK_Y: &str = "plot-tick-y";
 
 /// A chart's size, margin and y range; x is given as a fraction of the box (0 … 1).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -12,6 +18,8 @@ pub struct Chart {
     pub pad: f64,
     /// Data values at the bottom and top of the box.
     pub y_range: (f64, f64),
+    /// Width of the legend column right of the plot box (0: none); part of `width`.
+    pub legend: f64,
 }
 
 /// One named line of a chart: points as (x fraction, y value); non-finite values are
@@ -39,6 +47,7 @@ impl Chart {
             height,
             pad,
             y_range: (0.0, 1.0),
+            legend: 0.0,
         }
     }
 
@@ -63,49 +72,116 @@ impl Chart {
             height,
             pad,
             y_range,
+            legend: 0.0,
         }
+    }
+
+    /// The same chart with its y range.
+    pub const fn with_y_range(self, lo: f64, hi: f64) -> Self {
+        Self {
+            y_range: (lo, hi),
+            ..self
+        }
+    }
+
+    /// The same plot box with a column right of it that holds `legend` (the chart grows
+    /// wider by the column; nothing of the box moves).
+    pub fn with_legend(self, legend: &Legend) -> Self {
+        if legend.entries.is_empty() {
+            return self;
+        }
+        let (w, _) = legend.size(self.height - 2.0 * self.pad);
+        // The box's right margin becomes the gap, the legend and a narrow margin.
+        let column = (GAP + w + 16.0 - self.pad).max(0.0);
+        Self {
+            width: self.width + column,
+            legend: self.legend + column,
+            ..self
+        }
+    }
+
+    /// The plot box: `[left, top, right, bottom]` in pixels.
+    pub fn plot_box(&self) -> [f64; 4] {
+        [
+            self.pad,
+            self.pad,
+            self.width - self.pad - self.legend,
+            self.height - self.pad,
+        ]
     }
 
     /// Pixel position of x fraction `fx` and value `v`.
     pub fn at(&self, fx: f64, v: f64) -> (f64, f64) {
         let (lo, hi) = self.y_range;
         let fy = (v - lo) / (hi - lo);
-        (
-            self.pad + fx * (self.width - 2.0 * self.pad),
-            self.height - self.pad - fy * (self.height - 2.0 * self.pad),
-        )
+        let [left, top, right, bottom] = self.plot_box();
+        (left + fx * (right - left), bottom - fy * (bottom - top))
     }
 
-    /// The frame as an SVG: title, axes, `y_ticks` + 1 labelled grid lines, axis labels.
+    /// The frame as an SVG: title, axes, `y_ticks` + 1 evenly spaced labelled grid
+    /// lines, axis labels; no x ticks (add them with [`Chart::frame`]).
     pub fn svg(&self, labels: Labels<'_>, y_ticks: usize) -> Svg {
-        let (w, h, pad) = (self.width, self.height, self.pad);
+        let (lo, hi) = self.y_range;
+        let ticks: Vec<(f64, String)> = (0..=y_ticks)
+            .map(|k| {
+                let v = lo + (hi - lo) * k as f64 / y_ticks.max(1) as f64;
+                (v, crate::tick_label(v, 2))
+            })
+            .collect();
+        self.frame(labels, &[], &ticks)
+    }
+
+    /// The frame as an SVG: title, axes, axis labels, the x ticks (x fraction, label)
+    /// below the box, the y ticks (value, label) left of it with their grid lines.
+    pub fn frame(
+        &self,
+        labels: Labels<'_>,
+        x_ticks: &[(f64, String)],
+        y_ticks: &[(f64, String)],
+    ) -> Svg {
+        let (w, h) = (self.width, self.height);
+        let [left, top, right, bottom] = self.plot_box();
         let mut s = Svg::new(w, h);
         let axis = Stroke::new("#333", 1.0);
-        s.text((pad, 22.0), labels.title, TextStyle::new(14.0))
-            .line((pad, h - pad), (w - pad, h - pad), axis)
-            .line((pad, pad), (pad, h - pad), axis)
+        s.text((left, 22.0), labels.title, TextStyle::new(14.0));
+        for (v, label) in y_ticks {
+            let (_, y) = self.at(0.0, *v);
+            s.line((left, y), (right, y), Stroke::new("#eee", 1.0))
+                .line((left - 3.0, y), (left, y), axis)
+                .text(
+                    (left - 5.0, y + 3.5),
+                    label,
+                    TextStyle::new(10.0).anchor(Anchor::End).class(TICK_Y),
+                );
+        }
+        for (fx, label) in x_ticks {
+            let (x, _) = self.at(*fx, self.y_range.0);
+            s.line((x, bottom), (x, bottom + 3.0), axis).text(
+                (x, bottom + 14.0),
+                label,
+                TextStyle::new(10.0).anchor(Anchor::Middle).class(TICK_X),
+            );
+        }
+        s.line((left, bottom), (right, bottom), axis)
+            .line((left, top), (left, bottom), axis)
             .text(
-                (w / 2.0, h - 10.0),
+                ((left + right) / 2.0, h - 10.0),
                 labels.x,
                 TextStyle::new(11.0).anchor(Anchor::Middle),
             )
             .text(
-                (14.0, h / 2.0),
+                (14.0, (top + bottom) / 2.0),
                 labels.y,
                 TextStyle::new(11.0).anchor(Anchor::Middle).rotate(-90.0),
             );
-        let (lo, hi) = self.y_range;
-        for k in 0..=y_ticks {
-            let v = lo + (hi - lo) * k as f64 / y_ticks.max(1) as f64;
-            let (_, y) = self.at(0.0, v);
-            s.text(
-                (pad - 4.0, y + 3.0),
-                &crate::tick_label(v, 2),
-                TextStyle::new(10.0).anchor(Anchor::End),
-            )
-            .line((pad, y), (w - pad, y), Stroke::new("#eee", 1.0));
-        }
         s
+    }
+
+    /// Draws `legend` in the chart's legend column (see [`Chart::with_legend`]), level
+    /// with the top of the plot box; returns its box `[left, top, right, bottom]`.
+    pub fn legend(&self, s: &mut Svg, legend: &Legend) -> [f64; 4] {
+        let [_, top, right, bottom] = self.plot_box();
+        legend.draw(s, (right + GAP, top), bottom - top)
     }
 
     /// The pixel points of a series, finite values only.
@@ -118,18 +194,38 @@ impl Chart {
             .collect()
     }
 
-    /// A line chart with a legend along the top, as SVG.
-    pub fn line_chart_svg(&self, labels: Labels<'_>, series: &[Series]) -> String {
-        let mut s = self.svg(labels, 4);
-        for (i, line) in series.iter().enumerate() {
+    /// A line chart with its legend right of the plot box and the x ticks `x_ticks`
+    /// (labels of the first and last x), as SVG. The chart grows wider by the legend.
+    pub fn line_chart_svg(
+        &self,
+        labels: Labels<'_>,
+        series: &[Series],
+        x_ticks: (&str, &str),
+    ) -> String {
+        let legend = Legend::new(
+            series
+                .iter()
+                .map(|line| Entry::line(line.name.clone(), &crate::hex(line.colour), 2.0))
+                .collect(),
+        );
+        let chart = self.with_legend(&legend);
+        let (lo, hi) = chart.y_range;
+        let y_ticks: Vec<(f64, String)> = (0..=4)
+            .map(|k| {
+                let v = lo + (hi - lo) * f64::from(k) / 4.0;
+                (v, crate::tick_label(v, 2))
+            })
+            .collect();
+        let mut s = chart.frame(
+            labels,
+            &[(0.0, x_ticks.0.to_owned()), (1.0, x_ticks.1.to_owned())],
+            &y_ticks,
+        );
+        for line in series {
             let colour = crate::hex(line.colour);
-            s.polyline(&self.pixels(line), Stroke::new(&colour, 2.0), None)
-                .text(
-                    (self.width - self.pad - 120.0, self.pad + 14.0 * i as f64),
-                    &line.name,
-                    TextStyle::new(11.0).fill(&colour),
-                );
+            s.polyline(&chart.pixels(line), Stroke::new(&colour, 2.0), None);
         }
+        chart.legend(&mut s, &legend);
         s.finish()
     }
 
@@ -226,8 +322,17 @@ mod tests {
             x: "epoch",
             y: "loss",
         };
-        let svg = chart.line_chart_svg(labels, &[series(&[1.0, 0.5, 0.25])]);
+        let svg = chart.line_chart_svg(labels, &[series(&[1.0, 0.5, 0.25])], ("1", "3"));
         assert_eq!(svg.matches("<polyline").count(), 1);
+        assert_eq!(
+            crate::inspect::tick_labels(&svg, crate::inspect::Axis::X).len(),
+            2
+        );
+        assert_eq!(
+            crate::inspect::tick_labels(&svg, crate::inspect::Axis::Y).len(),
+            5
+        );
+        assert_eq!(crate::inspect::legend_overlaps(&svg), Vec::<String>::new());
         let png = chart
             .line_chart_png(labels, &[series(&[1.0, 0.5, 0.25])], ("1", "3"))
             .unwrap_or_default();

@@ -37,6 +37,8 @@ pub struct TextStyle<'a> {
     pub anchor: Anchor,
     /// Degrees, about the text's own position.
     pub rotate: Option<f64>,
+    /// The element's `class` (what a text is, for tests and page styles: `plot-tick-x`).
+    pub class: Option<&'a str>,
 }
 
 impl<'a> TextStyle<'a> {
@@ -46,6 +48,7 @@ impl<'a> TextStyle<'a> {
             fill: "black",
             anchor: Anchor::Start,
             rotate: None,
+            class: None,
         }
     }
 
@@ -60,6 +63,13 @@ impl<'a> TextStyle<'a> {
     pub const fn rotate(self, degrees: f64) -> Self {
         Self {
             rotate: Some(degrees),
+            ..self
+        }
+    }
+
+    pub const fn class(self, class: &'a str) -> Self {
+        Self {
+            class: Some(class),
             ..self
         }
     }
@@ -151,13 +161,28 @@ impl Svg {
         } else {
             format!(r#" fill="{}""#, style.fill)
         };
+        let class = style
+            .class
+            .map(|c| format!(r#" class="{}""#, escape(c)))
+            .unwrap_or_default();
         let _ = writeln!(
             self.out,
-            r#"<text x="{x:.1}" y="{y:.1}" font-size="{}"{fill}{}{rotate}>{}</text>"#,
+            r#"<text x="{x:.1}" y="{y:.1}" font-size="{}"{fill}{}{rotate}{class}>{}</text>"#,
             style.size,
             style.anchor.attribute(),
             escape(text)
         );
+        self
+    }
+
+    /// Opens a group of class `class`; [`Svg::close_group`] ends it.
+    pub fn open_group(&mut self, class: &str) -> &mut Self {
+        let _ = writeln!(self.out, r#"<g class="{}">"#, escape(class));
+        self
+    }
+
+    pub fn close_group(&mut self) -> &mut Self {
+        self.out.push_str("</g>\n");
         self
     }
 

@@ -335,7 +335,12 @@ const LOSS_LABELS: plot::Labels<'static> = plot::Labels {
 /// The loss curves as a small SVG.
 fn loss_svg(epochs: &[sgn::training::EpochStats]) -> String {
     let series = loss_series(epochs);
-    plot::Chart::fitting(640.0, 360.0, 48.0, &series).line_chart_svg(LOSS_LABELS, &series)
+    let last = epochs.len().max(1).to_string();
+    plot::Chart::fitting(640.0, 360.0, 48.0, &series).line_chart_svg(
+        LOSS_LABELS,
+        &series,
+        ("1", &last),
+    )
 }
 
 /// The same curves as a PNG (axes, ticks and legend in the built-in pixel font).
