@@ -577,9 +577,12 @@ fn a_suite_trains_its_models_and_reports_the_transfer_gap_with_example_plots() {
         .filter_map(Result::ok)
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
+    // Both SGN-family predictors (the zero-shot `sgn` and the in-domain model) get
+    // their own attention plots.
     for prefix in [
         "probability_",
-        "attention_",
+        "attention_sgn_",
+        "attention_sgn-in-domain_",
         "reliability_",
         "accuracy_vs_horizon_",
     ] {

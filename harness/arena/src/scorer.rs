@@ -236,7 +236,8 @@ impl<'p> Scorer<'p> {
         Ok(by_event)
     }
 
-    /// Keeps the scene's first event worth plotting, as the first predictor saw it.
+    /// Keeps the scene's first event worth plotting, as the first predictor saw it, with
+    /// the attention of every predictor that has attention.
     fn keep_example(
         &mut self,
         ex: &Extractor,
@@ -256,7 +257,7 @@ impl<'p> Scorer<'p> {
                 ex,
                 &frames,
                 &self.store,
-                self.predictors.first().map(AsRef::as_ref),
+                self.predictors,
                 f64::from_bits(*event_bits),
             ) {
                 self.examples.push(example);
@@ -403,16 +404,17 @@ fn dia_label(ex: &Extractor, dia: &extract::Dia) -> String {
 }
 
 /// An event worth plotting: at least 2 s of frames, at least three candidate DIAs at
-/// some frame. Holds the first predictor's probabilities per frame and its attention at
-/// one frame at least 1 s before the event.
+/// some frame. Holds the first predictor's probabilities per frame and, at one frame at
+/// least 1 s before the event, the attention of each predictor that has attention (in
+/// order, at most [`bench::metrics::ATTENTION_MAPS`]).
 fn example_event(
     ex: &Extractor,
     frames: &[&LabelledFrame],
     store: &PredictionStore,
-    predictor: Option<&dyn Predictor>,
+    predictors: &[Box<dyn Predictor>],
     event_time: f64,
 ) -> Option<ExampleEvent> {
-    let predictor = predictor?;
+    let predictor = predictors.first()?;
     let mut frames = frames.to_vec();
     frames.sort_by(|a, b| a.frame.time.total_cmp(&b.frame.time));
     let widest = frames.iter().map(|lf| lf.frame.dias.len()).max()?;
@@ -447,14 +449,21 @@ fn example_event(
     };
     let most = pool.iter().map(|lf| lf.frame.dias.len()).max()?;
     let at = pool.iter().rev().find(|lf| lf.frame.dias.len() == most)?;
-    let attention = predictor
-        .attention(std::slice::from_ref(&graph_of(&at.frame)))
-        .and_then(|mut a| a.pop())
-        .map(|alpha| AttentionMap {
-            time: at.frame.time,
-            labels: at.frame.dias.iter().map(|d| dia_label(ex, d)).collect(),
-            alpha,
-        });
+    let graph = [graph_of(&at.frame)];
+    let labels: Vec<String> = at.frame.dias.iter().map(|d| dia_label(ex, d)).collect();
+    let attention = predictors
+        .iter()
+        .filter_map(|p| {
+            let alpha = p.attention(&graph)?.pop()?;
+            Some(AttentionMap {
+                predictor: p.name().to_owned(),
+                time: at.frame.time,
+                labels: labels.clone(),
+                alpha,
+            })
+        })
+        .take(bench::metrics::ATTENTION_MAPS)
+        .collect();
     Some(ExampleEvent {
         predictor: predictor.name().to_owned(),
         vehicle: ex.vehicle_name(last.frame.vehicle).to_owned(),

@@ -453,3 +453,85 @@ fn a_wait_shorter_than_the_limit_is_no_deadlock() -> anyhow::Result<()> {
     assert_eq!(steps, 2000);
     Ok(())
 }
+
+/// Uniform probabilities, and attention (a row of 1/n per node) when `attends`.
+struct Attending {
+    name: &'static str,
+    attends: bool,
+}
+
+impl Predictor for Attending {
+    fn name(&self) -> &str {
+        self.name
+    }
+
+    fn predict(&self, graphs: &[Graph]) -> Result<Vec<Prediction>, PredictError> {
+        Uniform::default().predict(graphs)
+    }
+
+    fn attention(&self, graphs: &[Graph]) -> Option<Vec<Vec<Vec<f64>>>> {
+        self.attends.then(|| {
+            graphs
+                .iter()
+                .map(|g| vec![vec![1.0 / g.nodes as f64; g.nodes]; g.nodes])
+                .collect()
+        })
+    }
+}
+
+/// The scene's example holds the attention of every predictor that has attention, not
+/// only the first predictor's (here the first has none), and each gets its own plot.
+#[test]
+fn every_predictor_with_attention_gets_an_attention_plot() {
+    let predictors: Vec<Box<dyn Predictor>> = vec![
+        Box::new(Attending {
+            name: "plain",
+            attends: false,
+        }),
+        Box::new(Attending {
+            name: "sgn",
+            attends: true,
+        }),
+        Box::new(Attending {
+            name: "sgn-in-domain",
+            attends: true,
+        }),
+    ];
+    let config = ExtractConfig::default();
+    let (scored, _) = score(busy_trace(), &predictors, config.labelling_delay()).expect("scores");
+    assert_eq!(scored.examples.len(), 1, "an example event");
+    let example = &scored.examples[0];
+    assert_eq!(example.predictor, "plain");
+    let owners: Vec<&str> = example
+        .attention
+        .iter()
+        .map(|m| m.predictor.as_str())
+        .collect();
+    assert_eq!(owners, ["sgn", "sgn-in-domain"]);
+    for map in &example.attention {
+        // One frame, the same for both, at least 1 s before the event.
+        assert_eq!(map.time, example.attention[0].time);
+        assert!(example.event_time - map.time >= 1.0, "{}", map.time);
+        assert_eq!(map.alpha.len(), map.labels.len());
+    }
+    let run = scored.into_run_result(
+        "scene-000",
+        "fam",
+        "priority",
+        0,
+        &crate::RunCounts::default(),
+        Default::default(),
+    );
+    let plots: Vec<String> = bench::plots::example_plots(&[run])
+        .into_iter()
+        .map(|(name, _)| name)
+        .collect();
+    assert_eq!(
+        plots,
+        [
+            "probability_fam_scene-000.svg",
+            "attention_sgn_fam_scene-000.svg",
+            "attention_sgn-in-domain_fam_scene-000.svg"
+        ]
+    );
+}

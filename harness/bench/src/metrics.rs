@@ -370,8 +370,8 @@ pub struct RunResult {
     pub teleports: u64,
     /// Seconds spent per stage, and per-step wall times (ms) summarised.
     pub timing: BTreeMap<String, f64>,
-    /// A few insertion events with the first predictor's per-frame probabilities (for
-    /// the plots; not aggregated).
+    /// A few insertion events with the first predictor's per-frame probabilities and the
+    /// attention of each predictor that has it (for the plots; not aggregated).
     #[serde(default)]
     pub examples: Vec<ExampleEvent>,
     /// The seed the scene's layout and demand were drawn from (generated scenes): runs of
@@ -508,9 +508,11 @@ pub struct InputRow {
     pub cartesian: Vec<f32>,
 }
 
-/// One insertion event as the first predictor saw it, frame by frame.
+/// One insertion event as the first predictor saw it, frame by frame, with the attention
+/// of every predictor that has attention at one frame of it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ExampleEvent {
+    /// The predictor whose probabilities `frames` holds (the run's first).
     pub predictor: String,
     pub vehicle: String,
     pub event_time: f64,
@@ -518,16 +520,53 @@ pub struct ExampleEvent {
     pub inserted: String,
     /// Per frame (time order): time and (DIA label, probability) for each candidate.
     pub frames: Vec<(f64, Vec<(String, f64)>)>,
-    /// The attention coefficients α_jk at one frame, when the predictor has them.
-    pub attention: Option<AttentionMap>,
+    /// The attention coefficients α_jk at one frame (the same frame for all), one map per
+    /// predictor that has them, in the run's predictor order, at most
+    /// [`ATTENTION_MAPS`]. Results written before this was a list hold the first
+    /// predictor's map or `null`; they read as a list of one or none.
+    #[serde(default, deserialize_with = "one_or_many")]
+    pub attention: Vec<AttentionMap>,
 }
+
+/// The most attention maps an example keeps (one per predictor that has attention).
+pub const ATTENTION_MAPS: usize = 6;
 
 /// α_jk of one frame: rows j attend over columns k, in `labels` order.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AttentionMap {
+    /// Whose attention this is; empty in results written before it was recorded (then
+    /// it is the example's `predictor`).
+    #[serde(default)]
+    pub predictor: String,
     pub time: f64,
     pub labels: Vec<String>,
     pub alpha: Vec<Vec<f64>>,
+}
+
+impl ExampleEvent {
+    /// The predictor a map of this example belongs to.
+    pub fn attention_of<'a>(&'a self, map: &'a AttentionMap) -> &'a str {
+        if map.predictor.is_empty() {
+            &self.predictor
+        } else {
+            &map.predictor
+        }
+    }
+}
+
+/// `attention` as written now (a list) or before (one map or `null`).
+fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<AttentionMap>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Shape {
+        Many(Vec<AttentionMap>),
+        One(AttentionMap),
+    }
+    Ok(match Option::<Shape>::deserialize(d)? {
+        None => Vec::new(),
+        Some(Shape::Many(maps)) => maps,
+        Some(Shape::One(map)) => vec![map],
+    })
 }
 
 #[cfg(test)]
@@ -677,5 +716,30 @@ mod tests {
             "{correct} against {}",
             sums.top1
         );
+    }
+
+    /// Results written when an example held one attention map (or `null`) still read,
+    /// and a list of maps written now reads back as it was.
+    #[test]
+    fn an_examples_attention_reads_as_one_map_none_or_a_list() {
+        let base = r#""predictor":"sgn","vehicle":"v","event_time":3.0,"inserted":"a","frames":[]"#;
+        let map = r#"{"time":1.0,"labels":["a"],"alpha":[[1.0]]}"#;
+        let read = |tail: &str| -> ExampleEvent {
+            serde_json::from_str(&format!("{{{base}{tail}}}")).expect("example")
+        };
+        assert!(read("").attention.is_empty());
+        assert!(read(r#","attention":null"#).attention.is_empty());
+        let old = read(&format!(r#","attention":{map}"#));
+        assert_eq!(old.attention.len(), 1);
+        assert_eq!(old.attention_of(&old.attention[0]), "sgn");
+        let mut now = old.clone();
+        now.attention.push(AttentionMap {
+            predictor: "sgn-in-domain".into(),
+            ..old.attention[0].clone()
+        });
+        let text = serde_json::to_string(&now).expect("json");
+        let back: ExampleEvent = serde_json::from_str(&text).expect("back");
+        assert_eq!(back, now);
+        assert_eq!(back.attention_of(&back.attention[1]), "sgn-in-domain");
     }
 }

@@ -166,9 +166,10 @@ fn embedding_plots(report: &Report) -> Vec<(String, String)> {
     out
 }
 
-/// Example plots per family (up to [`EXAMPLES_PER_FAMILY`]): the first predictor's
-/// insertion probability per DIA over the frames before an event (like the paper's
-/// Fig. test_result_122), and its attention heatmap at one frame.
+/// Example plots per family (up to [`EXAMPLES_PER_FAMILY`] events): the first
+/// predictor's insertion probability per DIA over the frames before an event (like the
+/// paper's Fig. test_result_122), and one attention heatmap at one frame per predictor
+/// that has attention (`attention_<predictor>_<family>_<scene>.svg`).
 pub fn example_plots(runs: &[RunResult]) -> Vec<(String, String)> {
     let mut out = Vec::new();
     let mut per_family: std::collections::BTreeMap<&str, usize> = Default::default();
@@ -184,15 +185,29 @@ pub fn example_plots(runs: &[RunResult]) -> Vec<(String, String)> {
                 format!("probability_{stem}.svg"),
                 probability_plot(run, example),
             ));
-            if let Some(map) = &example.attention {
+            for map in &example.attention {
+                let predictor = example.attention_of(map);
                 out.push((
-                    format!("attention_{stem}.svg"),
+                    format!("attention_{}_{stem}.svg", file_safe(predictor)),
                     attention_heatmap(run, example, map),
                 ));
             }
         }
     }
     out
+}
+
+/// A name as a file name's part: letters, digits, `-`, `_` and `.` kept, others `_`.
+fn file_safe(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// Example events drawn per family.
@@ -274,8 +289,8 @@ fn attention_heatmap(run: &RunResult, e: &ExampleEvent, map: &AttentionMap) -> S
     s.text(
         (10.0, 18.0),
         &format!(
-            "{} attention at t = {:.1} s, {:.1} s before the insertion",
-            e.predictor,
+            "{}: attention at t = {:.1} s, {:.1} s before the insertion",
+            e.attention_of(map),
             map.time,
             e.event_time - map.time
         ),
