@@ -1,7 +1,11 @@
 //! SVG plots of a report: accuracy against horizon per family, reliability diagrams,
-//! and per-event examples (insertion probability over time, attention heatmaps).
+//! the embeddings of the domain-shift measure, and per-event examples (insertion
+//! probability over time, one attention heatmap per predictor that has attention).
+//!
+//! Every chart labels the ticks of both axes and keeps its legend in a column right of
+//! the plot box (`plot::Chart::with_legend`), so no legend covers data.
 
-use plot::{Anchor, Chart, Labels, Stroke, Svg, TextStyle, colour};
+use plot::{Anchor, Chart, Entry, Labels, Legend, Mark, Stroke, Svg, TextStyle, colour};
 
 use crate::metric::Metric;
 use crate::metrics::{AttentionMap, ExampleEvent, HORIZON_BINS, RunResult};
@@ -12,9 +16,26 @@ const H: f64 = 360.0;
 const PAD: f64 = 48.0;
 const CHART: Chart = Chart::unit(W, H, PAD);
 
-/// A report chart's frame: values 0 … 1, five labelled grid lines.
-fn frame(title: &str, x: &str, y: &str) -> Svg {
-    CHART.svg(Labels { title, x, y }, 4)
+/// The y ticks of a probability or rate axis: 0 … 1 in quarters.
+fn unit_ticks() -> Vec<(f64, String)> {
+    [0.0, 0.25, 0.5, 0.75, 1.0]
+        .into_iter()
+        .map(|v| (v, plot::tick_label(v, 2)))
+        .collect()
+}
+
+/// Ticks at round values of `lo ..= hi` for an axis that maps `lo` … `hi` onto 0 … 1:
+/// (fraction, label) for x, or (value, label) with `as_fraction = false` for y.
+fn value_ticks(lo: f64, hi: f64, count: usize, as_fraction: bool) -> Vec<(f64, String)> {
+    let (values, decimals) = plot::nice_ticks(lo, hi, count);
+    let span = (hi - lo).max(1e-12);
+    values
+        .into_iter()
+        .map(|v| {
+            let at = if as_fraction { (v - lo) / span } else { v };
+            (at, plot::tick_label(v, decimals))
+        })
+        .collect()
 }
 
 /// (file name, SVG) for every family of the report.
@@ -31,94 +52,120 @@ pub fn plots(report: &Report) -> Vec<(String, String)> {
     }
     let mut out = Vec::new();
     for family in families {
-        // Accuracy against horizon to the event.
-        let mut s = frame(
-            &format!("{family}: top-1 accuracy by time to the event"),
-            "horizon bin (s)",
-            "accuracy",
-        );
-        let bin_x = |k: usize| (k as f64 + 0.5) / HORIZON_BINS.len() as f64;
-        for (k, h) in HORIZON_BINS.iter().enumerate() {
-            let (x, _) = CHART.at(bin_x(k), 0.0);
-            s.text(
-                (x, H - PAD + 14.0),
-                h,
-                TextStyle::new(10.0).anchor(Anchor::Middle),
-            );
-        }
-        for (i, p) in predictors.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = HORIZON_BINS
-                .iter()
-                .enumerate()
-                .filter_map(|(k, h)| {
-                    let row = report.results.iter().find(|r| {
-                        r.predictor == *p
-                            && r.family == family
-                            && r.regulation == "all"
-                            && r.horizon == *h
-                    })?;
-                    let v = row.metrics.get(Metric::Accuracy.name())?.value;
-                    v.is_finite().then(|| CHART.at(bin_x(k), v))
-                })
-                .collect();
-            let c = colour(i);
-            s.polyline(&pts, Stroke::new(c, 2.0), None).text(
-                (W - PAD - 70.0, PAD + 14.0 * i as f64),
-                p,
-                TextStyle::new(11.0).fill(c),
-            );
-        }
-        out.push((format!("accuracy_vs_horizon_{family}.svg"), s.finish()));
-        // Reliability diagram.
-        let mut s = frame(
-            &format!("{family}: reliability (confidence vs accuracy)"),
-            "confidence of the top-1 DIA",
-            "accuracy",
-        );
-        s.line(
-            CHART.at(0.0, 0.0),
-            CHART.at(1.0, 1.0),
-            Stroke::new("#999", 1.0).dash("4 3"),
-        );
-        // The confidence axis's ticks (the frame labels only the y axis).
-        for q in [0.0, 0.25, 0.5, 0.75, 1.0] {
-            let (x, _) = CHART.at(q, 0.0);
-            s.text(
-                (x, H - PAD + 14.0),
-                &plot::tick_label(q, 2),
-                TextStyle::new(10.0).anchor(Anchor::Middle),
-            );
-        }
-        for (i, p) in predictors.iter().enumerate() {
-            let Some(row) = report.results.iter().find(|r| {
-                r.predictor == *p
-                    && r.family == family
-                    && r.regulation == "all"
-                    && r.horizon == "all"
-            }) else {
-                continue;
-            };
-            let c = colour(i);
-            let total: f64 = row.reliability.iter().map(|b| b[2]).sum::<f64>().max(1.0);
-            let pts: Vec<(f64, f64)> = row
-                .reliability
-                .iter()
-                .map(|b| CHART.at(b[0], b[1]))
-                .collect();
-            s.polyline(&pts, Stroke::new(c, 1.5), None);
-            for (b, at) in row.reliability.iter().zip(&pts) {
-                s.circle(*at, 2.0 + 6.0 * (b[2] / total).sqrt(), c, None);
-            }
-            s.text(
-                (PAD + 10.0, PAD + 14.0 * i as f64),
-                p,
-                TextStyle::new(11.0).fill(c),
-            );
-        }
-        out.push((format!("reliability_{family}.svg"), s.finish()));
+        out.push((
+            format!("accuracy_vs_horizon_{family}.svg"),
+            accuracy_plot(report, family, &predictors),
+        ));
+        out.push((
+            format!("reliability_{family}.svg"),
+            reliability_plot(report, family, &predictors),
+        ));
     }
     out.extend(embedding_plots(report));
     out
+}
+
+/// Top-1 accuracy against the horizon bin, one line per predictor.
+fn accuracy_plot(report: &Report, family: &str, predictors: &[&str]) -> String {
+    let legend = Legend::titled(
+        "predictor",
+        predictors
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Entry::line(*p, colour(i), 2.0).mark(Mark::LineDot { width: 2.0 }))
+            .collect(),
+    );
+    let chart = CHART.with_legend(&legend);
+    let bin_x = |k: usize| (k as f64 + 0.5) / HORIZON_BINS.len() as f64;
+    let x_ticks: Vec<(f64, String)> = HORIZON_BINS
+        .iter()
+        .enumerate()
+        .map(|(k, h)| (bin_x(k), (*h).to_owned()))
+        .collect();
+    let mut s = chart.frame(
+        Labels {
+            title: &format!("{family}: top-1 accuracy by time to the event"),
+            x: "time to the event, horizon bin (s)",
+            y: "top-1 accuracy",
+        },
+        &x_ticks,
+        &unit_ticks(),
+    );
+    for (i, p) in predictors.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = HORIZON_BINS
+            .iter()
+            .enumerate()
+            .filter_map(|(k, h)| {
+                let row = report.results.iter().find(|r| {
+                    r.predictor == *p
+                        && r.family == family
+                        && r.regulation == "all"
+                        && r.horizon == *h
+                })?;
+                let v = row.metrics.get(Metric::Accuracy.name())?.value;
+                v.is_finite().then(|| chart.at(bin_x(k), v))
+            })
+            .collect();
+        let c = colour(i);
+        s.polyline(&pts, Stroke::new(c, 2.0), None);
+        for at in &pts {
+            s.circle(*at, 2.5, c, None);
+        }
+    }
+    chart.legend(&mut s, &legend);
+    s.finish()
+}
+
+/// Accuracy against the top-1 confidence per bin, a dot per bin sized by its frames.
+fn reliability_plot(report: &Report, family: &str, predictors: &[&str]) -> String {
+    let mut entries: Vec<Entry> = predictors
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Entry::line(*p, colour(i), 1.5).mark(Mark::LineDot { width: 1.5 }))
+        .collect();
+    entries.push(
+        Entry::line("perfectly calibrated", "#999", 1.0).mark(Mark::Line {
+            width: 1.0,
+            dash: Some("4 3"),
+        }),
+    );
+    let legend = Legend::titled("predictor", entries);
+    let chart = CHART.with_legend(&legend);
+    let ticks = unit_ticks();
+    let mut s = chart.frame(
+        Labels {
+            title: &format!("{family}: reliability (confidence vs accuracy)"),
+            x: "confidence of the top-1 DIA (dot area ∝ frames in the bin)",
+            y: "top-1 accuracy",
+        },
+        &ticks,
+        &ticks,
+    );
+    s.line(
+        chart.at(0.0, 0.0),
+        chart.at(1.0, 1.0),
+        Stroke::new("#999", 1.0).dash("4 3"),
+    );
+    for (i, p) in predictors.iter().enumerate() {
+        let Some(row) = report.results.iter().find(|r| {
+            r.predictor == *p && r.family == family && r.regulation == "all" && r.horizon == "all"
+        }) else {
+            continue;
+        };
+        let c = colour(i);
+        let total: f64 = row.reliability.iter().map(|b| b[2]).sum::<f64>().max(1.0);
+        let pts: Vec<(f64, f64)> = row
+            .reliability
+            .iter()
+            .map(|b| chart.at(b[0], b[1]))
+            .collect();
+        s.polyline(&pts, Stroke::new(c, 1.5), None);
+        for (b, at) in row.reliability.iter().zip(&pts) {
+            s.circle(*at, 2.0 + 6.0 * (b[2] / total).sqrt(), c, None);
+        }
+    }
+    chart.legend(&mut s, &legend);
+    s.finish()
 }
 
 /// The sampled nodes of every family in the first two principal components of each
@@ -137,30 +184,45 @@ fn embedding_plots(report: &Report) -> Vec<(String, String)> {
                 hi[k] = hi[k].max(p[k]);
             }
         }
-        let span = |k: usize| (hi[k] - lo[k]).max(1e-9);
+        if !(lo[0].is_finite() && lo[1].is_finite()) {
+            (lo, hi) = ([0.0; 2], [1.0; 2]);
+        }
+        // A flat component still gets a box to draw in.
+        for k in 0..2 {
+            if hi[k] - lo[k] < 1e-9 {
+                (lo[k], hi[k]) = (lo[k] - 0.5, lo[k] + 0.5);
+            }
+        }
         let mut families: Vec<&str> = Vec::new();
         for (f, _) in points {
             if !families.contains(&f.as_str()) {
                 families.push(f);
             }
         }
-        let mut s = frame(
-            &format!("sampled nodes, {} representation (PCA)", repr.name()),
-            "first principal component (scaled to the box)",
-            "second principal component (scaled)",
+        let legend = Legend::titled(
+            "family",
+            families
+                .iter()
+                .enumerate()
+                .map(|(i, f)| Entry::dot(*f, colour(i)))
+                .collect(),
+        );
+        let chart = CHART.with_legend(&legend).with_y_range(lo[1], hi[1]);
+        let mut s = chart.frame(
+            Labels {
+                title: &format!("sampled nodes, {} representation (PCA)", repr.name()),
+                x: "first principal component",
+                y: "second principal component",
+            },
+            &value_ticks(lo[0], hi[0], 5, true),
+            &value_ticks(lo[1], hi[1], 4, false),
         );
         for (family, p) in points {
             let i = families.iter().position(|f| f == family).unwrap_or(0);
-            let at = CHART.at((p[0] - lo[0]) / span(0), (p[1] - lo[1]) / span(1));
+            let at = chart.at((p[0] - lo[0]) / (hi[0] - lo[0]), p[1]);
             s.circle(at, 1.8, colour(i), None);
         }
-        for (i, family) in families.iter().enumerate() {
-            s.text(
-                (W - PAD - 110.0, PAD + 14.0 * i as f64),
-                family,
-                TextStyle::new(11.0).fill(colour(i)),
-            );
-        }
+        chart.legend(&mut s, &legend);
         out.push((format!("embedding_{}.svg", repr.name()), s.finish()));
     }
     out
@@ -216,23 +278,6 @@ pub const EXAMPLES_PER_FAMILY: usize = 2;
 fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
     let start = e.frames.first().map_or(e.event_time, |f| f.0);
     let span = (e.event_time - start).max(0.1);
-    let mut s = frame(
-        &format!(
-            "{}: P(insert) per DIA until its insertion at t = {:.1} s",
-            e.vehicle, e.event_time
-        ),
-        "time to the event (s)",
-        &format!("{} insertion probability", e.predictor),
-    );
-    s.text((PAD, 36.0), &run.scene, TextStyle::new(10.0).fill("#555"));
-    for q in [0.0, 0.5, 1.0] {
-        let (x, _) = CHART.at(q, 0.0);
-        s.text(
-            (x, H - PAD + 14.0),
-            &plot::tick_label((start - e.event_time) * (1.0 - q), 1),
-            TextStyle::new(10.0).anchor(Anchor::Middle),
-        );
-    }
     let mut labels: Vec<&str> = Vec::new();
     for (_, probs) in &e.frames {
         for (label, _) in probs {
@@ -241,6 +286,38 @@ fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
             }
         }
     }
+    let width = |label: &str| if label == e.inserted { 3.0 } else { 1.5 };
+    let legend = Legend::titled(
+        "DIA (path|front|rear)",
+        labels
+            .iter()
+            .enumerate()
+            .map(|(i, label)| {
+                let text = if *label == e.inserted {
+                    format!("{label} (inserted)")
+                } else {
+                    (*label).to_owned()
+                };
+                Entry::line(text, colour(i), width(label))
+            })
+            .collect(),
+    );
+    let chart = CHART.with_legend(&legend);
+    // Time relative to the insertion: round values from the first frame to 0.
+    let x_ticks = value_ticks(-span, 0.0, 6, true);
+    let mut s = chart.frame(
+        Labels {
+            title: &format!(
+                "{}: P(insert) per DIA until its insertion at t = {:.1} s",
+                e.vehicle, e.event_time
+            ),
+            x: "time relative to the insertion (s)",
+            y: &format!("P(insert) — {}", e.predictor),
+        },
+        &x_ticks,
+        &unit_ticks(),
+    );
+    s.text((PAD, 36.0), &run.scene, TextStyle::new(10.0).fill("#555"));
     for (i, label) in labels.iter().enumerate() {
         // A DIA that disappears and comes back is drawn as separate segments.
         let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
@@ -248,7 +325,7 @@ fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
             match probs.iter().find(|(l, _)| l == label) {
                 Some((_, p)) => {
                     if let Some(seg) = segments.last_mut() {
-                        seg.push(CHART.at((t - start) / span, *p));
+                        seg.push(chart.at((t - start) / span, *p));
                     }
                 }
                 None if segments.last().is_some_and(|seg| !seg.is_empty()) => {
@@ -257,61 +334,73 @@ fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
                 None => {}
             }
         }
-        let inserted = *label == e.inserted;
-        let c = colour(i);
-        let width = if inserted { 3.0 } else { 1.5 };
         for seg in &segments {
-            s.polyline(seg, Stroke::new(c, width), None);
+            s.polyline(seg, Stroke::new(colour(i), width(label)), None);
         }
-        // The legend sits in the middle band, where probabilities rarely are.
-        s.text(
-            (W - PAD - 4.0, H / 2.0 - 30.0 + 12.0 * i as f64),
-            &format!("{label}{}", if inserted { " (inserted)" } else { "" }),
-            TextStyle::new(10.0).fill(c).anchor(Anchor::End),
-        );
     }
+    chart.legend(&mut s, &legend);
     s.finish()
 }
 
 fn attention_heatmap(run: &RunResult, e: &ExampleEvent, map: &AttentionMap) -> String {
+    let predictor = e.attention_of(map);
     let n = map.labels.len().max(1);
-    let left = 190.0;
-    let top = 72.0;
-    let cell = (300.0 / n as f64).min(48.0);
-    let w = (left + cell * n as f64 + 40.0).max(640.0);
-    let h = top + cell * n as f64 + 30.0 + 14.0 * n as f64;
-    let mut s = Svg::new(w, h);
-    let inserted = map
+    let left = 64.0;
+    let top = 92.0;
+    let cell = (300.0 / n as f64).clamp(24.0, 56.0);
+    let grid = cell * n as f64;
+    let inserted = map.labels.iter().position(|l| *l == e.inserted);
+    let title = format!(
+        "{predictor}: attention at t = {:.1} s, {:.1} s before the insertion",
+        map.time,
+        e.event_time - map.time
+    );
+    let note = format!(
+        "row j attends over columns k (α_jk, eq. 6); DIA {} is where {} inserted",
+        inserted.map_or("–".into(), |k| k.to_string()),
+        e.vehicle
+    );
+    let key: Vec<String> = map
         .labels
         .iter()
-        .position(|l| *l == e.inserted)
-        .map_or("–".into(), |k| k.to_string());
-    s.text(
-        (10.0, 18.0),
-        &format!(
-            "{}: attention at t = {:.1} s, {:.1} s before the insertion",
-            e.attention_of(map),
-            map.time,
-            e.event_time - map.time
-        ),
-        TextStyle::new(13.0),
-    )
-    .text((10.0, 34.0), &run.scene, TextStyle::new(10.0).fill("gray"))
-    .text(
-        (10.0, 48.0),
-        &format!(
-            "row j attends over columns k (α_jk, eq. 6); DIA {inserted} is where {} inserted",
-            e.vehicle
-        ),
-        TextStyle::new(11.0),
-    );
-    let centred = TextStyle::new(10.0).anchor(Anchor::Middle);
+        .enumerate()
+        .map(|(k, label)| {
+            let mark = if Some(k) == inserted {
+                " (inserted)"
+            } else {
+                ""
+            };
+            format!("{k}: {label}{mark}")
+        })
+        .collect();
+    let text_w = std::iter::once(plot::legend::text_width(&title, 13.0))
+        .chain([plot::legend::text_width(&note, 11.0)])
+        .chain(key.iter().map(|k| plot::legend::text_width(k, 10.0)))
+        .fold(0.0, f64::max);
+    let w = (left + grid + 24.0).max(10.0 + text_w + 10.0);
+    let h = top + grid + 30.0 + 14.0 * n as f64;
+    let mut s = Svg::new(w, h);
+    s.text((10.0, 18.0), &title, TextStyle::new(13.0))
+        .text((10.0, 34.0), &run.scene, TextStyle::new(10.0).fill("gray"))
+        .text((10.0, 50.0), &note, TextStyle::new(11.0))
+        .text(
+            (left + grid / 2.0, top - 22.0),
+            "attended DIA k",
+            TextStyle::new(11.0).anchor(Anchor::Middle),
+        )
+        .text(
+            (left - 30.0, top + grid / 2.0),
+            "attending DIA j",
+            TextStyle::new(11.0).anchor(Anchor::Middle).rotate(-90.0),
+        );
     for (j, row) in map.alpha.iter().enumerate() {
         let y = top + cell * j as f64;
         s.text(
             (left - 6.0, y + cell / 2.0 + 3.0),
             &j.to_string(),
-            TextStyle::new(10.0).anchor(Anchor::End),
+            TextStyle::new(10.0)
+                .anchor(Anchor::End)
+                .class(plot::chart::TICK_Y),
         );
         for (k, a) in row.iter().enumerate() {
             let x = left + cell * k as f64;
@@ -327,13 +416,24 @@ fn attention_heatmap(run: &RunResult, e: &ExampleEvent, map: &AttentionMap) -> S
             );
         }
     }
-    for (k, label) in map.labels.iter().enumerate() {
+    for (k, line) in key.iter().enumerate() {
         let x = left + cell * k as f64 + cell / 2.0;
-        s.text((x, top - 6.0), &k.to_string(), centred).text(
-            (10.0, top + cell * n as f64 + 20.0 + 14.0 * k as f64),
-            &format!("{k}: {label}"),
+        s.text(
+            (x, top - 6.0),
+            &k.to_string(),
+            TextStyle::new(10.0)
+                .anchor(Anchor::Middle)
+                .class(plot::chart::TICK_X),
+        )
+        .text(
+            (10.0, top + grid + 20.0 + 14.0 * k as f64),
+            line,
             TextStyle::new(10.0),
         );
     }
     s.finish()
 }
+
+#[cfg(test)]
+#[path = "plots_tests.rs"]
+mod tests;
