@@ -496,6 +496,7 @@ fn the_drill_down_keeps_a_few_mispredicted_events_with_every_predictors_probabil
     // The same trace gives the same drill-down.
     let (again, _) = score(busy_trace(), &predictors, delay).expect("scores");
     assert_eq!(again.drill.as_ref(), Some(&drill));
+}
 
 /// Uniform probabilities, and attention (a row of 1/n per node) when `attends`.
 struct Attending {

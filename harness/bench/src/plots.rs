@@ -275,6 +275,9 @@ fn file_safe(name: &str) -> String {
 /// Example events drawn per family.
 pub const EXAMPLES_PER_FAMILY: usize = 2;
 
+/// Frames of an example are one step (0.1 s) apart; a longer step is a gap.
+const FRAME_GAP_S: f64 = 1.5 * sim_api::STEP_LENGTH;
+
 fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
     let start = e.frames.first().map_or(e.event_time, |f| f.0);
     let span = (e.event_time - start).max(0.1);
@@ -319,9 +322,16 @@ fn probability_plot(run: &RunResult, e: &ExampleEvent) -> String {
     );
     s.text((PAD, 36.0), &run.scene, TextStyle::new(10.0).fill("#555"));
     for (i, label) in labels.iter().enumerate() {
-        // A DIA that disappears and comes back is drawn as separate segments.
+        // A DIA that disappears and comes back, or a stretch where the ego had no frame
+        // (frames are one step apart), is drawn as separate segments: no line is drawn
+        // where nothing was predicted.
         let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        let mut last = f64::NEG_INFINITY;
         for (t, probs) in &e.frames {
+            if t - last > FRAME_GAP_S && segments.last().is_some_and(|seg| !seg.is_empty()) {
+                segments.push(Vec::new());
+            }
+            last = *t;
             match probs.iter().find(|(l, _)| l == label) {
                 Some((_, p)) => {
                     if let Some(seg) = segments.last_mut() {

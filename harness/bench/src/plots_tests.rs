@@ -284,3 +284,21 @@ fn each_attention_map_gets_its_own_plot_and_old_results_still_draw() {
         .count();
     assert_eq!(drawn, EXAMPLES_PER_FAMILY);
 }
+
+#[test]
+fn a_stretch_without_frames_breaks_every_probability_line() {
+    let mut event = example();
+    // Drop 2 s of frames in the middle: each of the three DIAs is then two lines.
+    event.frames.retain(|(t, _)| !(61.95..63.95).contains(t));
+    let mut run = run("fam", 0);
+    run.examples.push(event);
+    let (_, svg) = example_plots(&[run])
+        .into_iter()
+        .find(|(name, _)| name.starts_with("probability_"))
+        .expect("a probability plot");
+    let lines = plot::inspect::elements(&svg)
+        .into_iter()
+        .filter(|e| e.name == "polyline")
+        .count();
+    assert_eq!(lines, 6, "{svg}");
+}

@@ -648,7 +648,11 @@ fn a_vehicle_straddling_the_range_limit_bounds_no_gap_behind_it() {
     let (mut straddling, mut inside) = (0, 0);
     for snap in &trace(&[sn("F", 20.0, 2.0), we("E", 30.0, 10.0)], 4.0, None) {
         let out = ex.step(snap);
-        for f in out.frames.iter().filter(|f| ex.vehicle_name(f.vehicle) == "E") {
+        for f in out
+            .frames
+            .iter()
+            .filter(|f| ex.vehicle_name(f.vehicle) == "E")
+        {
             for d in &f.dias {
                 assert!(
                     d.front.s > d.rear.s,
@@ -658,9 +662,7 @@ fn a_vehicle_straddling_the_range_limit_bounds_no_gap_behind_it() {
                     d.front.s - d.rear.s
                 );
             }
-            let f_bounds_front = |d: &&crate::Dia| {
-                matches!(d.key.front, crate::BoundaryKind::Vehicle(u) if ex.vehicle_name(u) == "F")
-            };
+            let f_bounds_front = |d: &&crate::Dia| matches!(d.key.front, crate::BoundaryKind::Vehicle(u) if ex.vehicle_name(u) == "F");
             let behind_f = f.dias.iter().filter(f_bounds_front).count();
             match behind_f {
                 0 => straddling += 1,
@@ -668,5 +670,8 @@ fn a_vehicle_straddling_the_range_limit_bounds_no_gap_behind_it() {
             }
         }
     }
-    assert!(straddling > 0 && inside > 0, "{straddling} straddling frames, {inside} inside");
+    assert!(
+        straddling > 0 && inside > 0,
+        "{straddling} straddling frames, {inside} inside"
+    );
 }
