@@ -130,20 +130,28 @@ def main() -> int:
         check(after != before and time_after != time_before,
               f"moving the frame slider redraws the scene ({time_before!r} -> {time_after!r})")
 
-        # Another scene (any family): the drawing changes.
-        options = page.locator("#drill-scene option").count()
-        families = page.eval_on_selector_all("#drill-family option", "os => os.map(o => o.value)")
+        # Another scene run (any family or regulation): the drawing changes.
+        values = lambda sel: page.eval_on_selector_all(f"{sel} option", "os => os.map(o => o.value)")
+        shown = page.locator("#drill-scene").input_value()
+        runs = 0
         changed = False
-        for family in families:
+        for family in values("#drill-family"):
             page.select_option("#drill-family", family)
-            for value in page.eval_on_selector_all("#drill-scene option", "os => os.map(o => o.value)"):
-                page.select_option("#drill-scene", value)
-                if page.locator("#scene-svg").count() and scene.inner_html() != after:
-                    changed = True
+            for regulation in values("#drill-regulation"):
+                page.select_option("#drill-regulation", regulation)
+                for value in values("#drill-scene"):
+                    runs += 1
+                    if value == shown:
+                        continue
+                    page.select_option("#drill-scene", value)
+                    if page.locator("#scene-svg").count() and scene.inner_html() != after:
+                        changed = True
+                        break
+                if changed:
                     break
             if changed:
                 break
-        check(changed, f"choosing another scene redraws the drill-down ({len(families)} families, {options} scenes in the first)")
+        check(changed, f"choosing another scene run redraws the drill-down ({runs} runs tried)")
         check(not errors, f"still no console errors after the interactions ({'; '.join(errors) or 'none'})")
         browser.close()
     if failures:

@@ -256,11 +256,7 @@ impl<'p> Scorer<'p> {
             return;
         }
         for ((_, event_bits), list) in by_event {
-            let frames: Vec<&LabelledFrame> = list
-                .iter()
-                .filter(|(_, q, _)| *q == 0)
-                .map(|&(i, _, _)| &out.labelled[i])
-                .collect();
+            let frames = event_frames(out, list);
             if let Some(example) = example_event(
                 ex,
                 &frames,
@@ -282,11 +278,7 @@ impl<'p> Scorer<'p> {
         by_event: &[(EventKey, Vec<EventFrame>)],
     ) {
         for ((_, event_bits), list) in by_event {
-            let frames: Vec<&LabelledFrame> = list
-                .iter()
-                .filter(|(_, q, _)| *q == 0)
-                .map(|&(i, _, _)| &out.labelled[i])
-                .collect();
+            let frames = event_frames(out, list);
             self.drill
                 .observe(ex, &frames, &self.store, f64::from_bits(*event_bits));
         }
@@ -388,6 +380,14 @@ impl Scored {
             drill: self.drill,
         }
     }
+}
+
+/// An event's labelled frames, once each (the list holds one entry per predictor).
+fn event_frames<'o>(out: &'o StepOutput, list: &[EventFrame]) -> Vec<&'o LabelledFrame> {
+    list.iter()
+        .filter(|(_, q, _)| *q == 0)
+        .map(|&(i, _, _)| &out.labelled[i])
+        .collect()
 }
 
 /// Who and when each frame of the step is about, for predictors that ask.

@@ -2,12 +2,14 @@
 
 use std::fmt::Write;
 
-/// Text escaped for SVG character data and attribute values.
+/// Text escaped for SVG and HTML character data and attribute values (either quote).
+/// The one escape of every page and figure the project writes.
 pub fn escape(text: &str) -> String {
     text.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
+        .replace('\'', "&#39;")
 }
 
 /// Where a text's x coordinate sits.

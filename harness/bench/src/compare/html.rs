@@ -65,21 +65,8 @@ document.querySelectorAll('input.filter').forEach(function (input) {
 });
 ";
 
-/// Text for HTML: `&`, `<`, `>` and both quotes escaped.
-pub(super) fn escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
+/// Text for HTML (one escape for every page the crate writes).
+pub(super) use crate::report::escape;
 
 /// One table cell: its text, the number it sorts by, its class.
 struct Td {

@@ -188,20 +188,7 @@ fn svg_body(svg: &str) -> &str {
 }
 
 /// Text for HTML content and attribute values.
-pub(crate) fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
+pub(crate) use plot::escape;
 
 /// JSON that cannot end its `<script>` element: every `</` (only possible inside a
 /// string) becomes `<\/`, which JSON reads back as the same text.

@@ -21,6 +21,7 @@ mod stats;
 
 pub(crate) use aggregate::cell_sums;
 pub use aggregate::summed_timing;
+pub(crate) use html::escape;
 pub use html::html;
 pub use stats::{RESAMPLES, Resampling};
 pub(crate) use stats::{cell_key, percentile, resampled, total, with_interval};
