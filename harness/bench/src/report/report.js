@@ -272,7 +272,7 @@ function drillSection() {
   const s = section("drill", "Drill-down: a scene, an event, a frame",
     "Pick a family, regulation and scene to see its run's metrics per predictor and its kept " +
     "events (a few per run, chosen as they were labelled: the watched predictor's mistakes first). " +
-    "Pick an event to see the scene at a frame before it: lanes in grey, each candidate DIA " +
+    "Pick an event to see the scene at a frame before it: lanes in grey, the DIAs' reference paths dashed, each candidate DIA " +
     "shaded by the chosen predictor's probability, the inserted DIA outlined in black, the ego in cyan.");
   const runs = page.runs;
   if (!runs.length) {
@@ -426,6 +426,15 @@ function drawScene(root, drill, event, frame, p, paths) {
   for (const lane of drill.lanes) {
     g.push(svg("polyline", { points: line(lane), fill: "none", stroke: "#bbb", "stroke-width": 0.6 }));
   }
+  // The reference paths the event's DIAs lie on, whole: thin dashes in their DIA's colour.
+  const drawnPaths = new Set();
+  event.dias.forEach((d, ix) => {
+    if (drawnPaths.has(d.path)) return;
+    drawnPaths.add(d.path);
+    g.push(svg("polyline", { class: "path", points: line(paths.get(d.path).points), fill: "none",
+      stroke: PALETTE[ix % PALETTE.length], "stroke-width": 1, "stroke-dasharray": "4 4", "stroke-opacity": 0.7 },
+      svg("title", {}, `path p${d.path}`)));
+  });
   const probs = frame.probs[p] || [];
   frame.dias.forEach(([ix, rear, front], node) => {
     const path = paths.get(event.dias[ix].path);
