@@ -31,6 +31,8 @@
 //!   scene naming what was expected (bench exits 3); an unimportable class exits 1
 //!   before any scene; a suite's `[[predictor]]` table reaches every worker with its
 //!   keyword arguments.
+//! - `python_api` — the `diabench` package's unittests (tests/python): `load_report`
+//!   against the CI baseline's report.json row by row, filters, DataFrames, bad files.
 //! - `ray`        — `bench --ray` on a head and a worker node started on 127.0.0.1 and on
 //!   `--ray local`: the local run's report and run results; a task whose worker is
 //!   killed mid-run is retried; a second driver resumes; an unreachable head fails fast.
@@ -63,5 +65,6 @@ mod model;
 mod net_parser;
 mod oracle;
 mod py_predictor;
+mod python_api;
 mod ray;
 mod shipped;

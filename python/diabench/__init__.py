@@ -7,6 +7,9 @@ step's frames as one ragged :class:`Batch`; ``predict`` returns an :class:`Outpu
 Start from ``examples/python/template_predictor.py``. The numpy baselines in
 :mod:`diabench.baselines` reproduce the harness's own ``cv`` and ``nearest`` exactly.
 
+:func:`load_report` (:mod:`diabench.report`) reads a ``bench`` output's report.json as
+typed rows and flat tables (``Report.table()``, ``to_pandas()``, ``to_polars()``).
+
 For training elsewhere, ``diabench export`` writes labelled samples as one ``.npz``;
 :func:`load_npz` (:mod:`diabench.data`) reads it, and ``diabench.TorchDataset`` with
 :func:`collate` / :func:`collate_padded` serves it to PyTorch (torch is imported only
@@ -26,6 +29,7 @@ from diabench.protocol import (
     segment_sum,
     softmax_per_graph,
 )
+from diabench.report import Report, ReportError, Row, Value, load_report
 
 __all__ = [
     "FEATURE_NAMES",
@@ -35,10 +39,15 @@ __all__ = [
     "Graph",
     "Output",
     "Predictor",
+    "Report",
+    "ReportError",
+    "Row",
     "Samples",
+    "Value",
     "collate",
     "collate_padded",
     "load_npz",
+    "load_report",
     "segment_sum",
     "softmax_per_graph",
 ]
