@@ -45,6 +45,45 @@ pub(crate) fn stable(
     )
 }
 
+/// The loop's stages (bench::speed::STAGES) are all in the timing, they are disjoint
+/// parts of each run's wall (so they never sum past it), and `speed` shows what is left.
+fn every_second_of_the_wall_is_in_a_named_stage(report: &serde_json::Value) {
+    let timing = &report["timing"];
+    let stages = [
+        "setup_s",
+        "sumo_start_s",
+        "sumo_step_s",
+        "state_read_s",
+        "bridge_other_s",
+        "extraction_s",
+        "input_sampling_s",
+        "graph_building_s",
+        "prediction_store_s",
+        "scoring_s",
+        "keeping_s",
+        "sumo_close_s",
+    ];
+    let get = |k: &str| {
+        timing[k]
+            .as_f64()
+            .unwrap_or_else(|| panic!("timing has no {k}: {timing}"))
+    };
+    let predictors: f64 = timing
+        .as_object()
+        .expect("timing")
+        .iter()
+        .filter(|(k, _)| k.starts_with("prediction_s."))
+        .map(|(_, v)| v.as_f64().expect("seconds"))
+        .sum();
+    let named = stages.iter().map(|k| get(k)).sum::<f64>() + predictors;
+    let wall = get("wall_s");
+    assert!(predictors > 0.0 && named > 0.0, "{timing}");
+    assert!(
+        named <= wall + 1e-6 * wall.max(1.0),
+        "named {named} > wall {wall}: {timing}"
+    );
+}
+
 #[test]
 fn one_and_two_workers_give_the_same_report_and_resume_completes_a_lost_scene() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -59,6 +98,7 @@ fn one_and_two_workers_give_the_same_report_and_resume_completes_a_lost_scene() 
     for key in ["suite", "seed", "versions", "results", "timing"] {
         assert!(ra.get(key).is_some(), "{key}");
     }
+    every_second_of_the_wall_is_in_a_named_stage(&ra);
     let row = &ra["results"][0];
     for key in [
         "predictor",

@@ -7,16 +7,31 @@ use extract::{Extractor, StepOutput};
 use serde::Serialize;
 use sim_api::{Simulation, StandstillDetector, StepSnapshot};
 
-/// What the loop measured (timing.json).
+/// What the loop measured (timing.json). The stages — `setup_s`, `sumo_start_s`,
+/// `sumo_step_s`, `state_read_s`, `bridge_other_s`, `extraction_s`, `consumer_s`,
+/// `sumo_close_s` — cover the whole of `wall_s` but for the loop's own bookkeeping, so
+/// that no second of a run goes unnamed (README "Speed").
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct LoopTiming {
     pub steps: u64,
     pub simulated_s: f64,
     pub vehicle_steps: u64,
+    /// Reading the net and building the map and the extractor (the caller's).
+    pub setup_s: f64,
+    /// Starting SUMO on the scene: loading the net and routes (the caller's).
+    pub sumo_start_s: f64,
     pub sumo_step_s: f64,
     pub state_read_s: f64,
+    /// The step call's time that is neither SUMO's step nor the state read (the
+    /// bridge's own work around them: the snapshot's bookkeeping).
+    pub bridge_other_s: f64,
+    /// The extractor, including its last labels at the end of the run.
     pub extraction_s: f64,
+    /// What the caller does with each step (`observe` and `consume`: predicting,
+    /// scoring, writing), including the last labels.
     pub consumer_s: f64,
+    /// Closing the SUMO session (the caller's).
+    pub sumo_close_s: f64,
     pub wall_s: f64,
     pub step_p50_ms: f64,
     pub step_p99_ms: f64,
@@ -81,8 +96,10 @@ pub fn drive<S: Simulation>(
         timing.steps += 1;
         timing.simulated_s = snapshot.time;
         timing.vehicle_steps += snapshot.vehicles.len() as u64;
-        timing.sumo_step_s += split.sim_step_ns as f64 * 1e-9;
-        timing.state_read_s += split.read_ns as f64 * 1e-9;
+        let (sumo_step_s, read_s) = (split.sim_step_ns as f64 * 1e-9, split.read_ns as f64 * 1e-9);
+        timing.sumo_step_s += sumo_step_s;
+        timing.state_read_s += read_s;
+        timing.bridge_other_s += ((t1 - t0).as_secs_f64() - sumo_step_s - read_s).max(0.0);
         timing.extraction_s += (t2 - t1).as_secs_f64();
         timing.consumer_s += (t3 - t2).as_secs_f64();
         step_times.push((t3 - t0).as_secs_f64());
@@ -105,8 +122,12 @@ pub fn drive<S: Simulation>(
             break;
         }
     }
+    let t0 = Instant::now();
     let last = extractor.finish();
+    let t1 = Instant::now();
     consume(extractor, &last)?;
+    timing.extraction_s += (t1 - t0).as_secs_f64();
+    timing.consumer_s += t1.elapsed().as_secs_f64();
     timing.wall_s = started.elapsed().as_secs_f64();
     summarise(&mut timing, &mut step_times);
     Ok((timing, counts))

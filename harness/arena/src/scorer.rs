@@ -35,6 +35,8 @@ pub struct Scorer<'p> {
     predict_s: f64,
     /// Each predictor's own `predict` calls, s.
     predictor_s: Vec<f64>,
+    /// The rest of a step's scoring work, by stage.
+    stages: ScoringStages,
     examples: Vec<ExampleEvent>,
     /// What report.html's drill-down shows of this run.
     drill: DrillRecorder,
@@ -42,6 +44,33 @@ pub struct Scorer<'p> {
     batch_sizes: [u64; BATCH_BINS.len()],
     /// The most seconds one predictor may take on one step's batch (`--predict-timeout`).
     predict_limit: Option<f64>,
+}
+
+/// Where a step's scoring time goes besides the predictors' own calls (s, summed over
+/// the run): the timing keys of [`ScoringStages::named`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ScoringStages {
+    /// Turning the step's frames into predictor graphs (and frame infos).
+    pub graph_building_s: f64,
+    /// Regrouping the answers per frame, storing them, dropping what can no longer be
+    /// labelled.
+    pub prediction_store_s: f64,
+    /// Scoring the frames labelled this step against their stored predictions.
+    pub scoring_s: f64,
+    /// Keeping the plots' example events, the drill-down's frames and the event sums.
+    pub keeping_s: f64,
+}
+
+impl ScoringStages {
+    /// (timing key, seconds) of each stage.
+    pub fn named(&self) -> [(&'static str, f64); 4] {
+        [
+            ("graph_building_s", self.graph_building_s),
+            ("prediction_store_s", self.prediction_store_s),
+            ("scoring_s", self.scoring_s),
+            ("keeping_s", self.keeping_s),
+        ]
+    }
 }
 
 /// Upper bounds of the batch-size bins the timing reports (frames per step's batch).
@@ -86,6 +115,8 @@ pub struct Scored {
     pub predict_s: f64,
     /// (predictor name, its own `predict` seconds).
     pub predictor_s: Vec<(String, f64)>,
+    /// The scoring's other stages.
+    pub stages: ScoringStages,
     pub examples: Vec<ExampleEvent>,
     /// The drill-down's events of this run (`None`: none worth showing).
     pub drill: Option<bench::drill::Drill>,
@@ -114,6 +145,7 @@ impl<'p> Scorer<'p> {
             frames_scored: 0,
             predict_s: 0.0,
             predictor_s: vec![0.0; predictors.len()],
+            stages: ScoringStages::default(),
             examples: Vec::new(),
             batch_sizes: [0; BATCH_BINS.len()],
             predict_limit: None,
@@ -136,16 +168,22 @@ impl<'p> Scorer<'p> {
     pub fn on_step(&mut self, ex: &Extractor, out: &StepOutput) -> anyhow::Result<()> {
         let t0 = Instant::now();
         self.predict(ex, out)?;
-        self.predict_s += t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        self.predict_s += (t1 - t0).as_secs_f64();
         self.events += out.events.len() as u64;
         let by_event = self.score_labelled(out)?;
+        let t2 = Instant::now();
         self.keep_example(ex, out, &by_event);
         self.keep_drill(ex, out, &by_event);
         self.add_events(out, &by_event);
+        let t3 = Instant::now();
         // Nothing taken before this can still be labelled.
         if let Some(first) = out.frames.first() {
             self.store.prune_before(first.time - self.labelling_delay);
         }
+        self.stages.scoring_s += (t2 - t1).as_secs_f64();
+        self.stages.keeping_s += (t3 - t2).as_secs_f64();
+        self.stages.prediction_store_s += t3.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -156,12 +194,14 @@ impl<'p> Scorer<'p> {
             return Ok(());
         }
         self.batch_sizes[batch_bin(out.frames.len())] += 1;
+        let building = Instant::now();
         let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
         let infos: Option<Vec<FrameInfo>> = self
             .predictors
             .iter()
             .any(|p| p.wants_frame_info())
             .then(|| frame_infos(ex, out));
+        self.stages.graph_building_s += building.elapsed().as_secs_f64();
         let batch = Batch {
             graphs: &graphs,
             frames: infos.as_deref(),
@@ -190,6 +230,7 @@ impl<'p> Scorer<'p> {
             check_sizes(name, &graphs, &predictions)?;
             per_predictor.push(predictions.into_iter());
         }
+        let storing = Instant::now();
         let per_frame: Vec<Vec<Prediction>> = out
             .frames
             .iter()
@@ -201,6 +242,7 @@ impl<'p> Scorer<'p> {
             })
             .collect();
         self.store.insert_step(&out.frames, per_frame);
+        self.stages.prediction_store_s += storing.elapsed().as_secs_f64();
         Ok(())
     }
 
@@ -335,6 +377,7 @@ impl<'p> Scorer<'p> {
             frames_predicted: self.store.stored(),
             predict_s: self.predict_s,
             predictor_s: self.names.into_iter().zip(self.predictor_s).collect(),
+            stages: self.stages,
             examples: self.examples,
             drill: self.drill.finish(),
             batch_sizes: self.batch_sizes,
@@ -356,6 +399,9 @@ impl Scored {
     ) -> RunResult {
         for (name, v) in &self.predictor_s {
             timing.insert(format!("prediction_s.{name}"), *v);
+        }
+        for (key, v) in self.stages.named() {
+            timing.insert(key.to_owned(), v);
         }
         for (bin, steps) in self.batch_sizes.iter().enumerate() {
             timing.insert(batch_bin_name(bin), *steps as f64);

@@ -127,12 +127,14 @@ pub fn run_observed(
     // Long enough that everyone waiting out the longest red is no deadlock.
     let standstill_limit_s = sim_api::standstill::standstill_limit_s(net.longest_signal_cycle_s());
     let mut extractor = Extractor::new(map, config);
+    let setup_s = started.elapsed().as_secs_f64();
     let mut session = SumoSession::start(
         &StartOptions::new(scene.input.clone())
             .with_optional_seed(seed)
             .with_fields(scene.fields),
     )
     .with_context(|| format!("{}: SUMO did not start the scene", input_file(&scene.input)))?;
+    let sumo_start_s = started.elapsed().as_secs_f64() - setup_s;
     if let (_, Some(why)) = session.state_reader() {
         eprintln!("warning: the native state reader is not in use ({why}); reading through Python");
     }
@@ -152,7 +154,10 @@ pub fn run_observed(
         },
     )
     .with_context(|| format!("scene {}", scene.id))?;
+    let closing = Instant::now();
     session.close()?;
+    (timing.setup_s, timing.sumo_start_s) = (setup_s, sumo_start_s);
+    timing.sumo_close_s = closing.elapsed().as_secs_f64();
     if let Some(deadlock) = &counts.deadlock {
         eprintln!(
             "warning: scene {}: {}",

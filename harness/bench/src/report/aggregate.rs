@@ -60,7 +60,8 @@ pub(super) fn with_no_predictor_timing(
         return timing;
     }
     let alone = summed_timing(references);
-    for key in NO_PREDICTOR_KEYS {
+    let stages = crate::speed::STAGES.map(|(key, _)| key);
+    for &key in NO_PREDICTOR_KEYS.iter().chain(&stages) {
         if let Some(v) = alone.get(key) {
             timing.insert(format!("no_predictors.{key}"), *v);
         }
@@ -69,15 +70,9 @@ pub(super) fn with_no_predictor_timing(
     timing
 }
 
-/// The stages [`with_no_predictor_timing`] keeps.
-const NO_PREDICTOR_KEYS: [&str; 6] = [
-    "sumo_step_s",
-    "state_read_s",
-    "extraction_s",
-    "plain_sumo_wall_s",
-    "vehicle_steps",
-    "wall_s",
-];
+/// The keys [`with_no_predictor_timing`] keeps besides the stages
+/// ([`crate::speed::STAGES`]).
+const NO_PREDICTOR_KEYS: [&str; 3] = ["plain_sumo_wall_s", "vehicle_steps", "wall_s"];
 
 /// Every (predictor, regulation, horizon) row of one family ("all" included) that has
 /// frames, in report order.

@@ -91,17 +91,25 @@ pub fn score_scene(
     let mut scorer = arena::Scorer::new(&predictors, &scene.regulation, config.labelling_delay())
         .with_predict_limit(predict_limit);
     let mut inputs = arena::InputSampler::new();
+    let mut input_sampling_s = 0.0;
     let (timing, counts, extractor) = scene_loop::run(scene, end, None, config, |ex, out| {
         observe(out);
+        let sampling = Instant::now();
         inputs.on_step(ex, out);
+        input_sampling_s += sampling.elapsed().as_secs_f64();
         scorer.on_step(ex, out)
     })?;
     let scored = scorer.finish();
     let plain_sumo_s = plain_sumo_wall(&scene.input, timing.simulated_s)?;
     let mut timing_map = BTreeMap::new();
     for (k, v) in [
+        ("setup_s", timing.setup_s),
+        ("sumo_start_s", timing.sumo_start_s),
+        ("sumo_close_s", timing.sumo_close_s),
         ("sumo_step_s", timing.sumo_step_s),
         ("state_read_s", timing.state_read_s),
+        ("bridge_other_s", timing.bridge_other_s),
+        ("input_sampling_s", input_sampling_s),
         ("extraction_s", timing.extraction_s),
         ("prediction_and_scoring_s", timing.consumer_s),
         ("prediction_s", scored.predict_s),
