@@ -166,10 +166,11 @@ fn an_unknown_vehicle_is_a_typed_error_and_the_session_goes_on() {
         matches!(&err, BridgeError::Sumo { message, .. } if message.contains("doesnotexist")),
         "{err}"
     );
+    // A natively driven session answers through Python's libsumo, which must be the
+    // same library holding the same simulation: a vehicle it runs has its route.
     let known = session.snapshot().vehicles.first().map(|v| v.id.clone());
-    if let Some(id) = known {
-        assert!(!session.vehicle_route(&id).expect("route").is_empty());
-    }
+    let id = known.expect("vehicles after 5 s");
+    assert!(!session.vehicle_route(&id).expect("route").is_empty());
     session.step().expect("still steps");
     session.close().expect("close");
 }
@@ -317,5 +318,15 @@ fn a_session_uses_the_reader_the_environment_names() {
     let session = SumoSession::start(&t_scene()).expect("start");
     let wanted = StateReader::from_env().expect("DIABENCH_STATE_READER");
     assert_eq!(session.state_reader(), (wanted, None));
+    // The native reader's session starts and steps SUMO from Rust, without Python.
+    assert_eq!(session.driven_from_rust(), wanted == StateReader::Native);
+    session.close().expect("close");
+    let python = StartOptions {
+        reader: Some(StateReader::Python),
+        ..t_scene()
+    };
+    let session = SumoSession::start(&python).expect("start");
+    assert!(!session.driven_from_rust());
+    assert_eq!(session.state_reader(), (StateReader::Python, None));
     session.close().expect("close");
 }

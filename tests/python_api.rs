@@ -3,7 +3,7 @@
 
 use std::process::Command;
 
-use crate::support;
+use diabench_tests::support;
 
 #[test]
 fn python_package_unittests() {
@@ -15,7 +15,13 @@ fn python_package_unittests() {
         .output()
         .unwrap_or_else(|e| panic!("cannot run python: {e}"));
     let stderr = support::stderr(&output);
-    assert!(output.status.success(), "python unittests failed:\n{stderr}");
+    assert!(
+        output.status.success(),
+        "python unittests failed:\n{stderr}"
+    );
     // `discover` exits 0 having found nothing: make sure the tests ran.
-    assert!(stderr.contains("Ran ") && !stderr.contains("Ran 0 tests"), "{stderr}");
+    assert!(
+        stderr.contains("Ran ") && !stderr.contains("Ran 0 tests"),
+        "{stderr}"
+    );
 }

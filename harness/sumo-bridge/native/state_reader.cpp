@@ -71,11 +71,31 @@ struct Api {
 #undef FIELD
 };
 
+// libsumo's simulation control, for a session that starts SUMO without Python: importing
+// the `libsumo` Python package costs ~0.3 s a process (traci, sumolib, numpy,
+// importlib.metadata, and `_libsumo.so` loaded with every relocation at once), more than
+// a whole plain `sumo` run of a generated scene (issue 31).
+#define SIM_API(X)                                                                         \
+    X(start, L::Simulation::start,                                                         \
+      "_ZN7libsumo10Simulation5startERKSt6vectorINSt7__cxx1112basic_stringIcSt11char_"      \
+      "traitsIcESaIcEEESaIS7_EEiiRKS7_bSD_bPv")                                            \
+    X(step, L::Simulation::step, "_ZN7libsumo10Simulation4stepEd")                         \
+    X(close, L::Simulation::close, "_ZN7libsumo10Simulation5closeE" STR)
+
+struct SimApi {
+#define FIELD(name, function, symbol) decltype(&function) name = nullptr;
+    SIM_API(FIELD)
+#undef FIELD
+};
+
 Api api;
+SimApi sim;
+bool sim_opened = false;
 bool opened = false;
 std::vector<std::string> signals;  // traffic-light ids, read once per simulation
 std::vector<unsigned char> buffer;
 std::string last_error;
+std::string last_kind;  // "TraCIException" for libsumo's own errors, as Python names them
 
 void put_bytes(const void* data, std::size_t n) {
     const auto* p = static_cast<const unsigned char*>(data);
@@ -156,6 +176,13 @@ void read_step(int fields) {
 
 int fail(const char* what) {
     last_error = what;
+    last_kind = "libsumo error";
+    return 1;
+}
+
+int fail_traci(const char* what) {
+    fail(what);
+    last_kind = "TraCIException";
     return 1;
 }
 
@@ -210,7 +237,100 @@ int diabench_reader_read(int fields, const unsigned char** data, std::size_t* le
     return 0;
 }
 
+// Loads `_libsumo.so` at `path` itself (lazy binding: only what is called is resolved)
+// and resolves the simulation control and the reader's API in it. After this, Python's
+// `import libsumo` of the same file gets this very library, so queries made through
+// Python see the simulation started here. 0 on success.
+int diabench_sim_open(const char* path) {
+    sim_opened = false;
+    void* handle = dlopen(path, RTLD_LAZY | RTLD_LOCAL);
+    if (handle == nullptr) {
+        const char* why = dlerror();
+        return fail(why ? why : "dlopen failed");
+    }
+#define RESOLVE(name, function, symbol)                                        \
+    sim.name = reinterpret_cast<decltype(sim.name)>(dlsym(handle, symbol));    \
+    if (sim.name == nullptr) return fail("libsumo does not export " symbol);
+    SIM_API(RESOLVE)
+#undef RESOLVE
+    if (diabench_reader_open(path) != 0) return 1;
+    sim_opened = true;
+    return 0;
+}
+
+}  // extern "C"
+
+namespace {
+// After a failed start libsumo may be half-loaded: close it so that the next start
+// begins clean (errors from that close carry no news), as the Python bridge does.
+void close_quietly() {
+    try {
+        sim.close("Libsumo requested termination.");
+    } catch (...) {
+    }
+}
+}  // namespace
+
+extern "C" {
+
+// Starts SUMO with `argc` arguments (argv[0], the program name, is ignored as by
+// `libsumo.start`), with libsumo's own defaults for the rest, as `libsumo.start(cmd)`
+// passes them; then binds the reader to the new simulation. 0 on success.
+int diabench_sim_start(const char* const* argv, int argc) {
+    if (!sim_opened) return fail("libsumo is not open");
+    try {
+        const std::vector<std::string> cmd(argv, argv + argc);
+        sim.start(cmd, -1, L::DEFAULT_NUM_RETRIES, "default", false, "", true, nullptr);
+    } catch (const L::TraCIException& e) {
+        fail_traci(e.what());
+        close_quietly();
+        return 1;
+    } catch (const std::exception& e) {
+        fail(e.what());
+        close_quietly();
+        return 1;
+    } catch (...) {
+        fail("unknown C++ exception");
+        close_quietly();
+        return 1;
+    }
+    return diabench_reader_start();
+}
+
+// One simulation step (`simulationStep()`). 0 on success.
+int diabench_sim_step() {
+    if (!sim_opened) return fail("libsumo is not open");
+    try {
+        sim.step(0.);
+        return 0;
+    } catch (const L::TraCIException& e) {
+        return fail_traci(e.what());
+    } catch (const std::exception& e) {
+        return fail(e.what());
+    } catch (...) {
+        return fail("unknown C++ exception");
+    }
+}
+
+// Ends the simulation (`libsumo.close()`). 0 on success.
+int diabench_sim_close() {
+    if (!sim_opened) return fail("libsumo is not open");
+    try {
+        sim.close("Libsumo requested termination.");
+        return 0;
+    } catch (const L::TraCIException& e) {
+        return fail_traci(e.what());
+    } catch (const std::exception& e) {
+        return fail(e.what());
+    } catch (...) {
+        return fail("unknown C++ exception");
+    }
+}
+
 // The last failure's message (valid until the next call).
 const char* diabench_reader_error() { return last_error.c_str(); }
+
+// The last failure's kind: "TraCIException" (libsumo's own error) or "libsumo error".
+const char* diabench_reader_error_kind() { return last_kind.c_str(); }
 
 }  // extern "C"

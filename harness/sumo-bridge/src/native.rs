@@ -22,6 +22,11 @@ unsafe extern "C" {
     fn diabench_reader_start() -> c_int;
     fn diabench_reader_read(fields: c_int, data: *mut *const u8, len: *mut usize) -> c_int;
     fn diabench_reader_error() -> *const c_char;
+    fn diabench_reader_error_kind() -> *const c_char;
+    fn diabench_sim_open(path: *const c_char) -> c_int;
+    fn diabench_sim_start(argv: *const *const c_char, argc: c_int) -> c_int;
+    fn diabench_sim_step() -> c_int;
+    fn diabench_sim_close() -> c_int;
 }
 
 /// Stand-ins when the build had no C++ compiler (see build.rs): opening fails, saying so.
@@ -40,6 +45,21 @@ mod absent {
     }
     pub(super) unsafe fn diabench_reader_error() -> *const c_char {
         c"diabench was built without a C++ compiler, so without the native state reader".as_ptr()
+    }
+    pub(super) unsafe fn diabench_reader_error_kind() -> *const c_char {
+        c"libsumo error".as_ptr()
+    }
+    pub(super) unsafe fn diabench_sim_open(_: *const c_char) -> c_int {
+        1
+    }
+    pub(super) unsafe fn diabench_sim_start(_: *const *const c_char, _: c_int) -> c_int {
+        1
+    }
+    pub(super) unsafe fn diabench_sim_step() -> c_int {
+        1
+    }
+    pub(super) unsafe fn diabench_sim_close() -> c_int {
+        1
     }
 }
 #[cfg(diabench_no_native_reader)]
@@ -68,17 +88,15 @@ impl NativeReader {
                 return Err(last_error());
             }
         }
-        let mut bits = 0;
-        if fields.pose {
-            bits |= POSE;
-        }
-        if fields.next_signal {
-            bits |= NEXT_SIGNAL;
-        }
-        Ok(Self {
-            fields: bits,
+        Ok(Self::bound(fields))
+    }
+
+    /// The reader of a simulation [`NativeSim::start`] began (which bound it).
+    fn bound(fields: StateFields) -> Self {
+        Self {
+            fields: field_bits(fields),
             _not_send: std::marker::PhantomData,
-        })
+        }
     }
 
     /// Reads the state after a step into `out` (reusing its buffers). Returns whether
@@ -104,6 +122,93 @@ impl NativeReader {
             message,
         })
     }
+}
+
+fn field_bits(fields: StateFields) -> c_int {
+    let mut bits = 0;
+    if fields.pose {
+        bits |= POSE;
+    }
+    if fields.next_signal {
+        bits |= NEXT_SIGNAL;
+    }
+    bits
+}
+
+/// libsumo loaded and driven from Rust — start, step, close — with no Python: a session
+/// that reads natively needs none, and importing the `libsumo` Python package costs
+/// ~0.3 s a process (state_reader.cpp, `diabench_sim_open`). Queries that only the
+/// Python bridge makes (`vehicle_route`, the oracle's) import it on first use and reach
+/// this same library, so the same simulation.
+#[derive(Debug)]
+pub struct NativeSim {
+    _not_send: std::marker::PhantomData<*const ()>,
+}
+
+impl NativeSim {
+    /// Loads `_libsumo.so` at `libsumo_path` and resolves what it drives and reads.
+    /// Fails (and the session goes through Python) where the library lacks that API.
+    pub fn open(libsumo_path: &std::path::Path) -> Result<Self, String> {
+        let path =
+            CString::new(libsumo_path.to_string_lossy().as_bytes()).map_err(|e| e.to_string())?;
+        // SAFETY: reads the NUL-terminated path; loads the library and looks up symbols.
+        if unsafe { diabench_sim_open(path.as_ptr()) } != 0 {
+            return Err(last_error());
+        }
+        Ok(Self {
+            _not_send: std::marker::PhantomData,
+        })
+    }
+
+    /// Starts SUMO with `args` (argv[0] ignored), and binds a reader of `fields` to it.
+    pub fn start(&self, args: &[String], fields: StateFields) -> Result<NativeReader, BridgeError> {
+        let owned: Vec<CString> = args
+            .iter()
+            .map(|a| CString::new(a.as_bytes()))
+            .collect::<Result<_, _>>()
+            .map_err(|e| BridgeError::BadOption {
+                option: "SUMO argument",
+                message: e.to_string(),
+            })?;
+        let argv: Vec<*const c_char> = owned.iter().map(|a| a.as_ptr()).collect();
+        let argc = c_int::try_from(argv.len()).map_err(|e| BridgeError::BadOption {
+            option: "SUMO argument",
+            message: e.to_string(),
+        })?;
+        // SAFETY: `argv` holds `argc` NUL-terminated strings that outlive the call; the
+        // C++ side copies them.
+        check("start", unsafe { diabench_sim_start(argv.as_ptr(), argc) })?;
+        Ok(NativeReader::bound(fields))
+    }
+
+    /// One simulation step.
+    pub fn step(&self) -> Result<(), BridgeError> {
+        // SAFETY: no arguments; libsumo's state is only touched from this thread.
+        check("simulationStep", unsafe { diabench_sim_step() })
+    }
+
+    /// Ends the simulation.
+    pub fn close(&self) -> Result<(), BridgeError> {
+        // SAFETY: as for `step`.
+        check("close", unsafe { diabench_sim_close() })
+    }
+}
+
+/// A C++ call's status as a typed SUMO error (libsumo's `TraCIException`s by that
+/// name, as the Python bridge reports them).
+fn check(call: &'static str, status: c_int) -> Result<(), BridgeError> {
+    if status == 0 {
+        return Ok(());
+    }
+    // SAFETY: the C++ side returns a NUL-terminated string it owns.
+    let kind = unsafe { CStr::from_ptr(diabench_reader_error_kind()) }
+        .to_string_lossy()
+        .into_owned();
+    Err(BridgeError::Sumo {
+        call,
+        kind,
+        message: last_error(),
+    })
 }
 
 fn last_error() -> String {

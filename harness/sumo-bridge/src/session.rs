@@ -1,16 +1,18 @@
 //! One running SUMO simulation, stepped and read from Rust.
 
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyModule, PyTuple};
+use sim_api::install::SumoInstall;
 use sim_api::{
     BestLanes, DepartedVehicle, JunctionFoe, LaneId, LaneLink, NextSignal, SignalState, SimQueries,
     Simulation, StepSnapshot, StepTiming, VehicleId, VehicleState,
 };
 
-use crate::native::NativeReader;
+use crate::native::{NativeReader, NativeSim};
 use crate::python::{bridge_module, describe};
 use crate::{BridgeError, StartOptions, StateFields, StateReader};
 
@@ -52,10 +54,20 @@ impl Reader {
     }
 }
 
+/// How this session drives SUMO.
+#[derive(Debug)]
+enum Driver {
+    /// libsumo loaded and driven from Rust (`native::NativeSim`); the Python bridge is
+    /// imported only for the queries it alone answers, and must find this same library.
+    Native { sim: NativeSim, libsumo: PathBuf },
+    /// Through the Python bridge module (the Python state reader, or no native API).
+    Python(Py<PyModule>),
+}
+
 /// A running libsumo simulation. At most one exists per process.
 #[derive(Debug)]
 pub struct SumoSession {
-    module: Py<PyModule>,
+    driver: Driver,
     reader: Reader,
     snapshot: StepSnapshot,
     health: Health,
@@ -75,35 +87,59 @@ impl SumoSession {
         {
             return Err(BridgeError::AlreadyRunning);
         }
-        let started = Python::attach(|py| -> Result<(Py<PyModule>, String), BridgeError> {
-            let module = bridge_module(py)?;
-            let started = module
-                .call_method1("start", (options.to_args(),))
-                .and_then(|_| module.call_method0("libsumo_path")?.extract::<String>());
-            match started {
-                Ok(libsumo) => Ok((module.unbind(), libsumo)),
-                Err(e) => {
-                    // A failed start may leave libsumo half-loaded; close it so the next
-                    // start begins clean (errors from that close carry no news).
-                    let _ = module.call_method0("close");
-                    Err(sumo_error(py, "start", &e))
-                }
-            }
-        });
-        match started {
-            Ok((module, libsumo)) => Ok(Self {
-                module,
-                reader: Reader::bind(wanted, &libsumo, options.fields),
-                snapshot: StepSnapshot::default(),
-                health: Health::Running,
-                pending: true,
-                timing: StepTiming::default(),
-            }),
-            Err(e) => {
-                SESSION_ACTIVE.store(false, Ordering::Release);
-                Err(e)
-            }
+        let started = match wanted {
+            StateReader::Native => Self::start_native(options),
+            StateReader::Python => None,
+        };
+        let started = started.unwrap_or_else(|| Self::start_python(options, wanted));
+        if started.is_err() {
+            SESSION_ACTIVE.store(false, Ordering::Release);
         }
+        let (driver, reader) = started?;
+        Ok(Self {
+            driver,
+            reader,
+            snapshot: StepSnapshot::default(),
+            health: Health::Running,
+            pending: true,
+            timing: StepTiming::default(),
+        })
+    }
+
+    /// SUMO started from Rust, without importing Python's libsumo; `None` where that
+    /// library cannot be driven natively (the Python start then runs as before).
+    fn start_native(options: &StartOptions) -> Option<Result<(Driver, Reader), BridgeError>> {
+        let libsumo = native_libsumo_path().ok()?;
+        let sim = NativeSim::open(&libsumo).ok()?;
+        Some(
+            sim.start(&options.to_args(), options.fields)
+                .map(|reader| (Driver::Native { sim, libsumo }, Reader::Native(reader))),
+        )
+    }
+
+    /// SUMO started through the Python bridge; the reader `wanted` bound to its libsumo.
+    fn start_python(
+        options: &StartOptions,
+        wanted: StateReader,
+    ) -> Result<(Driver, Reader), BridgeError> {
+        let (module, libsumo) =
+            Python::attach(|py| -> Result<(Py<PyModule>, String), BridgeError> {
+                let module = bridge_module(py)?;
+                let started = module
+                    .call_method1("start", (options.to_args(),))
+                    .and_then(|_| module.call_method0("libsumo_path")?.extract::<String>());
+                match started {
+                    Ok(libsumo) => Ok((module.unbind(), libsumo)),
+                    Err(e) => {
+                        // A failed start may leave libsumo half-loaded; close it so the next
+                        // start begins clean (errors from that close carry no news).
+                        let _ = module.call_method0("close");
+                        Err(sumo_error(py, "start", &e))
+                    }
+                }
+            })?;
+        let reader = Reader::bind(wanted, &libsumo, options.fields);
+        Ok((Driver::Python(module), reader))
     }
 
     /// The reader in use, and why it is not the native one when that was asked for
@@ -113,6 +149,12 @@ impl SumoSession {
             Reader::Native(_) => (StateReader::Native, None),
             Reader::Python { fallback, .. } => (StateReader::Python, fallback.as_deref()),
         }
+    }
+
+    /// Whether SUMO was started and is stepped from Rust (the native reader's sessions,
+    /// where the library allows it), not through the Python bridge.
+    pub fn driven_from_rust(&self) -> bool {
+        matches!(self.driver, Driver::Native { .. })
     }
 
     /// The state after the last step (empty before the first).
@@ -257,7 +299,36 @@ impl SumoSession {
         ask: impl FnOnce(&Bound<'_, PyModule>) -> PyResult<T>,
     ) -> Result<T, BridgeError> {
         self.check_health()?;
-        Python::attach(|py| ask(self.module.bind(py)).map_err(|e| sumo_error(py, call, &e)))
+        Python::attach(|py| {
+            let module = self.bridge(py)?;
+            ask(&module).map_err(|e| sumo_error(py, call, &e))
+        })
+    }
+
+    /// The Python bridge module. A natively driven session imports it on first use and
+    /// checks that Python's libsumo is the library the simulation runs in (another one
+    /// first on `sys.path` would hold no simulation).
+    fn bridge<'py>(&self, py: Python<'py>) -> Result<Bound<'py, PyModule>, BridgeError> {
+        match &self.driver {
+            Driver::Python(module) => Ok(module.bind(py).clone()),
+            Driver::Native { libsumo, .. } => {
+                let module = bridge_module(py)?;
+                let theirs: String = module
+                    .call_method0("libsumo_path")
+                    .and_then(|p| p.extract())
+                    .map_err(|e| sumo_error(py, "libsumo_path", &e))?;
+                let same = |p: &std::path::Path| std::fs::canonicalize(p).ok();
+                if same(libsumo) != same(std::path::Path::new(&theirs)) {
+                    return Err(BridgeError::Python {
+                        message: format!(
+                            "the embedded Python imports libsumo from {theirs}, not {} where this simulation runs",
+                            libsumo.display()
+                        ),
+                    });
+                }
+                Ok(module)
+            }
+        }
     }
 
     /// Closes SUMO and frees the process's session slot.
@@ -266,13 +337,16 @@ impl SumoSession {
     }
 
     fn shutdown(&mut self) -> Result<(), BridgeError> {
-        let result = Python::attach(|py| {
-            self.module
-                .bind(py)
-                .call_method0("close")
-                .map(|_| ())
-                .map_err(|e| sumo_error(py, "close", &e))
-        });
+        let result = match &self.driver {
+            Driver::Native { sim, .. } => sim.close(),
+            Driver::Python(module) => Python::attach(|py| {
+                module
+                    .bind(py)
+                    .call_method0("close")
+                    .map(|_| ())
+                    .map_err(|e| sumo_error(py, "close", &e))
+            }),
+        };
         self.health = Health::Closed;
         SESSION_ACTIVE.store(false, Ordering::Release);
         result
@@ -287,30 +361,58 @@ impl SumoSession {
     }
 
     fn step_and_read(&mut self) -> Result<(), BridgeError> {
-        Python::attach(|py| {
-            let module = self.module.bind(py);
-            let t0 = Instant::now();
-            module
-                .call_method0("step")
-                .map_err(|e| sumo_error(py, "simulationStep", &e))?;
-            let t1 = Instant::now();
-            self.pending = match &self.reader {
-                Reader::Native(native) => native.read(&mut self.snapshot)?,
-                Reader::Python { fields, .. } => {
-                    let state = module
-                        .call_method1("read", (fields.pose, fields.next_signal))
-                        .map_err(|e| sumo_error(py, "read", &e))?;
-                    fill_snapshot(&state, &mut self.snapshot)?
-                }
-            };
-            let t2 = Instant::now();
-            self.timing = StepTiming {
-                sim_step_ns: nanos(t1 - t0),
-                read_ns: nanos(t2 - t1),
-            };
-            Ok(())
-        })
+        let t0 = Instant::now();
+        match &self.driver {
+            Driver::Native { sim, .. } => sim.step()?,
+            Driver::Python(module) => Python::attach(|py| {
+                module
+                    .bind(py)
+                    .call_method0("step")
+                    .map(|_| ())
+                    .map_err(|e| sumo_error(py, "simulationStep", &e))
+            })?,
+        }
+        let t1 = Instant::now();
+        self.pending = match (&self.reader, &self.driver) {
+            (Reader::Native(native), _) => native.read(&mut self.snapshot)?,
+            (Reader::Python { fields, .. }, Driver::Python(module)) => Python::attach(|py| {
+                let state = module
+                    .bind(py)
+                    .call_method1("read", (fields.pose, fields.next_signal))
+                    .map_err(|e| sumo_error(py, "read", &e))?;
+                fill_snapshot(&state, &mut self.snapshot)
+            })?,
+            // start_native only ever pairs with the native reader.
+            (Reader::Python { .. }, Driver::Native { .. }) => {
+                return Err(BridgeError::Failed(
+                    "internal error: a natively driven session with the Python reader".into(),
+                ));
+            }
+        };
+        let t2 = Instant::now();
+        self.timing = StepTiming {
+            sim_step_ns: nanos(t1 - t0),
+            read_ns: nanos(t2 - t1),
+        };
+        Ok(())
     }
+}
+
+/// Where the venv's `_libsumo.so` is, found without importing Python's libsumo: the
+/// file the embedded Python would load (`SITE/libsumo/_libsumo*.so`).
+fn native_libsumo_path() -> Result<PathBuf, String> {
+    let install = SumoInstall::locate().map_err(|e| e.to_string())?;
+    let dir = install.site_packages().join("libsumo");
+    let entries = std::fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    entries
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .find(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("_libsumo") && n.ends_with(".so"))
+        })
+        .ok_or_else(|| format!("{}: no _libsumo*.so", dir.display()))
 }
 
 /// The oracle's questions (crate `oracle`), answered by libsumo. Takes `&self`, so a
