@@ -186,81 +186,6 @@ int fail_traci(const char* what) {
     return 1;
 }
 
-}  // namespace
-
-extern "C" {
-
-// Resolves the API in the loaded `_libsumo.so` at `path`. 0 on success; otherwise the
-// reason is in `diabench_reader_error`.
-int diabench_reader_open(const char* path) {
-    opened = false;
-    void* handle = dlopen(path, RTLD_NOW | RTLD_NOLOAD);
-    if (handle == nullptr) {
-        const char* why = dlerror();
-        return fail(why ? why : "dlopen failed");
-    }
-#define RESOLVE(name, function, symbol)                                        \
-    api.name = reinterpret_cast<decltype(api.name)>(dlsym(handle, symbol));    \
-    if (api.name == nullptr) return fail("libsumo does not export " symbol);
-    API(RESOLVE)
-#undef RESOLVE
-    opened = true;
-    return 0;
-}
-
-// Call after each simulation start: the traffic lights are fixed per simulation.
-int diabench_reader_start() {
-    if (!opened) return fail("the reader is not open");
-    try {
-        signals = api.tls_ids();
-        return 0;
-    } catch (const std::exception& e) {
-        return fail(e.what());
-    } catch (...) {
-        return fail("unknown C++ exception");
-    }
-}
-
-// Reads the state after a step into the buffer, with the optional values in `fields`
-// (POSE | NEXT_SIGNAL). 0 on success (then `*data`, `*len` hold the buffer).
-int diabench_reader_read(int fields, const unsigned char** data, std::size_t* len) {
-    if (!opened) return fail("the reader is not open");
-    try {
-        read_step(fields);
-    } catch (const std::exception& e) {
-        return fail(e.what());
-    } catch (...) {
-        return fail("unknown C++ exception");
-    }
-    *data = buffer.data();
-    *len = buffer.size();
-    return 0;
-}
-
-// Loads `_libsumo.so` at `path` itself (lazy binding: only what is called is resolved)
-// and resolves the simulation control and the reader's API in it. After this, Python's
-// `import libsumo` of the same file gets this very library, so queries made through
-// Python see the simulation started here. 0 on success.
-int diabench_sim_open(const char* path) {
-    sim_opened = false;
-    void* handle = dlopen(path, RTLD_LAZY | RTLD_LOCAL);
-    if (handle == nullptr) {
-        const char* why = dlerror();
-        return fail(why ? why : "dlopen failed");
-    }
-#define RESOLVE(name, function, symbol)                                        \
-    sim.name = reinterpret_cast<decltype(sim.name)>(dlsym(handle, symbol));    \
-    if (sim.name == nullptr) return fail("libsumo does not export " symbol);
-    SIM_API(RESOLVE)
-#undef RESOLVE
-    if (diabench_reader_open(path) != 0) return 1;
-    sim_opened = true;
-    return 0;
-}
-
-}  // extern "C"
-
-namespace {
 // After a failed start libsumo may be half-loaded: close it so that the next start
 // begins clean (errors from that close carry no news), as the Python bridge does.
 void close_quietly() {
@@ -269,62 +194,121 @@ void close_quietly() {
     } catch (...) {
     }
 }
+
+// Runs `body` (0 on success), turning a C++ exception into a failure with its message
+// (libsumo's own as a TraCIException); `after_failure` then runs, if given.
+template <typename Body>
+int guarded(Body body, void (*after_failure)() = nullptr) {
+    try {
+        return body();
+    } catch (const L::TraCIException& e) {
+        fail_traci(e.what());
+    } catch (const std::exception& e) {
+        fail(e.what());
+    } catch (...) {
+        fail("unknown C++ exception");
+    }
+    if (after_failure != nullptr) after_failure();
+    return 1;
+}
+
+void* open_library(const char* path, int flags) {
+    void* handle = dlopen(path, flags);
+    if (handle == nullptr) {
+        const char* why = dlerror();
+        fail(why ? why : "dlopen failed");
+    }
+    return handle;
+}
+
+// Looks one function up in `handle` into `table.name`; a missing one fails the open.
+#define RESOLVE_INTO(table, name, symbol)                                          \
+    table.name = reinterpret_cast<decltype(table.name)>(dlsym(handle, symbol));    \
+    if (table.name == nullptr) return fail("libsumo does not export " symbol);
+#define RESOLVE_API(name, function, symbol) RESOLVE_INTO(api, name, symbol)
+#define RESOLVE_SIM(name, function, symbol) RESOLVE_INTO(sim, name, symbol)
+
 }  // namespace
 
 extern "C" {
+
+// Resolves the API in the loaded `_libsumo.so` at `path`. 0 on success; otherwise the
+// reason is in `diabench_reader_error`.
+int diabench_reader_open(const char* path) {
+    opened = false;
+    void* handle = open_library(path, RTLD_NOW | RTLD_NOLOAD);
+    if (handle == nullptr) return 1;
+    API(RESOLVE_API)
+    opened = true;
+    return 0;
+}
+
+// Call after each simulation start: the traffic lights are fixed per simulation.
+int diabench_reader_start() {
+    if (!opened) return fail("the reader is not open");
+    return guarded([] {
+        signals = api.tls_ids();
+        return 0;
+    });
+}
+
+// Reads the state after a step into the buffer, with the optional values in `fields`
+// (POSE | NEXT_SIGNAL). 0 on success (then `*data`, `*len` hold the buffer).
+int diabench_reader_read(int fields, const unsigned char** data, std::size_t* len) {
+    if (!opened) return fail("the reader is not open");
+    return guarded([&] {
+        read_step(fields);
+        *data = buffer.data();
+        *len = buffer.size();
+        return 0;
+    });
+}
+
+// Loads `_libsumo.so` at `path` itself (lazy binding: only what is called is resolved)
+// and resolves the simulation control and the reader's API in it. After this, Python's
+// `import libsumo` of the same file gets this very library, so queries made through
+// Python see the simulation started here. 0 on success.
+int diabench_sim_open(const char* path) {
+    sim_opened = false;
+    void* handle = open_library(path, RTLD_LAZY | RTLD_LOCAL);
+    if (handle == nullptr) return 1;
+    SIM_API(RESOLVE_SIM)
+    if (diabench_reader_open(path) != 0) return 1;
+    sim_opened = true;
+    return 0;
+}
 
 // Starts SUMO with `argc` arguments (argv[0], the program name, is ignored as by
 // `libsumo.start`), with libsumo's own defaults for the rest, as `libsumo.start(cmd)`
 // passes them; then binds the reader to the new simulation. 0 on success.
 int diabench_sim_start(const char* const* argv, int argc) {
     if (!sim_opened) return fail("libsumo is not open");
-    try {
-        const std::vector<std::string> cmd(argv, argv + argc);
-        sim.start(cmd, -1, L::DEFAULT_NUM_RETRIES, "default", false, "", true, nullptr);
-    } catch (const L::TraCIException& e) {
-        fail_traci(e.what());
-        close_quietly();
-        return 1;
-    } catch (const std::exception& e) {
-        fail(e.what());
-        close_quietly();
-        return 1;
-    } catch (...) {
-        fail("unknown C++ exception");
-        close_quietly();
-        return 1;
-    }
-    return diabench_reader_start();
+    const int started = guarded(
+        [&] {
+            const std::vector<std::string> cmd(argv, argv + argc);
+            sim.start(cmd, -1, L::DEFAULT_NUM_RETRIES, "default", false, "", true, nullptr);
+            return 0;
+        },
+        close_quietly);
+    return started != 0 ? started : diabench_reader_start();
 }
 
 // One simulation step (`simulationStep()`). 0 on success.
 int diabench_sim_step() {
     if (!sim_opened) return fail("libsumo is not open");
-    try {
+    return guarded([] {
         sim.step(0.);
         return 0;
-    } catch (const L::TraCIException& e) {
-        return fail_traci(e.what());
-    } catch (const std::exception& e) {
-        return fail(e.what());
-    } catch (...) {
-        return fail("unknown C++ exception");
-    }
+    });
 }
 
 // Ends the simulation (`libsumo.close()`). 0 on success.
 int diabench_sim_close() {
     if (!sim_opened) return fail("libsumo is not open");
-    try {
+    return guarded([] {
         sim.close("Libsumo requested termination.");
         return 0;
-    } catch (const L::TraCIException& e) {
-        return fail_traci(e.what());
-    } catch (const std::exception& e) {
-        return fail(e.what());
-    } catch (...) {
-        return fail("unknown C++ exception");
-    }
+    });
 }
 
 // The last failure's message (valid until the next call).
