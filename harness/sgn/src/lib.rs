@@ -14,11 +14,13 @@
 pub mod backprop;
 pub mod baselines;
 pub mod data;
+mod device;
 pub mod export;
 pub mod fast;
 mod head_loss;
 mod heads;
 pub mod inference;
+pub mod learner;
 pub mod load;
 pub mod loss;
 pub mod mlp3;
@@ -26,10 +28,12 @@ pub mod model;
 pub mod predictor;
 pub mod prior;
 mod scratch;
+pub mod speed;
 #[cfg(test)]
 mod tests;
 pub mod training;
 
+pub use device::{UnknownDevice, device};
 pub use inference::SgnPredictor;
 pub use model::{Sgn, SgnConfig, Variant};
 pub use predictor::{Gaussian3, Graph, Prediction, Predictor, mixture_log_density};
