@@ -12,6 +12,7 @@
 //! ```
 //! `run` groups samples of one scenario run: validation splits by run, never by frame.
 
+pub mod export;
 mod load;
 pub mod npz;
 mod recipe;
@@ -188,6 +189,17 @@ impl ContentDigest {
             record.extend_from_slice(&s.mask);
             self.write(&record);
         }
+    }
+
+    /// The digest of sample files' samples, files in the order given (what a trained
+    /// model records as `samples_digest`), as [`ContentDigest::hex`].
+    pub fn of_files(files: &[PathBuf]) -> Result<String, SampleError> {
+        let mut digest = Self::default();
+        for file in files {
+            let (header, samples) = read(file)?;
+            digest.add(&header, &samples);
+        }
+        Ok(digest.hex())
     }
 
     /// The digest as 32 hex digits.
