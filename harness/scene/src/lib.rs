@@ -22,6 +22,7 @@ pub mod map;
 mod map_tests;
 pub mod math;
 pub mod render;
+pub mod speed;
 
 pub use frenet::{FrenetLine, FrenetPoint};
 pub use map::{

@@ -26,3 +26,27 @@ pub use model::{
     Roundabout, TlLogic,
 };
 pub use summary::NetSummary;
+
+/// Every `.net.xml` and `.net.xml.gz` under `dir` (recursively), sorted; unreadable
+/// folders are skipped (`diabench bench-map` searches SUMO's own shipped nets).
+pub fn net_files_under(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d)
+            .into_iter()
+            .flatten()
+            .filter_map(Result::ok)
+        {
+            let p = entry.path();
+            let name = p.to_string_lossy();
+            if p.is_dir() {
+                stack.push(p);
+            } else if name.ends_with(".net.xml") || name.ends_with(".net.xml.gz") {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
