@@ -15,12 +15,14 @@
 //! libsumo is a process-wide singleton and not thread-safe (notes §3): at most one session
 //! exists per process, enforced here, and every call holds the GIL.
 
+pub mod doctor;
 mod error;
 mod native;
 mod options;
 mod py_predictor;
 mod python;
 mod session;
+pub mod speed;
 
 pub use error::BridgeError;
 pub use options::{SimInput, StartOptions, StateFields, StateReader};
