@@ -15,6 +15,7 @@
 //! - [`store`]: BLAKE3 keys; entries and OUT's journal verified when read.
 //! - [`executor`], [`local`], [`ray`]: where workers run.
 //! - [`drive`]: the loop, with stops, fatal failures and fail-fast.
+//! - [`report`]: what a report is built from, its files, and the merge of shards.
 
 pub mod drive;
 pub mod executor;
@@ -23,6 +24,7 @@ pub mod plan;
 pub mod progress;
 pub mod queue;
 pub mod ray;
+pub mod report;
 pub mod stop;
 pub mod store;
 pub mod task;
