@@ -41,6 +41,46 @@ pub(super) fn verdict(d: &MetricValue, a: &str, b: &str) -> String {
 }
 
 impl Report {
+    /// The metrics people look at first (`diabench run --predictors` prints them), a row
+    /// per predictor over the interactive frames (all regulations and horizons): top-1
+    /// accuracy and its gain over the prior, the Brier skill score, class NLL, ECE, the
+    /// time error. "n/a" where a metric has no value.
+    pub fn main_metrics(&self) -> String {
+        const COLUMNS: [(&str, &str); 6] = [
+            ("accuracy", "top-1"),
+            ("skill_accuracy", "top-1 − prior"),
+            ("brier_skill", "Brier skill"),
+            ("nll_class", "NLL"),
+            ("ece", "ECE"),
+            ("rmse_t", "RMSE t (s)"),
+        ];
+        let mut out = format!("{:<16}", "predictor");
+        for (_, title) in COLUMNS {
+            out.push_str(&format!(" {title:>14}"));
+        }
+        out.push('\n');
+        for row in self
+            .results
+            .iter()
+            .filter(|r| r.family == "all" && r.regulation == "all" && r.horizon == "all")
+        {
+            out.push_str(&format!("{:<16}", row.predictor));
+            for (metric, _) in COLUMNS {
+                let value = row
+                    .metrics
+                    .get(metric)
+                    .map(|m| m.value)
+                    .filter(|v| v.is_finite());
+                match value {
+                    Some(v) => out.push_str(&format!(" {v:>14.3}")),
+                    None => out.push_str(&format!(" {:>14}", "n/a")),
+                }
+            }
+            out.push('\n');
+        }
+        out
+    }
+
     /// results.csv: one metric of one row a line, quoted where a field needs it (a
     /// predictor label or family name may hold a comma).
     pub fn to_csv(&self) -> Result<Vec<u8>, csv::Error> {
