@@ -54,7 +54,7 @@ TRIES = 3
 """Tries of a task whose process dies (the first one included)."""
 
 PROGRESS_PREFIX = "diabench-progress "
-"""The line a `bench` worker prints as it simulates (scene_loop.rs)."""
+"""The line a `bench` worker prints as it simulates (harness/scene-loop)."""
 
 POLL_S = 0.5
 

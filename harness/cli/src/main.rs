@@ -7,10 +7,6 @@ use clap::Parser;
 
 mod atomic;
 mod commands;
-mod predictors;
-mod provenance;
-mod scene_dir;
-mod scene_loop;
 
 /// mimalloc, not glibc's malloc: the loop allocates small, short-lived buffers every
 /// step (the forward pass's activations, extraction's frames, the scorer's windows).

@@ -17,15 +17,16 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use bench::{RunResult, build_report};
+use bench::RunResult;
 use campaign::drive::Counts;
 use campaign::executor::Executor;
-use campaign::store::{Journal, KindStats, Store};
+use campaign::report::{REPORT_INPUTS, ReportInputs, collect_runs, write_report};
+use campaign::store::{Journal, Store};
 use campaign::task::Kind as TaskKind;
+use roster::PredictorSpec;
 use scenario_gen::{Role, SetSource, Suite};
 
 use crate::atomic::write_atomic;
-use crate::predictors::PredictorSpec;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -120,89 +121,6 @@ fn parse_shard(text: &str) -> Result<(usize, usize), String> {
     Ok((k, n))
 }
 
-/// What a report is built from besides the run results: written by every `bench` run
-/// (OUT/report-inputs.json), read back by `diabench report` to merge shards.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ReportInputs {
-    pub suite: String,
-    pub seed: u64,
-    pub versions: BTreeMap<String, String>,
-    pub config: serde_json::Value,
-    pub predictors: Vec<String>,
-    /// The transfer table compares `sgn` with the in-domain models.
-    pub transfer: bool,
-    /// Scenes of this run's part whose result is missing, with why.
-    pub failed: Vec<bench::report::FailedRun>,
-    /// The paired comparisons' reference (`bench::report::reference_of`).
-    #[serde(default)]
-    pub reference: Option<String>,
-    /// The run was stopped by a signal before every scene ran: the report is partial.
-    #[serde(default)]
-    pub stopped: bool,
-    /// `K/N` for a shard, absent for a whole run.
-    #[serde(default)]
-    pub shard: Option<(usize, usize)>,
-    /// The suite's `[report] min_runs`.
-    pub min_runs: usize,
-    /// Per test set, its regulations in the suite's order (the regulation effect's
-    /// reference is the first).
-    #[serde(default)]
-    pub regulation_order: BTreeMap<String, Vec<String>>,
-    /// What came from the content-addressed cache, by kind (a fact of this run, like
-    /// timing).
-    #[serde(default)]
-    pub cache: BTreeMap<String, KindStats>,
-}
-
-/// The file `bench` leaves beside runs/ for `diabench report`.
-pub const REPORT_INPUTS: &str = "report-inputs.json";
-
-/// Builds and writes report.json, report.md, report.html, results.csv and plots/ into `out`.
-pub fn write_report(
-    out: &Path,
-    inputs: &ReportInputs,
-    runs: &[RunResult],
-) -> anyhow::Result<bench::Report> {
-    let report = build_report(
-        bench::ReportContext {
-            suite: &inputs.suite,
-            seed: inputs.seed,
-            min_runs: inputs.min_runs,
-            regulation_order: inputs.regulation_order.clone(),
-            cache: serde_json::to_value(&inputs.cache)?,
-            versions: inputs.versions.clone(),
-            config: inputs.config.clone(),
-            failed: inputs.failed.clone(),
-            reference: inputs.reference.clone(),
-            stopped: inputs.stopped,
-            transfer: inputs.transfer.then_some(bench::TransferPair {
-                zero_shot: "sgn",
-                in_domain: IN_DOMAIN,
-            }),
-        },
-        runs,
-        &inputs.predictors,
-    );
-    write_atomic(
-        &out.join("report.json"),
-        serde_json::to_string_pretty(&report)?.as_bytes(),
-    )?;
-    write_atomic(&out.join("report.md"), report.markdown().as_bytes())?;
-    write_atomic(&out.join("results.csv"), &report.to_csv()?)?;
-    let plots: Vec<(String, String)> = bench::plots::plots(&report)
-        .into_iter()
-        .chain(bench::plots::example_plots(runs))
-        .collect();
-    write_atomic(
-        &out.join("report.html"),
-        bench::report::html(&report, runs, &inputs.predictors, &plots).as_bytes(),
-    )?;
-    for (name, svg) in &plots {
-        write_atomic(&out.join("plots").join(name), svg.as_bytes())?;
-    }
-    Ok(report)
-}
-
 /// The label of the conventional model in reports.
 pub use campaign::plan::IN_DOMAIN;
 
@@ -211,9 +129,13 @@ pub use campaign::plan::IN_DOMAIN;
 /// any scene runs; a suite that trains its zero-shot models still needs valid names),
 /// none labelled `sgn-in-domain`, and the suite's `[report] reference` among them.
 fn scored_predictors(args: &Args, suite: &Suite) -> anyhow::Result<Vec<PredictorSpec>> {
-    let specs =
-        crate::predictors::with_prior(PredictorSpec::parse_list(&predictor_list(args, suite)?)?);
-    crate::predictors::load_all(&specs)?;
+    let specs = roster::with_prior(PredictorSpec::parse_list(&roster::with_suite_predictors(
+        &args.predictors,
+        suite,
+        &args.suite,
+        &args.out,
+    )?)?);
+    roster::load_all(&specs)?;
     let names: Vec<&str> = specs.iter().map(PredictorSpec::name).collect();
     anyhow::ensure!(
         !names.contains(&IN_DOMAIN),
@@ -239,9 +161,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         out: args.out.clone(),
         end: args.end,
         predict_timeout: args.predict_timeout,
-        predictors: specs.iter().map(crate::predictors::planned).collect(),
+        predictors: specs.iter().map(roster::planned).collect(),
         external: external_sets(&suite)?,
-        shipped_samples: samples_of(Path::new(crate::predictors::SHIPPED_MODEL)),
+        shipped_samples: samples_of(Path::new(roster::SHIPPED_MODEL)),
         shard: args.shard,
     };
     let plan = campaign::plan(&suite, &settings)?;
@@ -327,37 +249,6 @@ fn finish(args: &Args, inputs: &ReportInputs, runs: &[RunResult]) -> anyhow::Res
     Ok(exit_for(&report.failed_runs))
 }
 
-/// The planned runs' results, and the runs without one with why (their task's failure,
-/// a stop, or the result file's own fault).
-fn collect_runs(
-    planned: &[campaign::plan::PlannedRun],
-    outcome: &campaign::Outcome,
-) -> (Vec<RunResult>, Vec<bench::report::FailedRun>) {
-    let mut runs = Vec::new();
-    let mut failed_runs: Vec<bench::report::FailedRun> = Vec::new();
-    for run in planned {
-        match read_run(&run.result) {
-            Ok(r) => runs.push(r),
-            Err(unreadable) => failed_runs.push(bench::report::FailedRun {
-                reason: match outcome.failed.get(&run.result) {
-                    Some(f) => f.reason.clone(),
-                    None if outcome.stopped => {
-                        "not run: bench was stopped by a signal (`--resume` runs it)".into()
-                    }
-                    None => unreadable,
-                },
-                scene: run.scene.clone(),
-            }),
-        }
-    }
-    failed_runs.sort();
-    failed_runs.dedup();
-    runs.sort_by(|a, b| {
-        (a.family.as_str(), a.scene.as_str()).cmp(&(b.family.as_str(), b.scene.as_str()))
-    });
-    (runs, failed_runs)
-}
-
 /// One line of what the campaign did, and one per kind whose resumable outputs were
 /// made from other inputs.
 fn say_counts(counts: &BTreeMap<TaskKind, Counts>) {
@@ -385,7 +276,10 @@ fn say_counts(counts: &BTreeMap<TaskKind, Counts>) {
 fn versions() -> BTreeMap<String, String> {
     let mut versions = BTreeMap::new();
     versions.insert("diabench".to_owned(), env!("CARGO_PKG_VERSION").to_owned());
-    versions.insert("sumo".to_owned(), super::doctor::PINNED_SUMO.to_owned());
+    versions.insert(
+        "sumo".to_owned(),
+        sumo_bridge::doctor::PINNED_SUMO.to_owned(),
+    );
     versions.insert(
         "generator".to_owned(),
         scenario_gen::GENERATOR_VERSION.to_owned(),
@@ -403,7 +297,7 @@ fn config(
     let zero_shot_dir = models
         .zero_shot
         .clone()
-        .unwrap_or_else(|| PathBuf::from(crate::predictors::SHIPPED_MODEL));
+        .unwrap_or_else(|| PathBuf::from(roster::SHIPPED_MODEL));
     serde_json::json!({
         "extraction": extract::ExtractConfig::default(),
         "predictors": predictor_names,
@@ -446,8 +340,8 @@ fn regulation_order(suite: &Suite) -> BTreeMap<String, Vec<String>> {
 /// How many samples the recipe keeps from these files before any cap (interactive only,
 /// every `stride`-th): what a model could train on.
 fn kept_samples(files: &[PathBuf], plan: &scenario_gen::TrainingPlan) -> anyhow::Result<usize> {
-    let (all, _) = super::train::load_examples(files)?;
-    Ok(super::train::select(all, plan.interactive_only, plan.stride, None).len())
+    let (all, _) = sgn::load::load_examples(files)?;
+    Ok(sgn::training::select(all, plan.interactive_only, plan.stride, None).len())
 }
 
 /// The scene folders of every external set.
@@ -455,7 +349,10 @@ fn external_sets(suite: &Suite) -> anyhow::Result<BTreeMap<String, Vec<PathBuf>>
     let mut sets = BTreeMap::new();
     for set in &suite.sets {
         if let SetSource::External(dir) = &set.source {
-            sets.insert(set.name.clone(), external_scenes(&set.name, dir)?);
+            sets.insert(
+                set.name.clone(),
+                scene_loop::dir::external_scenes(&set.name, dir)?,
+            );
         }
     }
     Ok(sets)
@@ -467,13 +364,6 @@ fn inside_out(path: &Path, out: &Path) -> String {
     path.strip_prefix(out).unwrap_or(path).display().to_string()
 }
 
-/// A run's result file, or why there is none.
-fn read_run(path: &Path) -> Result<RunResult, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: no result ({e})", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: not a run result ({e})", path.display()))
-}
-
 /// Exit 3 when some scene run failed (the report lists it), else success.
 pub fn exit_for(failed: &[bench::report::FailedRun]) -> ExitCode {
     if failed.is_empty() {
@@ -483,56 +373,6 @@ pub fn exit_for(failed: &[bench::report::FailedRun]) -> ExitCode {
     }
 }
 
-/// `--predictors` with the suite's `[[predictor]]` tables: a table whose label the list
-/// names stands in that place, the others are appended in the suite's order; each as
-/// `LABEL=py:FILE:CLASS`. A table's keyword arguments go to
-/// OUT/predictors/LABEL.kwargs.json, named by the entry, so the workers get the same
-/// spec string (`:KWARGS.json`).
-fn predictor_list(args: &Args, suite: &Suite) -> anyhow::Result<String> {
-    let mut entries: Vec<String> = Vec::new();
-    let mut from_suite = std::collections::BTreeSet::new();
-    let suite_entry = |p: &scenario_gen::SuitePredictor| -> anyhow::Result<String> {
-        let file = std::path::absolute(&p.file).unwrap_or_else(|_| p.file.clone());
-        let mut entry = format!("{}=py:{}:{}", p.label, file.display(), p.class);
-        let kwargs_file = args
-            .out
-            .join("predictors")
-            .join(format!("{}.kwargs.json", p.label));
-        if !p.kwargs.is_empty() {
-            entry = format!("{entry}:{}", kwargs_file.display());
-        }
-        // Checks the label before it names a file.
-        PredictorSpec::parse(&entry)
-            .with_context(|| format!("{}: [[predictor]] `{}`", args.suite.display(), p.label))?;
-        if !p.kwargs.is_empty() {
-            write_atomic(&kwargs_file, serde_json::to_string(&p.kwargs)?.as_bytes())?;
-        }
-        Ok(entry)
-    };
-    for entry in args
-        .predictors
-        .split(',')
-        .map(str::trim)
-        .filter(|e| !e.is_empty())
-    {
-        match suite.predictors.iter().find(|p| p.label == entry) {
-            Some(p) => {
-                entries.push(suite_entry(p)?);
-                from_suite.insert(p.label.as_str());
-            }
-            None => entries.push(entry.to_owned()),
-        }
-    }
-    for p in suite
-        .predictors
-        .iter()
-        .filter(|p| !from_suite.contains(p.label.as_str()))
-    {
-        entries.push(suite_entry(p)?);
-    }
-    Ok(entries.join(","))
-}
-
 /// The number of samples a model directory's card says it was trained on (None if
 /// unreadable or not recorded).
 fn samples_of(dir: &Path) -> Option<usize> {
@@ -540,39 +380,4 @@ fn samples_of(dir: &Path) -> Option<usize> {
         .ok()
         .map(|(card, _)| card.samples)
         .filter(|&n| n > 0)
-}
-
-/// The scene folders of an external set, sorted: the subfolders that hold SUMO inputs
-/// (a `.sumocfg`, `.net.xml(.gz)` or `.rou.xml`; others, e.g. the plain XML a net was
-/// built from, are not scenes). Each must be runnable — the error names the first that
-/// is not — and there must be at least one.
-fn external_scenes(set: &str, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let holds_sumo_inputs = |folder: &Path| {
-        std::fs::read_dir(folder)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .any(|e| {
-                let name = e.file_name().to_string_lossy().into_owned();
-                [".sumocfg", ".net.xml", ".net.xml.gz", ".rou.xml"]
-                    .iter()
-                    .any(|suffix| name.ends_with(suffix))
-            })
-    };
-    let mut scenes: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("set {set}: cannot list {}", dir.display()))?
-        .filter_map(Result::ok)
-        .map(|e| e.path())
-        .filter(|p| p.is_dir() && holds_sumo_inputs(p))
-        .collect();
-    scenes.sort();
-    anyhow::ensure!(
-        !scenes.is_empty(),
-        "set {set}: {} holds no scene (each scene is a subfolder with a .sumocfg, or a .net.xml with .rou.xml files)",
-        dir.display()
-    );
-    for scene in &scenes {
-        crate::scene_dir::sim_input(scene).with_context(|| format!("set {set}"))?;
-    }
-    Ok(scenes)
 }

@@ -11,7 +11,6 @@ use bench::RunResult;
 use extract::ExtractConfig;
 
 use crate::atomic::write_atomic;
-use crate::scene_loop;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -57,7 +56,7 @@ fn plain_sumo_wall(input: &sumo_bridge::SimInput, end: f64) -> anyhow::Result<f6
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let scene = scene_loop::open(&args.scenario)?;
     let predictors = if args.reference { "" } else { &args.predictors };
-    let provenance = crate::provenance::Digests::default().run(predictors, args.end)?;
+    let provenance = roster::provenance::Digests::default().run(predictors, args.end)?;
     let mut result = score_scene(
         &scene,
         &args.family,
@@ -85,7 +84,7 @@ pub fn score_scene(
     let predictors = if predictor_list.is_empty() {
         Vec::new()
     } else {
-        crate::predictors::load_list(predictor_list)?
+        roster::load_list(predictor_list)?
     };
     let config = ExtractConfig::default();
     let mut scorer = arena::Scorer::new(&predictors, &scene.regulation, config.labelling_delay())

@@ -47,7 +47,7 @@ fn load(label: &str, path: &Path) -> anyhow::Result<bench::compare::Input> {
     let report: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a report (bad JSON)", file.display()))?;
     let runs = match folder.filter(|f| f.join("runs").is_dir()) {
-        Some(folder) => Some(super::report::results_in(&folder)?),
+        Some(folder) => Some(campaign::report::results_in(&folder)?),
         None => None,
     };
     bench::compare::Input::new(label, &path.display().to_string(), report, runs)

@@ -20,7 +20,7 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let device = super::model_device()?;
+    let device = roster::model_device()?;
     let (tensors, metadata) = sgn::export::export(&args.model, &device)?;
     let bytes = sgn::export::safetensors(&tensors, &metadata)?;
     write_atomic(&args.out, &bytes)?;

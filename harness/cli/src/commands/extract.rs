@@ -13,7 +13,7 @@ use samples::{Sample, SampleHeader, SceneInfo};
 use serde_json::json;
 
 use crate::atomic::{write_atomic, write_atomic_with};
-use crate::scene_loop::{self, Scene};
+use scene_loop::Scene;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

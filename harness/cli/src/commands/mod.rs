@@ -120,11 +120,6 @@ pub enum Command {
     BenchBridge(bench_bridge::Args),
 }
 
-/// The device models run on (the CPU: see `train::device`).
-pub fn model_device() -> anyhow::Result<burn::prelude::Device> {
-    train::device("flex")
-}
-
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
     match command {
         Command::Doctor(args) => doctor::run(&args),

@@ -47,13 +47,13 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 /// One frame like the paper's Fig. all_scene: the DIAs shaded along their paths, the
 /// active point, the ego highlighted, every other vehicle as a dot.
 fn frame_svg(dir: &std::path::Path, time: f64, vehicle: &str) -> anyhow::Result<String> {
-    let mut scene = crate::scene_loop::open(dir)?;
+    let mut scene = scene_loop::open(dir)?;
     // The vehicles are drawn where SUMO says they are.
     scene.fields = sumo_bridge::StateFields::ALL;
     let mut picture: Option<String> = None;
     let mut seen_vehicle = false;
     let (_, _, _) =
-        crate::scene_loop::run(
+        scene_loop::run(
             &scene,
             time + 0.05,
             None,

@@ -8,7 +8,7 @@ use extract::{ExtractConfig, InsertionEvent};
 use serde::Serialize;
 
 use crate::atomic::write_atomic;
-use crate::scene_loop::{self, LoopTiming, RunCounts};
+use scene_loop::{LoopTiming, RunCounts};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -43,7 +43,7 @@ fn run_with_predictors(
     scene: &scene_loop::Scene,
     list: &str,
 ) -> anyhow::Result<ExitCode> {
-    let specs = crate::predictors::with_prior(crate::predictors::PredictorSpec::parse_list(list)?);
+    let specs = roster::with_prior(roster::PredictorSpec::parse_list(list)?);
     let names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
     let list = specs
         .iter()
@@ -95,48 +95,8 @@ fn run_with_predictors(
         args.out.join("metrics.json").display(),
         ended_early(result.deadlock.as_ref())
     );
-    print!("{}", main_metrics(&summary));
+    print!("{}", summary.main_metrics());
     Ok(ExitCode::SUCCESS)
-}
-
-/// The metrics people look at first, a row per predictor over the run's interactive
-/// frames (all regulations and horizons): top-1 accuracy and its gain over the prior,
-/// the Brier skill score, class NLL, ECE, the time error. "n/a" where a metric has no
-/// value.
-fn main_metrics(report: &bench::Report) -> String {
-    const COLUMNS: [(&str, &str); 6] = [
-        ("accuracy", "top-1"),
-        ("skill_accuracy", "top-1 − prior"),
-        ("brier_skill", "Brier skill"),
-        ("nll_class", "NLL"),
-        ("ece", "ECE"),
-        ("rmse_t", "RMSE t (s)"),
-    ];
-    let mut out = format!("{:<16}", "predictor");
-    for (_, title) in COLUMNS {
-        out.push_str(&format!(" {title:>14}"));
-    }
-    out.push('\n');
-    for row in report
-        .results
-        .iter()
-        .filter(|r| r.family == "all" && r.regulation == "all" && r.horizon == "all")
-    {
-        out.push_str(&format!("{:<16}", row.predictor));
-        for (metric, _) in COLUMNS {
-            let value = row
-                .metrics
-                .get(metric)
-                .map(|m| m.value)
-                .filter(|v| v.is_finite());
-            match value {
-                Some(v) => out.push_str(&format!(" {v:>14.3}")),
-                None => out.push_str(&format!(" {:>14}", "n/a")),
-            }
-        }
-        out.push('\n');
-    }
-    out
 }
 
 fn write_events(out: &std::path::Path, events: &mut [InsertionEvent]) -> anyhow::Result<()> {

@@ -25,14 +25,12 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         examples.len(),
         examples.iter().filter(|e| e.graph.nodes >= 2).count()
     );
-    let specs = crate::predictors::with_prior(crate::predictors::PredictorSpec::parse_list(
-        &args.predictors,
-    )?);
+    let specs = roster::with_prior(roster::PredictorSpec::parse_list(&args.predictors)?);
     let names: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
     let reference = bench::report::reference_of(None, &names).unwrap_or_default();
     // Per predictor: (interactive frames' sums, all frames' sums).
     let mut scored: Vec<(String, [bench::Sums; 2])> = Vec::new();
-    for p in crate::predictors::load_all(&specs)? {
+    for p in roster::load_all(&specs)? {
         let preds = p
             .predict_batch(&predict_api::Batch::of(&graphs))
             .map_err(|e| anyhow::anyhow!("predictor `{}`: {e}", p.name()))?;

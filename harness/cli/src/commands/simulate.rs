@@ -8,8 +8,6 @@ use serde::Serialize;
 use sim_api::{Fingerprint, Simulation};
 use sumo_bridge::{StartOptions, SumoSession};
 
-use crate::scene_dir;
-
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Scenario folder (scene.sumocfg, any .sumocfg, or a .net.xml with .rou.xml files).
@@ -53,7 +51,7 @@ fn simulate(args: &Args) -> anyhow::Result<RunSummary> {
         "--end must be a positive number of seconds, got {}",
         args.end
     );
-    let input = scene_dir::sim_input(&args.scenario)?;
+    let input = scene_loop::sim_input(&args.scenario)?;
     let options = StartOptions::new(input).with_optional_seed(args.seed);
     let started = Instant::now();
     let mut session = SumoSession::start(&options)?;

@@ -28,7 +28,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
 }
 
 fn of_runs(dir: &std::path::Path) -> anyhow::Result<ExitCode> {
-    let runs = super::report::results_in(dir)?;
+    let runs = campaign::report::results_in(dir)?;
     anyhow::ensure!(
         !runs.is_empty(),
         "{}: no run results in runs/SET/*.json",

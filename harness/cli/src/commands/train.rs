@@ -1,15 +1,15 @@
 //! `diabench train --data FILE… --out MODEL_DIR`: trains SGN (or an ablation) on labelled
-//! samples; writes config.json (the model card, with data hashes) and model.bpk.
+//! samples (`sgn::learner`); writes config.json (the model card, with data hashes),
+//! model.bpk and the loss curves, or for `--variant prior` prior.json.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use burn::prelude::Device;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
-use sgn::training::{Example, Progress, Recipe, RecipeExt, save, train};
-use sgn::{SgnConfig, Variant};
+use sgn::learner::{Learner, LossCurves};
+use sgn::training::{Example, Progress, Recipe, RecipeExt};
 
 use crate::atomic::write_atomic;
 
@@ -83,60 +83,10 @@ impl Args {
     }
 }
 
-pub fn parse_variant(name: &str) -> anyhow::Result<Variant> {
-    match name {
-        "full" | "sgn" => Ok(Variant::Full),
-        "nc" | "sgn-nc" => Ok(Variant::NoConcat),
-        "ua" | "sgn-ua" => Ok(Variant::UniformAttention),
-        other => anyhow::bail!("unknown variant `{other}` (full, nc or ua)"),
-    }
-}
-
-pub fn device(name: &str) -> anyhow::Result<Device> {
-    match name {
-        "flex" | "cpu" => Ok(Device::flex()),
-        other => anyhow::bail!(
-            "device `{other}` is not available in this build (only `flex`, the CPU): burn 0.22's CUDA backend build-depends on cubecl-llvm, whose build script downloads an LLVM bundle from outside the package registries, which this project's builds do not use"
-        ),
-    }
-}
-
 /// FNV-1a of a file's bytes, for the model card.
-pub fn file_hash(path: &Path) -> anyhow::Result<String> {
+fn file_hash(path: &Path) -> anyhow::Result<String> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
     Ok(format!("{:016x}", sim_api::Fnv1a::hash(&bytes)))
-}
-
-/// Reads sample files into examples, runs numbered across files: `sgn::load::load_examples`
-/// (kept here for `bench`).
-pub fn load_examples(files: &[PathBuf]) -> anyhow::Result<(Vec<Example>, usize)> {
-    Ok(sgn::load::load_examples(files)?)
-}
-
-/// The training recipe's choice of examples: `sgn::training::select` (kept here for
-/// `bench`).
-pub use sgn::training::select;
-
-/// What `train` produced.
-enum Model {
-    Sgn(Box<sgn::training::Trained>),
-    Mlp3(Box<sgn::training::TrainedMlp3>),
-}
-
-impl Model {
-    fn card(&mut self) -> &mut sgn::training::ModelCard {
-        match self {
-            Model::Sgn(t) => &mut t.card,
-            Model::Mlp3(t) => &mut t.card,
-        }
-    }
-
-    fn save(&self, dir: &Path) -> Result<(), sgn::training::TrainError> {
-        match self {
-            Model::Sgn(t) => save(t, dir),
-            Model::Mlp3(t) => sgn::training::save_mlp3(t, dir),
-        }
-    }
 }
 
 /// `--variant prior`: counts the selected examples' training runs into OUT/prior.json.
@@ -173,32 +123,28 @@ fn provenance(args: &Args) -> anyhow::Result<serde_json::Value> {
     Ok(json!({
         "command": std::env::args().collect::<Vec<_>>().join(" "),
         "data": hashes,
-        "samples_digest": samples_digest(&args.data)?,
+        "samples_digest": samples::ContentDigest::of_files(&args.data)?,
         "diabench": env!("CARGO_PKG_VERSION"),
     }))
 }
 
-/// The content digest of sample files' samples, in order.
-pub fn samples_digest(files: &[PathBuf]) -> anyhow::Result<String> {
-    let mut digest = samples::ContentDigest::default();
-    for file in files {
-        let (header, samples) = samples::read(file)?;
-        digest.add(&header, &samples);
-    }
-    Ok(digest.hex())
+/// A bar over every batch of every epoch (hidden when stderr is not a terminal); the
+/// epoch lines are printed either way.
+fn progress_bar() -> ProgressBar {
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("[{bar:30}] {pos}/{len} batches, epoch {msg} ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar
 }
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
-    let mlp3 = args.variant == "mlp3";
-    let prior = args.variant == "prior";
-    let variant = if mlp3 || prior {
-        Variant::Full
-    } else {
-        parse_variant(&args.variant)?
-    };
-    let device = device(&args.device)?;
+    let learner: Learner = args.variant.parse()?;
+    let device = sgn::device(&args.device)?;
     let recipe = args.recipe();
-    let (all, _) = load_examples(&args.data)?;
+    let (all, _) = sgn::load::load_examples(&args.data)?;
     let total = all.len();
     let examples = recipe.select(all);
     anyhow::ensure!(
@@ -214,10 +160,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         // As `--max-samples` printed when it was optional: None for no limit.
         Some(recipe.max_samples).filter(|&m| m > 0)
     );
-    if prior {
+    if learner == Learner::Prior {
         return fit_prior(args, &examples);
     }
-    let config = SgnConfig::new(variant);
     let options = recipe.options();
     eprintln!(
         "training {} on {} samples from {} file(s)",
@@ -225,14 +170,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         examples.len(),
         args.data.len()
     );
-    // A bar over every batch of every epoch (hidden when stderr is not a terminal); the
-    // epoch lines are printed either way.
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template("[{bar:30}] {pos}/{len} batches, epoch {msg} ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
+    let bar = progress_bar();
     let epochs = options.epochs;
     let on_progress = |p: Progress<'_>| match p {
         Progress::Batch {
@@ -256,49 +194,26 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.max(1))
         .build()?;
-    let mut trained = pool.install(|| -> anyhow::Result<Model> {
-        Ok(if mlp3 {
-            let (t, left_out) =
-                sgn::training::train_mlp3(&examples, &config, &options, &device, on_progress)?;
-            bar.suspend(|| {
-                eprintln!(
-                    "mlp3: {left_out} of {} samples left out (the true DIA is not among the three nearest)",
-                    examples.len()
-                );
-            });
-            Model::Mlp3(Box::new(t))
-        } else {
-            Model::Sgn(Box::new(train(
-                &examples,
-                &config,
-                &options,
-                &device,
-                on_progress,
-            )?))
-        })
-    })?;
-    bar.finish_and_clear();
-    let mut curve = String::from("epoch,train_loss,val_nll,val_ce,val_accuracy\n");
-    for s in &trained.card().epochs {
-        curve.push_str(&format!(
-            "{},{},{},{},{}\n",
-            s.epoch, s.train_loss, s.val_nll, s.val_ce, s.val_accuracy
-        ));
+    let (mut trained, left_out) =
+        pool.install(|| sgn::learner::train(learner, &examples, &options, &device, on_progress))?;
+    if let Some(left_out) = left_out {
+        bar.suspend(|| {
+            eprintln!(
+                "mlp3: {left_out} of {} samples left out (the true DIA is not among the three nearest)",
+                examples.len()
+            );
+        });
     }
-    trained.card().provenance = provenance(args)?;
+    bar.finish_and_clear();
+    let curves = LossCurves::of(&trained.card().epochs)?;
+    trained.card_mut().provenance = provenance(args)?;
     // Written to a staging folder and renamed: a killed run leaves no half model behind,
     // and a failed one removes its staging folder.
     let staging = sim_api::fs::staging_dir(&args.out)?;
     trained.save(staging.path())?;
-    write_atomic(&staging.path().join("loss.csv"), curve.as_bytes())?;
-    write_atomic(
-        &staging.path().join("loss.svg"),
-        loss_svg(&trained.card().epochs).as_bytes(),
-    )?;
-    write_atomic(
-        &staging.path().join("loss.png"),
-        &loss_png(&trained.card().epochs)?,
-    )?;
+    write_atomic(&staging.path().join("loss.csv"), curves.csv.as_bytes())?;
+    write_atomic(&staging.path().join("loss.svg"), curves.svg.as_bytes())?;
+    write_atomic(&staging.path().join("loss.png"), &curves.png)?;
     sim_api::fs::replace_dir(staging, &args.out)?;
     eprintln!(
         "best epoch {} → {}",
@@ -306,52 +221,4 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// The loss curves (train loss, validation NLL) against epoch, on one shared scale.
-fn loss_series(epochs: &[sgn::training::EpochStats]) -> [plot::Series; 2] {
-    let n = (epochs.len().max(2) - 1) as f64;
-    let line = |name: &str, colour, value: fn(&sgn::training::EpochStats) -> f64| plot::Series {
-        name: name.to_owned(),
-        colour,
-        points: epochs
-            .iter()
-            .enumerate()
-            .map(|(k, e)| (k as f64 / n, value(e)))
-            .collect(),
-    };
-    [
-        line("train loss", [0x4e, 0x79, 0xa7], |e| e.train_loss),
-        line("val NLL", [0xe1, 0x57, 0x59], |e| e.val_nll),
-    ]
-}
-
-const LOSS_LABELS: plot::Labels<'static> = plot::Labels {
-    title: "training loss",
-    x: "epoch",
-    y: "loss",
-};
-
-/// The loss curves as a small SVG.
-fn loss_svg(epochs: &[sgn::training::EpochStats]) -> String {
-    let series = loss_series(epochs);
-    let last = epochs.len().max(1).to_string();
-    plot::Chart::fitting(640.0, 360.0, 48.0, &series).line_chart_svg(
-        LOSS_LABELS,
-        &series,
-        ("1", &last),
-    )
-}
-
-/// The same curves as a PNG (axes, ticks and legend in the built-in pixel font).
-fn loss_png(epochs: &[sgn::training::EpochStats]) -> anyhow::Result<Vec<u8>> {
-    let series = loss_series(epochs);
-    let last = epochs.len().max(1).to_string();
-    Ok(
-        plot::Chart::fitting(640.0, 360.0, 56.0, &series).line_chart_png(
-            LOSS_LABELS,
-            &series,
-            ("1", &last),
-        )?,
-    )
 }

@@ -11,7 +11,6 @@ use oracle::{Oracle, Validation};
 use serde::Serialize;
 
 use crate::atomic::write_atomic;
-use crate::scene_loop;
 
 #[derive(Debug, clap::Args)]
 #[command(

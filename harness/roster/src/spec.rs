@@ -1,5 +1,5 @@
-//! `--predictors` lists, parsed in one place: what each entry names, how it is labelled
-//! in reports, how it is written back for a worker, and how it is loaded.
+//! One `--predictors` entry, `[LABEL=]KIND[:MODEL_DIR]`, parsed into a [`PredictorSpec`]:
+//! its name in reports, its text for a worker (`Display`), and how it is loaded.
 
 use std::fmt;
 use std::path::PathBuf;
@@ -9,16 +9,7 @@ use sgn::Predictor;
 use sgn::baselines::{ConstantVelocity, NearestGap};
 use sumo_bridge::PySource;
 
-/// The zero-shot model shipped in the repository (models/sgn-roundabout).
-pub const SHIPPED_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/sgn-roundabout");
-
-/// The `mlp3` baseline shipped beside it, trained on the same samples (models/mlp3-roundabout).
-pub const SHIPPED_MLP3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/mlp3-roundabout");
-
-/// The position prior counted on the shipped models' training samples
-/// (models/prior-roundabout): the bar of every skill score.
-pub const SHIPPED_PRIOR: &str =
-    concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/prior-roundabout");
+use crate::{SHIPPED_MLP3, SHIPPED_MODEL, SHIPPED_PRIOR, model_device};
 
 /// What a predictor entry runs.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -161,7 +152,7 @@ impl PredictorSpec {
 
     /// Loads the predictor.
     pub fn load(&self) -> anyhow::Result<Box<dyn Predictor>> {
-        let device = crate::commands::model_device()?;
+        let device = model_device()?;
         Ok(match &self.kind {
             Kind::ConstantVelocity => Box::new(ConstantVelocity),
             Kind::Nearest => Box::new(NearestGap),
@@ -305,96 +296,6 @@ fn python_kind(entry: &str, rest: &str) -> anyhow::Result<Kind> {
     })
 }
 
-/// An entry as the campaign plans it: its text in pieces, each file or folder it loads
-/// as an input (a shipped model as one it reads unnamed), and the zero-shot model it
-/// takes when the suite trains one (a bare `sgn`, `mlp3` or `prior`).
-pub fn planned(spec: &PredictorSpec) -> campaign::plan::Predictor {
-    use campaign::task::{Piece, PredictorEntry, Variant};
-    let text = |t: String| Piece::Text(t);
-    let mut pieces = Vec::new();
-    if let Some(label) = &spec.label {
-        pieces.push(text(format!("{label}=")));
-    }
-    let mut also_reads = Vec::new();
-    let mut model = |name: &str, dir: &Option<PathBuf>, shipped: &str| match dir {
-        Some(d) => vec![text(format!("{name}:")), Piece::Input(d.clone())],
-        None => {
-            also_reads.push(PathBuf::from(shipped));
-            vec![text(name.to_owned())]
-        }
-    };
-    pieces.extend(match &spec.kind {
-        Kind::Sgn { variant, dir } => model(variant, dir, SHIPPED_MODEL),
-        Kind::Mlp3 { dir } => model("mlp3", dir, SHIPPED_MLP3),
-        Kind::Prior { dir } => model("prior", dir, SHIPPED_PRIOR),
-        Kind::Python {
-            source,
-            class,
-            kwargs,
-        } => {
-            let mut p = match source {
-                PySource::File(file) => vec![text("py:".into()), Piece::Input(file.clone())],
-                PySource::Module(name) => vec![text(format!("py:{name}"))],
-            };
-            p.push(text(format!(":{class}")));
-            if let Some(k) = kwargs {
-                p.extend([text(":".into()), Piece::Input(k.clone())]);
-            }
-            p
-        }
-        other => vec![text(
-            PredictorSpec {
-                label: None,
-                kind: other.clone(),
-            }
-            .to_string(),
-        )],
-    });
-    let trained = match (&spec.kind, spec.label.is_none()) {
-        (
-            Kind::Sgn {
-                variant: "sgn",
-                dir: None,
-            },
-            true,
-        ) => Some(Variant::Sgn),
-        (Kind::Mlp3 { dir: None }, true) => Some(Variant::Mlp3),
-        (Kind::Prior { dir: None }, true) => Some(Variant::Prior),
-        _ => None,
-    };
-    campaign::plan::Predictor {
-        entry: PredictorEntry {
-            name: spec.name().to_owned(),
-            pieces,
-            also_reads,
-        },
-        trained,
-    }
-}
-
-/// The list with `prior` appended when it does not name one: every report measures
-/// its predictors' skill against the prior, so it is always scored.
-pub fn with_prior(mut specs: Vec<PredictorSpec>) -> Vec<PredictorSpec> {
-    if !specs.iter().any(|p| p.name() == bench::report::PRIOR) {
-        specs.push(PredictorSpec {
-            label: None,
-            kind: Kind::Prior { dir: None },
-        });
-    }
-    specs
-}
-
-/// Loads every predictor of a list (an unknown name or a missing model fails here,
-/// before any scene runs).
-pub fn load_all(specs: &[PredictorSpec]) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
-    specs.iter().map(PredictorSpec::load).collect()
-}
-
-/// Parses and loads a `--predictors` list.
-pub fn load_list(list: &str) -> anyhow::Result<Vec<Box<dyn Predictor>>> {
-    load_all(&PredictorSpec::parse_list(list)?)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -509,60 +410,6 @@ mod tests {
         assert_eq!(
             read_kwargs("mine", &file).expect("fine"),
             "{\"hidden\": 64}"
-        );
-    }
-
-    #[test]
-    fn a_planned_entry_reads_as_its_spec_names_its_files_and_takes_a_trained_model_if_bare() {
-        use campaign::task::{Piece, Variant};
-        for entry in [
-            "sgn",
-            "sgn:/mine",
-            "x=sgn-nc:/m",
-            "mlp3",
-            "prior:/p",
-            "cv",
-            "uniform",
-            "py:/a/b.py:Cls:/a/k.json",
-            "mine=py:pkg.mod:Cls",
-        ] {
-            let spec = PredictorSpec::parse(entry).expect(entry);
-            let planned = planned(&spec);
-            let text: String = planned
-                .entry
-                .pieces
-                .iter()
-                .map(|p| match p {
-                    Piece::Text(t) => t.clone(),
-                    Piece::Input(p) | Piece::Output(p) => p.display().to_string(),
-                })
-                .collect();
-            assert_eq!(text, spec.to_string(), "{entry}");
-            assert_eq!(planned.entry.name, spec.name());
-        }
-        let bare = planned(&PredictorSpec::parse("sgn").expect("parse"));
-        assert_eq!(bare.trained, Some(Variant::Sgn));
-        assert_eq!(bare.entry.also_reads, [PathBuf::from(SHIPPED_MODEL)]);
-        let own = planned(&PredictorSpec::parse("sgn:/mine").expect("parse"));
-        assert_eq!(own.trained, None);
-        assert_eq!(own.entry.pieces[1], Piece::Input("/mine".into()));
-        let py = planned(&PredictorSpec::parse("py:/a/b.py:Cls:/a/k.json").expect("parse"));
-        let inputs: Vec<&Piece> = py
-            .entry
-            .pieces
-            .iter()
-            .filter(|p| matches!(p, Piece::Input(_)))
-            .collect();
-        assert_eq!(
-            inputs,
-            [
-                &Piece::Input("/a/b.py".into()),
-                &Piece::Input("/a/k.json".into())
-            ]
-        );
-        assert_eq!(
-            planned(&PredictorSpec::parse("x=sgn").expect("parse")).trained,
-            None
         );
     }
 }

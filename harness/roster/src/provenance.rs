@@ -10,7 +10,7 @@ use std::sync::OnceLock;
 use anyhow::Context;
 use bench::RunProvenance;
 
-use crate::predictors::{Kind, PredictorSpec, SHIPPED_MLP3, SHIPPED_MODEL, SHIPPED_PRIOR};
+use crate::{Kind, PredictorSpec, SHIPPED_MLP3, SHIPPED_MODEL, SHIPPED_PRIOR};
 use campaign::store::content_digest;
 
 /// The content digest of the running binary, computed once per process.

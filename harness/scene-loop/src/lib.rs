@@ -1,5 +1,10 @@
-//! One scene in the loop: SUMO steps, the extractor reads each snapshot, and a caller
-//! consumes the frames, labels and events each step produces.
+//! scene-loop: one scene in the loop. A scenario folder is opened ([`open`]: a
+//! generated scene with its scenario.json, or an external one), SUMO is started from it,
+//! and [`run`] drives `arena::drive`: SUMO steps, the extractor reads each snapshot, and
+//! a caller consumes the frames, labels and events each step produces. Shared by
+//! `diabench run`, `extract`, `render`, `validate`, `bench-scene` and `bench-extract`
+//! ([`speed`]). The one place that joins sumo-bridge's session with arena's loop, so that
+//! arena stays generic over `sim_api::Simulation`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -10,7 +15,10 @@ use extract::{ExtractConfig, Extractor, StepOutput};
 use sim_api::StepSnapshot;
 use sumo_bridge::{SimInput, StartOptions, StateFields, SumoSession};
 
-use crate::scene_dir;
+pub mod dir;
+pub mod speed;
+
+pub use dir::sim_input;
 
 /// A scenario folder, opened.
 #[derive(Debug, Clone)]
@@ -32,7 +40,7 @@ pub struct Scene {
 
 /// Opens a generated scene (with scenario.json) or an external one (family `external`).
 pub fn open(dir: &Path) -> anyhow::Result<Scene> {
-    let input = scene_dir::sim_input(dir)?;
+    let input = sim_input(dir)?;
     let net = input.net_file()?;
     let record = dir.join("scenario.json");
     let mut layout_seed = None;
