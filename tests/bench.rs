@@ -239,6 +239,31 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
         "a summary first: {}",
         stdout(&o)
     );
+    // The same outcome as data (what Python's diabench.check reads), worst first.
+    let o = diabench(&[
+        "check",
+        "--json",
+        "--report",
+        &r,
+        "--baseline",
+        baseline.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let gate: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("one JSON object");
+    assert_eq!(gate["ok"], false);
+    assert_eq!(gate["comparable"], true);
+    let listed = gate["regressions"].as_array().expect("regressions");
+    assert!(!listed.is_empty());
+    assert!(
+        listed
+            .iter()
+            .all(|g| g["text"].as_str().is_some_and(|t| t.contains("accuracy")))
+    );
+    let excess: Vec<f64> = listed.iter().filter_map(|g| g["excess"].as_f64()).collect();
+    assert!(
+        excess.windows(2).all(|w| w[0] >= w[1]),
+        "worst first: {excess:?}"
+    );
     // A baseline of another suite is named as such, not compared row by row.
     let mut other = report(&out);
     other["suite"] = serde_json::json!("default");
@@ -259,6 +284,19 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
         "{}",
         stdout(&o)
     );
+    let o = diabench(&[
+        "check",
+        "--json",
+        "--report",
+        &r,
+        "--baseline",
+        &other_path.to_string_lossy(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let gate: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("one JSON object");
+    assert_eq!(gate["comparable"], false);
+    assert_eq!(gate["differences"][0]["what"], "suite");
+    assert_eq!(gate["regressions"].as_array().map(Vec::len), Some(0));
 }
 
 #[test]

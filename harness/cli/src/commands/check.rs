@@ -20,6 +20,12 @@ pub struct Args {
     /// flip rate), relative for the others (NLL, RMSE, anticipation).
     #[arg(long, default_value_t = 0.02)]
     tolerance: f64,
+    /// Print the outcome as one JSON object instead of text (what `diabench.check` in
+    /// Python reads): `comparable`, `differences`, `compared`, `regressions` (each `row`,
+    /// `text` and `excess`, tolerances past the allowed worsening; null where a row is
+    /// missing or a value broken), worst first. The exit code is the same.
+    #[arg(long)]
+    json: bool,
 }
 
 fn load(path: &PathBuf) -> anyhow::Result<Value> {
@@ -43,6 +49,9 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     );
     let report = load(&args.report)?;
     let baseline = load(&args.baseline)?;
+    if args.json {
+        return Ok(print_json(&report, &baseline, args.tolerance));
+    }
     let differ = bench::gate::differences(&report, &baseline);
     if !differ.is_empty() {
         println!(
@@ -79,4 +88,42 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::FAILURE)
+}
+
+/// `--json`: the gate's outcome as data, one object on stdout; exit 0 when comparable and
+/// nothing regressed.
+fn print_json(report: &Value, baseline: &Value, tolerance: f64) -> ExitCode {
+    let differences: Vec<Value> = bench::gate::differing(report, baseline)
+        .into_iter()
+        .map(|(what, r, b)| serde_json::json!({"what": what, "report": r, "baseline": b}))
+        .collect();
+    let comparable = differences.is_empty();
+    let (compared, regressions) = if comparable {
+        bench::gate::gated(report, baseline, tolerance)
+    } else {
+        (0, Vec::new())
+    };
+    let (worst, _) = bench::gate::summary(&regressions);
+    let listed: Vec<Value> = worst
+        .iter()
+        .map(|r| {
+            // serde_json writes a non-finite f64 as null: ∞ (a missing row) reads as null.
+            serde_json::json!({"row": r.row, "text": r.text, "excess": r.excess})
+        })
+        .collect();
+    let ok = comparable && listed.is_empty();
+    let out = serde_json::json!({
+        "ok": ok,
+        "comparable": comparable,
+        "differences": differences,
+        "tolerance": tolerance,
+        "compared": compared,
+        "regressions": listed,
+    });
+    println!("{out}");
+    if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
 }
