@@ -13,6 +13,8 @@ CARGO ?= cargo
 
 build: $(VENV_STAMP) $(PY_PACKAGE_STAMP)
 	$(CARGO) build --release --locked --bin diabench
+	@# The Python API (diabench.run, bench, …) finds the harness beside the venv's python.
+	ln -sf ../../target/release/diabench $(VENV)/bin/diabench
 
 # The venv holds the pinned SUMO wheels; pyo3 builds against its interpreter
 # (PYO3_PYTHON in .cargo/config.toml), so it must exist before cargo runs.

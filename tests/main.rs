@@ -32,7 +32,10 @@
 //!   before any scene; a suite's `[[predictor]]` table reaches every worker with its
 //!   keyword arguments.
 //! - `python_api` — the `diabench` package's unittests (tests/python): `load_report`
-//!   against the CI baseline's report.json row by row, filters, DataFrames, bad files.
+//!   against the CI baseline's report.json row by row, filters, DataFrames, bad files;
+//!   `diabench.generate`/`run`/`bench`/`check` on the binary under test — predictor
+//!   classes and instances score exactly as the built-in `cv`, what cannot travel is
+//!   refused before any scene, README "From Python" runs and gives the baseline's rows.
 //! - `ray`        — `bench --ray` on a head and a worker node started on 127.0.0.1 and on
 //!   `--ray local`: the local run's report and run results; a task whose worker is
 //!   killed mid-run is retried; a second driver resumes; an unreachable head fails fast.

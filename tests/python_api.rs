@@ -1,5 +1,6 @@
 //! The `diabench` Python package's own tests (`tests/python/test_*.py`, stdlib
-//! `unittest`), run on the venv's interpreter with this tree's `python/` first on the path.
+//! `unittest`), run on the venv's interpreter with this tree's `python/` first on the path
+//! and `diabench.api` pointed at the binary under test.
 
 use std::process::Command;
 
@@ -10,6 +11,9 @@ fn python_package_unittests() {
     let root = support::repo_root();
     let output = Command::new(support::install().python())
         .env("PYTHONPATH", root.join("python"))
+        // diabench.api runs the binary under test, computing everything it checks.
+        .env("DIABENCH_BIN", support::diabench_bin())
+        .env("DIABENCH_CACHE", "off")
         .current_dir(&root)
         .args(["-m", "unittest", "discover", "-s", "tests/python", "-v"])
         .output()

@@ -7,6 +7,10 @@ step's frames as one ragged :class:`Batch`; ``predict`` returns an :class:`Outpu
 Start from ``examples/python/template_predictor.py``. The numpy baselines in
 :mod:`diabench.baselines` reproduce the harness's own ``cv`` and ``nearest`` exactly.
 
+:func:`generate`, :func:`run`, :func:`bench` and :func:`check` (:mod:`diabench.api`) drive
+the harness from Python: predictors given as classes, instances or the built-in names,
+results as a :class:`Report`, the gate's regressions as data.
+
 :func:`load_report` (:mod:`diabench.report`) reads a ``bench`` output's report.json as
 typed rows and flat tables (``Report.table()``, ``to_pandas()``, ``to_polars()``).
 
@@ -18,6 +22,20 @@ when ``TorchDataset`` is first asked for, so it is not in ``__all__``).
 
 from typing import Any
 
+from diabench.api import (
+    CheckResult,
+    HarnessError,
+    PredictorError,
+    PredictorRef,
+    Regression,
+    RunResult,
+    bench,
+    check,
+    generate,
+    harness_binary,
+    predictor,
+    run,
+)
 from diabench.data import Graph, Samples, collate, collate_padded, load_npz
 from diabench.protocol import (
     FEATURE_NAMES,
@@ -32,6 +50,18 @@ from diabench.protocol import (
 from diabench.report import Report, ReportError, Row, Value, load_report
 
 __all__ = [
+    "CheckResult",
+    "HarnessError",
+    "PredictorError",
+    "PredictorRef",
+    "Regression",
+    "RunResult",
+    "bench",
+    "check",
+    "generate",
+    "harness_binary",
+    "predictor",
+    "run",
     "FEATURE_NAMES",
     "FEATURE_UNITS",
     "PROB_TOLERANCE",
