@@ -207,8 +207,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
     let out = dir.path().join("r");
     assert!(bench(&out, &["--jobs", "2"]).status.success());
     let report_path = out.join("report.json");
-    let r = report_path.to_string_lossy().into_owned();
-    let o = diabench(&["check", "--report", &r, "--baseline", &r]);
+    let o = gate(&report_path, &report_path, &[]);
     assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
     let mut better = report(&out);
     for row in better["results"].as_array_mut().expect("rows") {
@@ -218,13 +217,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
     }
     let baseline = dir.path().join("better.json");
     std::fs::write(&baseline, serde_json::to_string(&better).expect("JSON")).expect("write");
-    let o = diabench(&[
-        "check",
-        "--report",
-        &r,
-        "--baseline",
-        baseline.to_str().expect("utf-8"),
-    ]);
+    let o = gate(&report_path, &baseline, &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stdout(&o).contains("accuracy") && stdout(&o).contains("regression"),
@@ -240,14 +233,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
         stdout(&o)
     );
     // The same outcome as data (what Python's diabench.check reads), worst first.
-    let o = diabench(&[
-        "check",
-        "--json",
-        "--report",
-        &r,
-        "--baseline",
-        baseline.to_str().expect("utf-8"),
-    ]);
+    let o = gate(&report_path, &baseline, &["--json"]);
     assert_eq!(o.status.code(), Some(1));
     let gate: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("one JSON object");
     assert_eq!(gate["ok"], false);
@@ -269,13 +255,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
     other["suite"] = serde_json::json!("default");
     let other_path = dir.path().join("other.json");
     std::fs::write(&other_path, serde_json::to_string(&other).expect("JSON")).expect("write");
-    let o = diabench(&[
-        "check",
-        "--report",
-        &r,
-        "--baseline",
-        &other_path.to_string_lossy(),
-    ]);
+    let o = gate(&report_path, &other_path, &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stdout(&o).contains("come from different runs")
@@ -284,19 +264,20 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
         "{}",
         stdout(&o)
     );
-    let o = diabench(&[
-        "check",
-        "--json",
-        "--report",
-        &r,
-        "--baseline",
-        &other_path.to_string_lossy(),
-    ]);
+    let o = gate(&report_path, &other_path, &["--json"]);
     assert_eq!(o.status.code(), Some(1));
     let gate: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("one JSON object");
     assert_eq!(gate["comparable"], false);
     assert_eq!(gate["differences"][0]["what"], "suite");
     assert_eq!(gate["regressions"].as_array().map(Vec::len), Some(0));
+}
+
+/// `diabench check --report REPORT --baseline BASELINE EXTRA…`.
+fn gate(report: &Path, baseline: &Path, extra: &[&str]) -> std::process::Output {
+    let (r, b) = (report.to_string_lossy(), baseline.to_string_lossy());
+    let mut args = vec!["check", "--report", &r, "--baseline", &b];
+    args.extend_from_slice(extra);
+    diabench(&args)
 }
 
 #[test]

@@ -22,20 +22,8 @@ when ``TorchDataset`` is first asked for, so it is not in ``__all__``).
 
 from typing import Any
 
-from diabench.api import (
-    CheckResult,
-    HarnessError,
-    PredictorError,
-    PredictorRef,
-    Regression,
-    RunResult,
-    bench,
-    check,
-    generate,
-    harness_binary,
-    predictor,
-    run,
-)
+from diabench import api as _api
+from diabench.api import *  # noqa: F403 (its __all__: generate, run, bench, check, …)
 from diabench.data import Graph, Samples, collate, collate_padded, load_npz
 from diabench.protocol import (
     FEATURE_NAMES,
@@ -50,18 +38,7 @@ from diabench.protocol import (
 from diabench.report import Report, ReportError, Row, Value, load_report
 
 __all__ = [
-    "CheckResult",
-    "HarnessError",
-    "PredictorError",
-    "PredictorRef",
-    "Regression",
-    "RunResult",
-    "bench",
-    "check",
-    "generate",
-    "harness_binary",
-    "predictor",
-    "run",
+    *_api.__all__,
     "FEATURE_NAMES",
     "FEATURE_UNITS",
     "PROB_TOLERANCE",
