@@ -151,9 +151,16 @@ torch-example: build $(TORCH_STAMP)
 bench-model: build $(TORCH_STAMP)
 	$(VENV)/bin/python examples/torch-sgn/bench.py --diabench ./target/release/diabench
 
-lint: $(VENV_STAMP)
+# mypy (pinned in requirements-lint.txt) for the Python package, which ships py.typed.
+LINT_STAMP := $(VENV)/.lint-installed
+$(LINT_STAMP): $(VENV_STAMP) requirements-lint.txt
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements-lint.txt
+	touch $@
+
+lint: $(VENV_STAMP) $(LINT_STAMP)
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --release --locked --all-targets -- -D warnings
+	cd python && ../$(VENV)/bin/python -m mypy
 
 clean:
 	rm -rf target $(VENV)

@@ -180,9 +180,9 @@ def load_npz(path: str | os.PathLike[str]) -> Samples:
             raise ValueError(
                 f"{path}: export format version {version}, but this diabench reads {FORMAT_VERSION}"
             )
-        arrays = {k: z[k] for k in _ARRAYS}
-        names = {k: tuple(str(s) for s in z[k]) for k in _STRINGS}
-    s = Samples(**arrays, **names)
+        fields: dict[str, Any] = {k: z[k] for k in _ARRAYS}
+        fields.update({k: tuple(str(s) for s in z[k]) for k in _STRINGS})
+    s = Samples(**fields)
     _check(s, str(path))
     return s
 
@@ -233,7 +233,7 @@ def _make_torch_dataset() -> Any:
         return _TORCH_DATASET
     torch = _torch()
 
-    class TorchDataset(torch.utils.data.Dataset):
+    class TorchDataset(torch.utils.data.Dataset):  # type: ignore[name-defined]
         """A :class:`Samples` (or the path of an export) as a map-style
         ``torch.utils.data.Dataset``. Item ``i`` is a dict of tensors sharing memory
         with the arrays: ``features`` float32 ``[nodes, history, F]``, ``mask`` bool

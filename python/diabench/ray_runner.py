@@ -40,6 +40,7 @@ import hashlib
 import io
 import json
 import os
+import queue
 import shutil
 import signal
 import subprocess
@@ -47,6 +48,7 @@ import sys
 import tarfile
 import tempfile
 import threading
+from typing import Any
 import time
 from pathlib import Path
 
@@ -316,7 +318,7 @@ class Inputs:
                 del self.refs[key], self.readers[key]
 
 
-def read_lines(lines: "queue.Queue") -> None:
+def read_lines(lines: queue.Queue[Any]) -> None:
     """Feeds stdin's lines to `lines`, then None at its end (a thread: the driver
     must poll Ray while no line comes)."""
     for line in sys.stdin:
@@ -328,12 +330,10 @@ def read_lines(lines: "queue.Queue") -> None:
 def serve(ray, remote, progress, inputs) -> None:
     """Starts each task as its line comes, reports events as they happen, and returns
     when the input has ended and no task is pending."""
-    import queue
-
-    lines: queue.Queue = queue.Queue()
+    lines: queue.Queue[Any] = queue.Queue()
     threading.Thread(target=read_lines, args=(lines,), daemon=True).start()
-    pending = {}
-    tries = {}
+    pending: dict[Any, Any] = {}
+    tries: dict[Any, int] = {}
     expected = {}
     open_input = True
     while open_input or pending:

@@ -339,11 +339,16 @@ def _value(raw: Any, where: str) -> Value:
 def _row(raw: Any, where: str) -> Row:
     if not isinstance(raw, Mapping):
         raise ReportError(f"{where}: a results row should be an object")
-    keys = [_field(raw, k, str, where) for k in ("predictor", "family", "regulation", "horizon")]
+    predictor, family, regulation, horizon = (
+        _field(raw, k, str, where) for k in ("predictor", "family", "regulation", "horizon")
+    )
     counts = raw.get("counts") or {}
     metrics = _field(raw, "metrics", dict, where)
     return Row(
-        *keys,
+        predictor,
+        family,
+        regulation,
+        horizon,
         counts={k: int(v) for k, v in counts.items()},
         metrics={name: _value(m, f"{where}: metrics.{name}") for name, m in metrics.items()},
     )
