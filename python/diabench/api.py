@@ -237,14 +237,28 @@ def _check_label(label: str) -> None:
         raise PredictorError(f"predictor label {label!r} must be letters, digits, '-' or '_'")
 
 
-def _predictor_args(predictors: Iterable[PredictorLike] | None, out: Path) -> tuple[list[str], list[Path]]:
+def _predictor_args(
+    predictors: Iterable[PredictorLike] | None, out: Path, remote: bool = False
+) -> tuple[list[str], list[Path]]:
+    """The ``--predictors`` argument and the folders the workers import from. ``remote``
+    (a Ray cluster): the workers may be on other machines, which receive the files named
+    on the command line but not this machine's folders, so what travels by a folder here
+    (an instance's pickle, a package's class imported from a source tree) is refused."""
     if predictors is None:
         return [], []
     if isinstance(predictors, (str, PredictorRef)) or inspect.isclass(predictors):
         predictors = [predictors]
-    entries, roots = [], []
+    entries: list[str] = []
+    roots: list[Path] = []
     for p in predictors:
         entry, root = _entry(p, out)
+        if remote and root is not None:
+            raise PredictorError(
+                f"{entry.split('=', 1)[0]} travels by this machine's folder {root} (an "
+                "instance's pickle or a package imported from a source tree), which Ray's "
+                "other nodes do not have: pass a class from a top-level module file (it is "
+                "shipped), or install its package on every node"
+            )
         entries.append(entry)
         if root is not None and root not in roots:
             roots.append(root)
@@ -392,10 +406,11 @@ def bench(suite: str | os.PathLike[str], predictors: Iterable[PredictorLike] | N
           progress: bool = True) -> Report:
     """Runs a suite end to end (``diabench bench``) into ``out`` and returns its report.
     A run whose scenes partly failed (exit 3) still returns its report; read
-    ``report.failed_runs``. ``ray``: a Ray address (``auto`` or ``HOST:PORT``) for
-    ``--ray``."""
+    ``report.failed_runs``. ``ray``: ``--ray``'s address (``local``, ``auto`` or
+    ``HOST:PORT``); on a cluster only predictors that ship (names, ``py:`` files, classes
+    of top-level module files, installed packages) are accepted."""
     folder = _out_dir(out, "bench")
-    predictor_args, roots = _predictor_args(predictors, folder)
+    predictor_args, roots = _predictor_args(predictors, folder, remote=ray not in (None, "local"))
     args = ["bench", "--suite", str(suite), "--out", str(folder), *predictor_args]
     if jobs is not None:
         args += ["--jobs", str(jobs)]

@@ -68,8 +68,10 @@ class Entries(unittest.TestCase):
     def test_a_class_travels_by_its_module(self) -> None:
         entry, root = self.entry(ConstantVelocity)
         self.assertEqual(entry, "ConstantVelocity=py:diabench.baselines:ConstantVelocity")
-        # diabench.baselines imports from the folder holding the diabench package.
-        self.assertTrue((root / "diabench" / "baselines.py").is_file(), root)
+        # diabench.baselines imports from the folder holding the diabench package; an
+        # installed one (site-packages) is left to the harness's own venv.
+        package = Path(diabench.__file__).resolve().parents[1]
+        self.assertEqual(root, None if package.name == "site-packages" else package)
 
     def test_keyword_arguments_and_a_label_travel_as_a_json_file(self) -> None:
         entry, root = self.entry(diabench.predictor(self.Scaled, label="scaled2", scale=2.0))
@@ -117,6 +119,19 @@ class Entries(unittest.TestCase):
             diabench.predictor(self.Scaled, scale=object())  # not a JSON value
         with self.assertRaises(diabench.PredictorError):
             api._predictor_args([], self.out)
+
+    def test_on_a_ray_cluster_only_what_ships_is_accepted(self) -> None:
+        # A top-level module's class is shipped as its file.
+        args, roots = api._predictor_args([self.Scaled, "cv"], self.out, remote=True)
+        self.assertEqual(roots, [])
+        self.assertIn(str(self.file), args[1])
+        # An instance travels as a pickle in this machine's OUT.
+        with self.assertRaises(diabench.PredictorError) as caught:
+            api._predictor_args([self.Scaled()], self.out, remote=True)
+        self.assertIn("other nodes", str(caught.exception))
+        with self.assertRaises(diabench.PredictorError):
+            diabench.bench(self.out / "no-suite.toml", predictors=[self.Scaled()],
+                           out=self.out / "b", ray="auto")
 
     def test_run_refuses_before_any_scene(self) -> None:
         class Local:
