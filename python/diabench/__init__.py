@@ -7,7 +7,8 @@ step's frames as one ragged :class:`Batch`; ``predict`` returns an :class:`Outpu
 Start from ``examples/python/template_predictor.py``. The numpy baselines in
 :mod:`diabench.baselines` reproduce the harness's own ``cv`` and ``nearest`` exactly.
 
-:func:`generate`, :func:`run`, :func:`bench` and :func:`check` (:mod:`diabench.api`) drive
+:func:`generate`, :func:`run`, :func:`bench`, :func:`check` and :func:`compare`
+(:mod:`diabench.api`) drive
 the harness from Python: predictors given as classes, instances or the built-in names,
 results as a :class:`Report`, the gate's regressions as data.
 

@@ -45,6 +45,7 @@ from diabench.report import Report, load_report
 
 __all__ = [
     "CheckResult",
+    "CompareResult",
     "HarnessError",
     "PredictorError",
     "PredictorRef",
@@ -52,6 +53,7 @@ __all__ = [
     "RunResult",
     "bench",
     "check",
+    "compare",
     "generate",
     "harness_binary",
     "predictor",
@@ -482,4 +484,65 @@ def check(report: Report | str | os.PathLike[str], baseline: Report | str | os.P
         tolerance=raw["tolerance"],
         differences=raw["differences"],
         regressions=[Regression(r["row"], r["text"], r["excess"]) for r in raw["regressions"]],
+    )
+
+
+@dataclass(frozen=True)
+class CompareResult:
+    """``diabench compare`` as data (its compare.json, in ``raw``): whether the reports
+    are comparable and, if not, what differs (``not_comparable``); what else differs in
+    how they were made (``also_different``: predictors, models, binaries); for two
+    reports the per-metric differences B − A beyond their intervals (``differences``)
+    and the tally of all metrics; for more, ``leaderboards``. ``out`` holds compare.md,
+    compare.json and compare.html."""
+
+    comparable: bool
+    not_comparable: list[str]
+    also_different: list[str]
+    differences: list[dict[str, Any]]
+    tally: dict[str, int]
+    leaderboards: list[dict[str, Any]]
+    raw: dict[str, Any]
+    out: Path
+
+    @property
+    def markdown(self) -> str:
+        """compare.md, the text ``diabench compare`` prints."""
+        return (self.out / "compare.md").read_text()
+
+
+def _compare_input(report: Report | str | os.PathLike[str]) -> Path:
+    """A bench output folder where there is one (its runs/ give paired intervals), else
+    the report file."""
+    if isinstance(report, Report) and report.path is not None and report.path.name == "report.json":
+        return report.path.parent
+    return Path(report) if not isinstance(report, Report) else _report_file(report)
+
+
+def compare(*reports: Report | str | os.PathLike[str], out: str | os.PathLike[str] | None = None
+            ) -> CompareResult:
+    """Reports side by side (``diabench compare``): the first is A, every other is
+    compared with it. Each is a Report, a bench output folder (its runs pair with the
+    other's by scene, for paired intervals) or a report.json file. ``out``: where
+    compare.md/json/html go (a new temporary folder when None)."""
+    if len(reports) < 2:
+        raise ValueError("compare needs two reports or more")
+    folder = _out_dir(out, "compare")
+    paths = [str(_compare_input(r)) for r in reports]
+    done = _harness(["compare", *paths, "--out", str(folder)], progress=False, ok_codes=(0, 1))
+    file = folder / "compare.json"
+    if not file.exists():
+        # Exit 1 without compare.json: an input it could not read, said on stderr.
+        raise HarnessError(done.args, done.returncode, _error_lines(done.stderr))
+    raw = json.loads(file.read_text())
+    pairwise = raw.get("pairwise") or {}
+    return CompareResult(
+        comparable=raw["comparable"],
+        not_comparable=list(raw.get("not_comparable") or []),
+        also_different=list(raw.get("also_different") or []),
+        differences=list(pairwise.get("differences") or []),
+        tally=dict(pairwise.get("tally") or {}),
+        leaderboards=list(raw.get("leaderboards") or []),
+        raw=raw,
+        out=folder,
     )

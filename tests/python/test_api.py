@@ -175,6 +175,25 @@ class WithTheHarness(unittest.TestCase):
         self.assertFalse(gate.comparable)
         self.assertEqual(gate.differences[0]["what"], "seed")
 
+    def test_compare_as_data(self) -> None:
+        same = diabench.compare(BASELINE, diabench.load_report(BASELINE), out=self.tmp / "c")
+        self.assertTrue(same.comparable)
+        self.assertEqual(same.differences, [])
+        self.assertGreater(same.tally["unchanged"], 1000)
+        self.assertTrue({k for k, v in same.tally.items() if v} <= {"unchanged"})
+        self.assertIn("# diabench compare", same.markdown)
+        other = json.loads(BASELINE.read_text())
+        other["seed"] = 8
+        path = self.tmp / "other.json"
+        path.write_text(json.dumps(other))
+        apart = diabench.compare(BASELINE, path)
+        self.assertFalse(apart.comparable)
+        self.assertTrue(any("seed" in d for d in apart.not_comparable), apart.not_comparable)
+        with self.assertRaises(diabench.HarnessError):
+            diabench.compare(BASELINE, self.tmp / "missing.json")
+        with self.assertRaises(ValueError):
+            diabench.compare(BASELINE)
+
     def test_an_unreadable_report_is_a_harness_error(self) -> None:
         with self.assertRaises(diabench.HarnessError) as caught:
             diabench.check(self.tmp / "missing.json", BASELINE)
