@@ -11,12 +11,16 @@ here is the CLI's result, number for number::
     gate = diabench.check(report, "scenarios/suites/ci.baseline.json")
 
 Predictors are the built-in names and ``py:`` strings of ``--predictors``, or Python
-objects: a class (made in every worker with no arguments), :func:`predictor` (a class
-with its keyword arguments and a label), or an instance (pickled, then unpickled in every
-worker). The harness's workers are other processes, so an object travels by the import
-path of its class: a class defined in ``__main__`` (a script run directly, a notebook
-cell) or inside a function cannot, and neither can an instance that does not pickle.
-:func:`run` and :func:`bench` refuse those before any scene starts, naming why.
+objects: a class (made in every worker with no arguments), an instance (pickled, then
+unpickled in every worker), or either through :func:`predictor` (a label; a class's
+keyword arguments). The harness's workers are other processes, so an object travels by
+the import path of its class: a class defined in ``__main__`` (a script run directly, a
+notebook cell) or inside a function cannot, and neither can an instance that does not
+pickle. :func:`run` and :func:`bench` refuse those before any scene starts, naming why.
+Each object's code reaches the harness's cache key (a top-level module's file, a
+source-tree package's files, an instance's pickle), so an edit is never answered from the
+cache; on a Ray cluster only what ships is accepted (names, files, classes of top-level
+module files, installed packages).
 
 The harness is found as ``DIABENCH_BIN``, else ``diabench`` beside this interpreter
 (``make build`` links it into ``.venv/bin``), else ``diabench`` on ``PATH``. It runs
@@ -26,6 +30,7 @@ so their imports must resolve there.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import json
@@ -36,7 +41,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Union
@@ -61,7 +66,7 @@ __all__ = [
 ]
 
 #: A label the harness accepts (`--predictors LABEL=…`).
-_LABEL = re.compile(r"^[A-Za-z0-9_-]+$")
+_LABEL = re.compile(r"[A-Za-z0-9_-]+")
 
 #: Where a call keeps the files that carry Python predictors to the workers, in its OUT.
 _CARRY_DIR = "python-predictors"
@@ -85,26 +90,37 @@ class PredictorError(ValueError):
 
 @dataclass(frozen=True)
 class PredictorRef:
-    """A Python predictor class with the keyword arguments each worker makes it with."""
+    """A Python predictor and its label: a class (made as ``target(**kwargs)`` in every
+    worker) or an instance (pickled, and unpickled in every worker)."""
 
-    cls: type
-    kwargs: Mapping[str, Any] = field(default_factory=dict)
+    target: Any
+    kwargs: Mapping[str, Any] = field(default_factory=dict, hash=False)
     label: str | None = None
 
 
-PredictorLike = Union[str, type, PredictorRef, object]
+PredictorLike = Union[str, type, PredictorRef, Any]
 
 
-def predictor(cls: type, *, label: str | None = None, **kwargs: Any) -> PredictorRef:
-    """``cls`` made as ``cls(**kwargs)`` in every worker, named ``label`` in the results
-    (default: the class name). The keyword arguments must be JSON values."""
-    if not inspect.isclass(cls):
-        raise PredictorError(f"diabench.predictor takes a class, got {type(cls).__name__}")
+def predictor(target: Any, *, label: str | None = None, **kwargs: Any) -> PredictorRef:
+    """A class made as ``target(**kwargs)`` in every worker, or an instance (no keyword
+    arguments: it travels as it is), named ``label`` in the results (default: the class
+    name). The keyword arguments must be JSON values (no NaN)."""
+    if inspect.isfunction(target) or inspect.ismethod(target) or inspect.isbuiltin(target):
+        raise PredictorError(_not_a_function(target))
+    cls = target if inspect.isclass(target) else type(target)
+    if not callable(getattr(cls, "predict", None)):
+        raise PredictorError(f"{cls.__name__} has no method predict(batch)")
+    if kwargs and not inspect.isclass(target):
+        raise PredictorError(
+            f"keyword arguments are for a class; the {cls.__name__} instance travels as it is"
+        )
     try:
-        json.dumps(kwargs)
+        json.dumps(kwargs, allow_nan=False)
     except (TypeError, ValueError) as e:
-        raise PredictorError(f"{cls.__name__}'s keyword arguments are not JSON values: {e}")
-    return PredictorRef(cls, dict(kwargs), label)
+        raise PredictorError(f"{cls.__name__}'s keyword arguments are not JSON values: {e}") from None
+    if label is not None:
+        _check_label(label)
+    return PredictorRef(target, dict(kwargs), label)
 
 
 def harness_binary() -> Path:
@@ -131,6 +147,28 @@ def harness_binary() -> Path:
 
 # --- predictors to --predictors entries ------------------------------------------------
 
+#: Folders of installed packages: never put before the harness's own venv on its path.
+_SITE_DIRS = ("site-packages", "dist-packages")
+
+
+@dataclass(frozen=True)
+class _Entry:
+    """One ``--predictors`` entry: its text, its label, a folder of this machine the
+    worker imports from (None: none needed), and whether it needs files that only this
+    machine has (a pickle in OUT, a source tree), so that a Ray cluster cannot run it."""
+
+    text: str
+    label: str
+    root: Path | None
+    local_only: bool
+
+
+def _not_a_function(p: Any) -> str:
+    return (
+        f"{getattr(p, '__qualname__', p)!r} is a function: a predictor is a class (or an "
+        "instance of one) with a method predict(batch)"
+    )
+
 
 def _importable(cls: type, what: str) -> tuple[str, Path]:
     """(module name, its file) of a class a worker can import, or a PredictorError
@@ -155,68 +193,72 @@ def _importable(cls: type, what: str) -> tuple[str, Path]:
     return module, Path(file).resolve()
 
 
-def _import_root(module: str, file: Path) -> Path | None:
-    """The folder a worker must have on its path to import ``module`` from ``file``; None
-    for an installed package (a site-packages folder of this interpreter must not go
-    before the harness's own venv: its numpy may be another build)."""
+def _import_root(module: str, file: Path) -> Path:
+    """The folder ``module`` imports from (the one above its top package)."""
     root = file.parent
     for _ in range(module.count(".") + (1 if file.name == "__init__.py" else 0)):
         root = root.parent
-    if root.name in ("site-packages", "dist-packages"):
-        return None
     return root
 
 
-def _class_entry(cls: type, label: str, kwargs_file: Path | None) -> tuple[str, Path | None]:
-    """A top-level module goes by its file, which the harness hashes into the cache key and
-    the run's provenance, so an edit is never served a stale result; a package's module
-    goes by name (the harness names it, as for ``py:MODULE:CLASS``) with the folder it
-    imports from."""
-    module, file = _importable(cls, f"class {cls.__name__}")
-    tail = f":{kwargs_file}" if kwargs_file is not None else ""
-    if "." not in module and file.name != "__init__.py":
-        return f"{label}=py:{file}:{cls.__name__}{tail}", None
-    return f"{label}=py:{module}:{cls.__name__}{tail}", _import_root(module, file)
+def _tree_digest(root: Path, top: str) -> str:
+    """The digest of every .py file of the top-level package ``top`` under ``root`` (names
+    and contents), so an edit anywhere in a source-tree package changes the cache key."""
+    h = hashlib.sha256()
+    for f in sorted((root / top).rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def _carry_file(out: Path, name: str, data: bytes) -> Path:
     folder = out / _CARRY_DIR
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / name
-    path.write_bytes(data)
-    return path.resolve()
-
-
-def _entry(p: PredictorLike, out: Path) -> tuple[str, Path | None]:
-    """(the --predictors entry, a folder the worker must import from) of one predictor."""
-    if isinstance(p, str):
-        return p, None
-    if isinstance(p, PredictorRef):
-        label = p.label or p.cls.__name__
-        _check_label(label)
-        kw = (
-            _carry_file(out, f"{label}.kwargs.json", json.dumps(p.kwargs, sort_keys=True).encode())
-            if p.kwargs
-            else None
-        )
-        return _class_entry(p.cls, label, kw)
-    if inspect.isclass(p):
-        return _entry(PredictorRef(p), out)
-    if inspect.isfunction(p) or inspect.ismethod(p) or inspect.isbuiltin(p):
+    path = (folder / name).resolve()
+    if ":" in str(path) or "," in str(path):
         raise PredictorError(
-            f"{getattr(p, '__qualname__', p)!r} is a function: a predictor is a class (or "
-            "an instance of one) with a method predict(batch)"
+            f"{path}: a path with ':' or ',' cannot go in a --predictors entry; "
+            "choose an out folder without them"
         )
-    return _instance_entry(p, out)
+    path.write_bytes(data)
+    return path
 
 
-def _instance_entry(p: object, out: Path) -> tuple[str, Path | None]:
+def _json_bytes(value: Any) -> bytes:
+    return json.dumps(value, sort_keys=True, allow_nan=False).encode()
+
+
+def _class_entry(cls: type, label: str, kwargs: Mapping[str, Any], out: Path) -> _Entry:
+    """How a class reaches the workers, so that an edit is never served a stale result
+    from the cache (which hashes files named in an entry, and names modules only):
+    - a top-level module's .py file by its path (hashed and shipped to Ray nodes);
+    - an installed package's class by module name (installed alike on every node);
+    - a source-tree package's class through ``diabench.travel.Imported``, with the
+      package's digest in its keyword arguments and its folder on ``PYTHONPATH``."""
+    module, file = _importable(cls, f"class {cls.__name__}")
+    root = _import_root(module, file)
+    installed = root.name in _SITE_DIRS
+    if "." not in module and file.suffix == ".py" and not installed:
+        tail = f":{_carry_file(out, f'{label}.kwargs.json', _json_bytes(kwargs))}" if kwargs else ""
+        return _Entry(f"{label}=py:{file}:{cls.__name__}{tail}", label, None, False)
+    if installed:
+        tail = f":{_carry_file(out, f'{label}.kwargs.json', _json_bytes(kwargs))}" if kwargs else ""
+        return _Entry(f"{label}=py:{module}:{cls.__name__}{tail}", label, None, False)
+    carried = {
+        "module": module,
+        "name": cls.__name__,
+        "kwargs": dict(kwargs),
+        "source": _tree_digest(root, module.split(".")[0]),
+    }
+    kw = _carry_file(out, f"{label}.kwargs.json", _json_bytes(carried))
+    return _Entry(f"{label}=py:diabench.travel:Imported:{kw}", label, root, True)
+
+
+def _instance_entry(p: Any, label: str, out: Path) -> _Entry:
     """An instance, pickled into OUT; the workers' ``diabench.travel.Unpickled`` loads it.
     The pickle's name is its digest and its class's file digest goes beside it, so the
-    harness's cache key (which hashes the keyword-argument file) changes with either."""
+    harness's cache key (which hashes the keyword-argument file) changes with either.
+    Only this machine has the pickle."""
     cls = type(p)
-    if not callable(getattr(p, "predict", None)):
-        raise PredictorError(f"{cls.__name__} instance has no method predict(batch)")
     module, file = _importable(cls, f"{cls.__name__} (the class of an instance)")
     try:
         data = pickle.dumps(p, protocol=pickle.HIGHEST_PROTOCOL)
@@ -225,48 +267,82 @@ def _instance_entry(p: object, out: Path) -> tuple[str, Path | None]:
             f"the {cls.__name__} instance cannot travel to diabench's workers (it does not "
             f"pickle: {e}); pass its class, or diabench.predictor(Class, **kwargs)"
         ) from e
-    label = cls.__name__
-    _check_label(label)
     pkl = _carry_file(out, f"{label}-{hashlib.sha256(data).hexdigest()[:16]}.pickle", data)
-    kwargs = {"path": str(pkl), "class_source": hashlib.sha256(file.read_bytes()).hexdigest()}
-    kw = _carry_file(out, f"{label}.kwargs.json", json.dumps(kwargs, sort_keys=True).encode())
+    carried = {"path": str(pkl), "class_source": hashlib.sha256(file.read_bytes()).hexdigest()}
+    kw = _carry_file(out, f"{label}.kwargs.json", _json_bytes(carried))
     # The class is imported by module name when the pickle loads: the worker needs its root.
-    return f"{label}=py:diabench.travel:Unpickled:{kw}", _import_root(module, file)
+    root = _import_root(module, file)
+    return _Entry(
+        f"{label}=py:diabench.travel:Unpickled:{kw}",
+        label,
+        None if root.name in _SITE_DIRS else root,
+        True,
+    )
+
+
+def _entry(p: PredictorLike, out: Path) -> _Entry:
+    """The ``--predictors`` entry of one predictor."""
+    if isinstance(p, str):
+        label = p.split("=", 1)[0].strip() if "=" in p else p.split(":", 1)[0]
+        return _Entry(p, label, None, False)
+    ref = p if isinstance(p, PredictorRef) else predictor(p)
+    cls = ref.target if inspect.isclass(ref.target) else type(ref.target)
+    label = ref.label or cls.__name__
+    if ref.label is None and not _LABEL.fullmatch(label):
+        raise PredictorError(
+            f"the class name {label!r} is not a label the harness takes (letters, digits, "
+            "'-', '_'): give one, diabench.predictor(obj, label=...)"
+        )
+    if inspect.isclass(ref.target):
+        return _class_entry(ref.target, label, ref.kwargs, out)
+    return _instance_entry(ref.target, label, out)
 
 
 def _check_label(label: str) -> None:
-    if not _LABEL.match(label):
+    if not _LABEL.fullmatch(label):
         raise PredictorError(f"predictor label {label!r} must be letters, digits, '-' or '_'")
 
 
+def _is_one_predictor(p: Any) -> bool:
+    return (
+        isinstance(p, (str, PredictorRef))
+        or inspect.isclass(p)
+        or callable(getattr(p, "predict", None))
+    )
+
+
 def _predictor_args(
-    predictors: Iterable[PredictorLike] | None, out: Path, remote: bool = False
+    predictors: Any, out: Path, remote: bool = False
 ) -> tuple[list[str], list[Path]]:
     """The ``--predictors`` argument and the folders the workers import from. ``remote``
     (a Ray cluster): the workers may be on other machines, which receive the files named
-    on the command line but not this machine's folders, so what travels by a folder here
-    (an instance's pickle, a package's class imported from a source tree) is refused."""
+    on the command line but not this machine's folders, so what needs those (an
+    instance's pickle, a source-tree package) is refused."""
     if predictors is None:
         return [], []
-    if isinstance(predictors, (str, PredictorRef)) or inspect.isclass(predictors):
-        predictors = [predictors]
-    entries: list[str] = []
-    roots: list[Path] = []
-    for p in predictors:
-        entry, root = _entry(p, out)
-        if remote and root is not None:
+    listed = [predictors] if _is_one_predictor(predictors) else list(predictors)
+    entries: list[_Entry] = []
+    for p in listed:
+        e = _entry(p, out)
+        if remote and e.local_only:
             raise PredictorError(
-                f"{entry.split('=', 1)[0]} travels by this machine's folder {root} (an "
-                "instance's pickle or a package imported from a source tree), which Ray's "
-                "other nodes do not have: pass a class from a top-level module file (it is "
-                "shipped), or install its package on every node"
+                f"{e.label} needs files only this machine has (an instance's pickle in OUT, "
+                "or a package imported from a source tree), which Ray's other nodes do not "
+                "get: pass a class from a top-level module file (it is shipped), or install "
+                "its package on every node"
             )
-        entries.append(entry)
-        if root is not None and root not in roots:
-            roots.append(root)
+        if "," in e.text:
+            raise PredictorError(f"{e.label}: a path with ',' cannot go in a --predictors entry")
+        if any(e.label == other.label for other in entries):
+            raise PredictorError(
+                f"predictor {e.label!r} is listed twice: give one a label, "
+                "diabench.predictor(obj, label=...)"
+            )
+        entries.append(e)
     if not entries:
         raise PredictorError("predictors is empty: name at least one, or leave it out")
-    return ["--predictors", ",".join(entries)], roots
+    roots = list(dict.fromkeys(e.root for e in entries if e.root is not None))
+    return ["--predictors", ",".join(e.text for e in entries)], roots
 
 
 # --- running the harness ---------------------------------------------------------------
@@ -285,8 +361,9 @@ def _harness(args: Sequence[str], *, progress: bool, import_roots: Sequence[Path
             paths.append(env["PYTHONPATH"])
         env["PYTHONPATH"] = os.pathsep.join(paths)
     with (
-        tempfile.TemporaryFile("w+") as out,
-        subprocess.Popen(command, stdout=out, stderr=subprocess.PIPE, text=True, env=env) as proc,
+        tempfile.TemporaryFile("w+", encoding="utf-8", errors="replace") as out,
+        subprocess.Popen(command, stdout=out, stderr=subprocess.PIPE, env=env,
+                         encoding="utf-8", errors="replace") as proc,
     ):
         lines = []
         assert proc.stderr is not None
@@ -298,10 +375,7 @@ def _harness(args: Sequence[str], *, progress: bool, import_roots: Sequence[Path
                     sys.stderr.flush()
             code = proc.wait()
         except BaseException:
-            # Ctrl-C here: stop the harness the way a terminal would (it ends its workers,
-            # keeps what finished and writes a partial report), then re-raise.
-            proc.terminate()
-            proc.wait()
+            _stop(proc)
             raise
         out.seek(0)
         stdout = out.read()
@@ -309,6 +383,19 @@ def _harness(args: Sequence[str], *, progress: bool, import_roots: Sequence[Path
     if code not in ok_codes:
         raise HarnessError(command, code, _error_lines(stderr) or stdout.strip())
     return subprocess.CompletedProcess(command, code, stdout, stderr)
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
+    """Ctrl-C (or any exception) while the harness runs: SIGTERM, as a terminal's stop
+    would (``bench`` then ends its workers, keeps what finished and writes a partial
+    report), reading its stderr so it cannot block on a full pipe; killed if it has not
+    ended within a minute."""
+    proc.terminate()
+    try:
+        proc.communicate(timeout=60)
+    except BaseException:
+        proc.kill()
+        proc.wait()
 
 
 def _error_lines(stderr: str) -> str:
@@ -374,14 +461,22 @@ class RunResult:
         return {name: v.value for name, v in self.report.row(predictor).metrics.items()}
 
 
-def run(scene: str | os.PathLike[str], predictors: Iterable[PredictorLike] | None = None, *,
-        end: float | None = None, seed: int | None = None,
+def run(scene: str | os.PathLike[str], predictors: Iterable[PredictorLike] | PredictorLike | None = None,
+        *, end: float | None = None, seed: int | None = None,
         out: str | os.PathLike[str] | None = None, predict_timeout: float | None = None,
         progress: bool = True) -> RunResult:
     """Runs one scene folder in the loop, asking every predictor each step; ``out`` is a
-    new temporary folder when None (kept: ``result.out``)."""
+    new temporary folder when None (kept: ``result.out``). ``seed`` (SUMO's) only without
+    predictors: a scored run keeps the scene's own seed, as ``bench`` does."""
+    if seed is not None and predictors is not None:
+        raise ValueError("run: seed is for runs without predictors (a scored run keeps the scene's seed)")
+    if predict_timeout is not None and predictors is None:
+        raise ValueError("run: predict_timeout needs predictors")
     folder = _out_dir(out, "run")
     predictor_args, roots = _predictor_args(predictors, folder)
+    # A reused folder must not hand back an earlier run's files.
+    for name in ("events.jsonl", "metrics.json", "timing.json"):
+        (folder / name).unlink(missing_ok=True)
     args = ["run", "--scenario", str(scene), "--out", str(folder), *predictor_args]
     if end is not None:
         args += ["--end", str(end)]
@@ -402,7 +497,8 @@ def _json_or_none(path: Path) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def bench(suite: str | os.PathLike[str], predictors: Iterable[PredictorLike] | None = None, *,
+def bench(suite: str | os.PathLike[str],
+          predictors: Iterable[PredictorLike] | PredictorLike | None = None, *,
           out: str | os.PathLike[str], jobs: int | None = None, resume: bool = False,
           ray: str | None = None, extra_args: Sequence[str] = (),
           progress: bool = True) -> Report:
@@ -453,25 +549,31 @@ class CheckResult:
         return self.ok
 
 
-def _report_file(report: Report | str | os.PathLike[str]) -> Path:
-    if isinstance(report, Report):
-        if report.path is not None:
-            return report.path
-        fd, name = tempfile.mkstemp(prefix="diabench-report-", suffix=".json")
-        with os.fdopen(fd, "w") as f:
+@contextlib.contextmanager
+def _report_file(report: Report | str | os.PathLike[str]) -> Iterator[Path]:
+    """A report.json for the harness to read: a path as given (a bench folder's
+    report.json), a Report as its own JSON in a temporary file (what the object holds,
+    whatever its file says now), removed afterwards."""
+    if not isinstance(report, Report):
+        path = Path(report)
+        yield path / "report.json" if path.is_dir() else path
+        return
+    fd, name = tempfile.mkstemp(prefix="diabench-report-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
             json.dump(report.raw, f)
-        return Path(name)
-    path = Path(report)
-    return path / "report.json" if path.is_dir() else path
+        yield Path(name)
+    finally:
+        os.unlink(name)
 
 
 def check(report: Report | str | os.PathLike[str], baseline: Report | str | os.PathLike[str],
           tolerance: float = 0.02) -> CheckResult:
     """The CI gate of ``report`` against ``baseline`` (each a Report, a report.json or a
     bench output folder), as data; the same rule as ``diabench check``."""
-    done = _harness(["check", "--json", "--report", str(_report_file(report)), "--baseline",
-                     str(_report_file(baseline)), "--tolerance", str(tolerance)],
-                    progress=False, ok_codes=(0, 1))
+    with _report_file(report) as r, _report_file(baseline) as b:
+        done = _harness(["check", "--json", "--report", str(r), "--baseline", str(b),
+                         "--tolerance", str(tolerance)], progress=False, ok_codes=(0, 1))
     try:
         raw = json.loads(done.stdout)
     except json.JSONDecodeError:
@@ -511,12 +613,14 @@ class CompareResult:
         return (self.out / "compare.md").read_text()
 
 
-def _compare_input(report: Report | str | os.PathLike[str]) -> Path:
-    """A bench output folder where there is one (its runs/ give paired intervals), else
-    the report file."""
-    if isinstance(report, Report) and report.path is not None and report.path.name == "report.json":
+def _compare_input(report: Report | str | os.PathLike[str]) -> Path | None:
+    """A bench output folder where there is one (its runs/ give paired intervals), a
+    report file, or None for a Report read from elsewhere (passed as its JSON)."""
+    if not isinstance(report, Report):
+        return Path(report)
+    if report.path is not None and report.path.name == "report.json":
         return report.path.parent
-    return Path(report) if not isinstance(report, Report) else _report_file(report)
+    return None
 
 
 def compare(*reports: Report | str | os.PathLike[str], out: str | os.PathLike[str] | None = None
@@ -528,9 +632,14 @@ def compare(*reports: Report | str | os.PathLike[str], out: str | os.PathLike[st
     if len(reports) < 2:
         raise ValueError("compare needs two reports or more")
     folder = _out_dir(out, "compare")
-    paths = [str(_compare_input(r)) for r in reports]
-    done = _harness(["compare", *paths, "--out", str(folder)], progress=False, ok_codes=(0, 1))
     file = folder / "compare.json"
+    file.unlink(missing_ok=True)  # a reused folder must not hand back an earlier result
+    with contextlib.ExitStack() as stack:
+        paths = [
+            str(_compare_input(r) or stack.enter_context(_report_file(r))) for r in reports
+        ]
+        done = _harness(["compare", *paths, "--out", str(folder)], progress=False,
+                        ok_codes=(0, 1))
     if not file.exists():
         # Exit 1 without compare.json: an input it could not read, said on stderr.
         raise HarnessError(done.args, done.returncode, _error_lines(done.stderr))

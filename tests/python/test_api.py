@@ -16,7 +16,7 @@ from pathlib import Path
 
 import diabench
 from diabench import api
-from diabench.baselines import ConstantVelocity, NearestGap
+from diabench.baselines import ConstantVelocity
 
 ROOT = Path(__file__).resolve().parents[2]
 BASELINE = ROOT / "scenarios" / "suites" / "ci.baseline.json"
@@ -35,16 +35,31 @@ class Scaled:
 """
 
 
-def _user_module():
-    """A user's top-level module file, `user_preds.py`, in a folder of its own, imported."""
-    folder = Path(tempfile.mkdtemp())
-    (folder / "user_preds.py").write_text(SCALED)
-    sys.path.insert(0, str(folder))
-    sys.modules.pop("user_preds", None)
-    import user_preds
+class UserCode:
+    """A user's code outside any installed package, imported as a user would: a top-level
+    module file `user_preds.py` and a package `userpkg/models.py`, each in a folder of
+    its own that is on sys.path only while importing (the harness's workers get it
+    through PYTHONPATH)."""
 
-    sys.path.remove(str(folder))
-    return user_preds, folder
+    def __init__(self) -> None:
+        self.folder = Path(tempfile.mkdtemp())
+        (self.folder / "user_preds.py").write_text(SCALED)
+        (self.folder / "userpkg").mkdir()
+        (self.folder / "userpkg" / "__init__.py").write_text("")
+        (self.folder / "userpkg" / "models.py").write_text(SCALED)
+        sys.path.insert(0, str(self.folder))
+        for name in ("user_preds", "userpkg", "userpkg.models"):
+            sys.modules.pop(name, None)
+        import user_preds
+        import userpkg.models
+
+        sys.path.remove(str(self.folder))
+        self.Scaled = user_preds.Scaled
+        self.PackageScaled = userpkg.models.Scaled
+        self.file = (self.folder / "user_preds.py").resolve()
+
+    def remove(self) -> None:
+        shutil.rmtree(self.folder)
 
 
 class Entries(unittest.TestCase):
@@ -53,46 +68,75 @@ class Entries(unittest.TestCase):
     def setUp(self) -> None:
         self.out = Path(tempfile.mkdtemp())
         self.addCleanup(shutil.rmtree, self.out)
-        module, folder = _user_module()
-        self.addCleanup(shutil.rmtree, folder)
-        self.Scaled = module.Scaled
-        self.file = (folder / "user_preds.py").resolve()
+        self.user = UserCode()
+        self.addCleanup(self.user.remove)
 
     def entry(self, p):
-        return api._entry(p, self.out)
+        e = api._entry(p, self.out)
+        return e.text, e.root
+
+    def carried(self, text: str) -> dict:
+        return json.loads(Path(text.rsplit(":", 1)[1]).read_text())
 
     def test_names_and_strings_pass_through(self) -> None:
         self.assertEqual(self.entry("sgn"), ("sgn", None))
         self.assertEqual(self.entry("x=py:m.py:C"), ("x=py:m.py:C", None))
 
-    def test_a_class_travels_by_its_module(self) -> None:
-        entry, root = self.entry(ConstantVelocity)
-        self.assertEqual(entry, "ConstantVelocity=py:diabench.baselines:ConstantVelocity")
-        # diabench.baselines imports from the folder holding the diabench package; an
-        # installed one (site-packages) is left to the harness's own venv.
-        package = Path(diabench.__file__).resolve().parents[1]
-        self.assertEqual(root, None if package.name == "site-packages" else package)
-
-    def test_keyword_arguments_and_a_label_travel_as_a_json_file(self) -> None:
-        entry, root = self.entry(diabench.predictor(self.Scaled, label="scaled2", scale=2.0))
-        head, kwargs = entry.rsplit(":", 1)
-        # A top-level module goes by its file: the harness hashes it into the cache key.
-        self.assertEqual(head, f"scaled2=py:{self.file}:Scaled")
+    def test_a_top_level_modules_class_goes_by_its_file(self) -> None:
+        # The harness hashes the file into the cache key and ships it to Ray nodes.
+        text, root = self.entry(diabench.predictor(self.user.Scaled, label="scaled2", scale=2.0))
+        head = text.rsplit(":", 1)[0]
+        self.assertEqual(head, f"scaled2=py:{self.user.file}:Scaled")
         self.assertIsNone(root)
-        self.assertEqual(json.loads(Path(kwargs).read_text()), {"scale": 2.0})
+        self.assertEqual(self.carried(text), {"scale": 2.0})
+        self.assertEqual(self.entry(self.user.Scaled), (f"Scaled=py:{self.user.file}:Scaled", None))
 
-    def test_an_instance_travels_pickled(self) -> None:
-        entry, root = self.entry(self.Scaled(3.0))
-        head, kwargs = entry.rsplit(":", 1)
-        self.assertEqual(head, "Scaled=py:diabench.travel:Unpickled")
-        self.assertEqual(root, self.file.parent)  # the pickle imports user_preds by name
+    def test_a_source_tree_packages_class_carries_the_packages_digest(self) -> None:
+        text, root = self.entry(diabench.predictor(self.user.PackageScaled, label="pkg", scale=4))
+        self.assertTrue(text.startswith("pkg=py:diabench.travel:Imported:"), text)
+        self.assertEqual(root, self.user.folder.resolve())
+        carried = self.carried(text)
+        self.assertEqual(
+            {k: carried[k] for k in ("module", "name", "kwargs")},
+            {"module": "userpkg.models", "name": "Scaled", "kwargs": {"scale": 4}},
+        )
+        # An edit anywhere in the package changes the digest, so the cache key.
+        (self.user.folder / "userpkg" / "__init__.py").write_text("# edited\n")
+        again = self.carried(self.entry(diabench.predictor(self.user.PackageScaled, label="pkg", scale=4))[0])
+        self.assertNotEqual(again["source"], carried["source"])
+        from diabench.travel import Imported
+
+        sys.path.insert(0, str(self.user.folder))
+        try:
+            made = Imported(**carried)
+        finally:
+            sys.path.remove(str(self.user.folder))
+        self.assertEqual(made.inner.scale, 4)
+
+    def test_an_installed_packages_class_goes_by_module_name(self) -> None:
+        package = Path(diabench.__file__).resolve().parents[1]
+        text, root = self.entry(ConstantVelocity)
+        if package.name == "site-packages":
+            self.assertEqual(text, "ConstantVelocity=py:diabench.baselines:ConstantVelocity")
+            self.assertIsNone(root)
+        else:  # this tree's python/ (PYTHONPATH), a source tree like any other
+            self.assertTrue(text.startswith("ConstantVelocity=py:diabench.travel:Imported:"))
+            self.assertEqual(root, package)
+
+    def test_an_instance_travels_pickled_under_a_label_of_its_own(self) -> None:
+        text, root = self.entry(diabench.predictor(self.user.Scaled(3.0), label="three"))
+        self.assertTrue(text.startswith("three=py:diabench.travel:Unpickled:"), text)
+        self.assertEqual(root, self.user.folder.resolve())  # the pickle imports user_preds
+        carried = self.carried(text)
+        self.assertEqual(len(carried["class_source"]), 64)  # the class file's digest
         from diabench.travel import Unpickled
 
-        carried = json.loads(Path(kwargs).read_text())
-        self.assertEqual(len(carried["class_source"]), 64)  # the class file's digest
         back = Unpickled(**carried)
-        self.assertIsInstance(back.inner, self.Scaled)
+        self.assertIsInstance(back.inner, self.user.Scaled)
         self.assertEqual(back.inner.scale, 3.0)
+        # One instance alone is a list of one.
+        args, _ = api._predictor_args(self.user.Scaled(), self.out)
+        self.assertTrue(args[1].startswith("Scaled=py:diabench.travel:Unpickled:"))
 
     def test_what_cannot_travel_is_refused_naming_why(self) -> None:
         class Local:
@@ -100,7 +144,7 @@ class Entries(unittest.TestCase):
                 return None
 
         main_class = type("InMain", (), {"predict": lambda self, b: None, "__module__": "__main__"})
-        unpicklable = self.Scaled()
+        unpicklable = self.user.Scaled()
         unpicklable.hook = lambda: 0  # a lambda does not pickle
         cases = [
             (Local, "inside"),
@@ -108,40 +152,59 @@ class Entries(unittest.TestCase):
             (lambda batch: None, "is a function"),
             (unpicklable, "does not pickle"),
             (object(), "no method predict"),
-            (diabench.predictor(self.Scaled, label="bad label"), "must be letters"),
         ]
         for p, says in cases:
             with self.subTest(says=says):
                 with self.assertRaises(diabench.PredictorError) as caught:
                     self.entry(p)
                 self.assertIn(says, str(caught.exception))
-        with self.assertRaises(diabench.PredictorError):
-            diabench.predictor(self.Scaled, scale=object())  # not a JSON value
-        with self.assertRaises(diabench.PredictorError):
-            api._predictor_args([], self.out)
+        for make, says in [
+            (lambda: diabench.predictor(self.user.Scaled, label="bad label"), "must be letters"),
+            (lambda: diabench.predictor(self.user.Scaled, label="x\n"), "must be letters"),
+            (lambda: diabench.predictor(self.user.Scaled, scale=object()), "not JSON values"),
+            (lambda: diabench.predictor(self.user.Scaled, scale=float("nan")), "not JSON values"),
+            (lambda: diabench.predictor(self.user.Scaled(), scale=1), "keyword arguments are for a class"),
+            (lambda: api._predictor_args([], self.out), "empty"),
+            (lambda: api._predictor_args([self.user.Scaled(), self.user.Scaled()], self.out), "listed twice"),
+        ]:
+            with self.subTest(says=says):
+                with self.assertRaises(diabench.PredictorError) as caught:
+                    make()
+                self.assertIn(says, str(caught.exception))
+
+    def test_a_path_with_a_colon_or_comma_is_refused(self) -> None:
+        for odd in ("a:b", "a,b"):
+            with self.subTest(odd=odd), self.assertRaises(diabench.PredictorError):
+                api._predictor_args([diabench.predictor(self.user.Scaled, scale=1)], self.out / odd)
 
     def test_on_a_ray_cluster_only_what_ships_is_accepted(self) -> None:
-        # A top-level module's class is shipped as its file.
-        args, roots = api._predictor_args([self.Scaled, "cv"], self.out, remote=True)
+        args, roots = api._predictor_args([self.user.Scaled, "cv"], self.out, remote=True)
         self.assertEqual(roots, [])
-        self.assertIn(str(self.file), args[1])
-        # An instance travels as a pickle in this machine's OUT.
-        with self.assertRaises(diabench.PredictorError) as caught:
-            api._predictor_args([self.Scaled()], self.out, remote=True)
-        self.assertIn("other nodes", str(caught.exception))
-        with self.assertRaises(diabench.PredictorError):
-            diabench.bench(self.out / "no-suite.toml", predictors=[self.Scaled()],
-                           out=self.out / "b", ray="auto")
+        self.assertIn(str(self.user.file), args[1])
+        for p in (self.user.Scaled(), ConstantVelocity(), self.user.PackageScaled):
+            with self.subTest(p=p), self.assertRaises(diabench.PredictorError) as caught:
+                api._predictor_args([p], self.out, remote=True)
+            self.assertIn("other nodes", str(caught.exception))
 
-    def test_run_refuses_before_any_scene(self) -> None:
+    def test_nothing_runs_when_a_predictor_or_an_argument_is_refused(self) -> None:
         class Local:
             def predict(self, batch):  # pragma: no cover
                 return None
 
-        # The scene does not exist: the predictor is refused first, so that is the error.
-        with self.assertRaises(diabench.PredictorError):
-            diabench.run(self.out / "no-scene", predictors=[Local], out=self.out / "r")
-        self.assertFalse((self.out / "r" / "events.jsonl").exists())
+        def harness(*args, **kwargs):  # pragma: no cover - must not be reached
+            raise AssertionError(f"the harness ran: {args}")
+
+        real, api._harness = api._harness, harness
+        try:
+            with self.assertRaises(diabench.PredictorError):
+                diabench.run(self.out / "scene", predictors=[Local], out=self.out / "r")
+            with self.assertRaises(diabench.PredictorError):
+                diabench.bench(self.out / "suite.toml", predictors=[self.user.Scaled()],
+                               out=self.out / "b", ray="auto")
+            with self.assertRaises(ValueError):
+                diabench.run(self.out / "scene", predictors=["cv"], seed=3)
+        finally:
+            api._harness = real
 
 
 class WithTheHarness(unittest.TestCase):
@@ -208,15 +271,24 @@ class WithTheHarness(unittest.TestCase):
         self.assertEqual(len(scenes), 1)
         self.assertTrue(any(scenes[0].glob("*.sumocfg")), scenes[0])
         self.assertEqual(quiet.getvalue(), "", "progress=False prints nothing")
+        user = UserCode()
+        self.addCleanup(user.remove)
         with contextlib.redirect_stderr(io.StringIO()):
             result = diabench.run(
                 scenes[0],
                 predictors=["cv", diabench.predictor(ConstantVelocity, label="cv_class"),
-                            ConstantVelocity()],
+                            ConstantVelocity(), "nearest",
+                            # the user's own code, imported in the workers from its folder
+                            diabench.predictor(user.Scaled(2.0), label="near_instance"),
+                            diabench.predictor(user.PackageScaled, label="near_pkg", scale=5)],
                 end=60,
                 out=self.tmp / "run",
             )
-        self.assertEqual(result.predictors[:3], ["cv", "cv_class", "ConstantVelocity"])
+        self.assertEqual(result.predictors[:6], ["cv", "cv_class", "ConstantVelocity", "nearest",
+                                                 "near_instance", "near_pkg"])
+        for label in ("near_instance", "near_pkg"):  # Scaled answers as NearestGap does
+            self.assertEqual({k: _same(v) for k, v in result.scores(label).items()},
+                             {k: _same(v) for k, v in result.scores("nearest").items()})
         self.assertTrue(result.events, "a 60 s stop T-intersection has insertion events")
         built_in = result.scores("cv")
         # The numpy cv is the Rust cv exactly (tests/py_predictor.rs), so every score is
