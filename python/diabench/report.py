@@ -18,6 +18,7 @@ Nothing here recomputes a score: every number is the harness's, read as written.
 
 from __future__ import annotations
 
+import html
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -163,6 +164,33 @@ class Report:
         return (
             f"Report(suite={self.suite!r}, seed={self.seed}, {len(self.rows)} rows, "
             f"predictors={self.predictors()!r}{partial})"
+        )
+
+    def _repr_html_(self) -> str:
+        """A notebook's view: the headline — each predictor's accuracy gain over the prior
+        per family (over every regulation and horizon), with its 95 % interval; bold
+        where the interval excludes 0."""
+        families = list(dict.fromkeys(r.family for r in self.rows if r.family != ALL))
+        head = "".join(f"<th>{html.escape(f)}</th>" for f in [*families, ALL])
+        body = []
+        for p in self.predictors():
+            cells = []
+            for f in [*families, ALL]:
+                try:
+                    v = self.metric(p, "skill_accuracy", family=f)
+                except KeyError:
+                    cells.append("<td></td>")
+                    continue
+                text = "n/a" if math.isnan(v.value) else f"{v.value:+.3f}"
+                if v.ci is not None:
+                    text += f" [{v.ci[0]:+.3f}, {v.ci[1]:+.3f}]"
+                cells.append(f"<td><b>{text}</b></td>" if v.excludes_zero() else f"<td>{text}</td>")
+            body.append(f"<tr><th>{html.escape(p)}</th>{''.join(cells)}</tr>")
+        partial = " (partial: the run was stopped)" if self.stopped else ""
+        return (
+            f"<p>diabench report: suite <code>{html.escape(self.suite)}</code>, seed {self.seed}"
+            f"{partial} — accuracy gain over the prior, 95 % intervals</p>"
+            f"<table><tr><th>predictor</th>{head}</tr>{''.join(body)}</table>"
         )
 
     def predictors(self) -> list[str]:

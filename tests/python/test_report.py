@@ -138,6 +138,17 @@ class ReadmeBlock(unittest.TestCase):
         self.assertTrue(expected)  # the CI suite's sgn beats the prior somewhere
 
 
+class NotebookView(unittest.TestCase):
+    def test_the_headline_as_html(self) -> None:
+        report = diabench.load_report(BASELINE)
+        page = report._repr_html_()
+        self.assertIn("<table>", page)
+        for p in report.predictors():
+            self.assertIn(f"<th>{p}</th>", page)
+        gain = report.metric("sgn", "skill_accuracy", family="t-intersection")
+        self.assertIn(f"{gain.value:+.3f}", page)
+
+
 class Value_(unittest.TestCase):
     def test_excludes_zero(self) -> None:
         self.assertTrue(Value(0.1, (0.01, 0.2)).excludes_zero())
