@@ -207,7 +207,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
     let out = dir.path().join("r");
     assert!(bench(&out, &["--jobs", "2"]).status.success());
     let report_path = out.join("report.json");
-    let o = gate(&report_path, &report_path, &[]);
+    let o = run_check(&report_path, &report_path, &[]);
     assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
     let mut better = report(&out);
     for row in better["results"].as_array_mut().expect("rows") {
@@ -217,7 +217,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
     }
     let baseline = dir.path().join("better.json");
     std::fs::write(&baseline, serde_json::to_string(&better).expect("JSON")).expect("write");
-    let o = gate(&report_path, &baseline, &[]);
+    let o = run_check(&report_path, &baseline, &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stdout(&o).contains("accuracy") && stdout(&o).contains("regression"),
@@ -233,7 +233,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
         stdout(&o)
     );
     // The same outcome as data (what Python's diabench.check reads), worst first.
-    let o = gate(&report_path, &baseline, &["--json"]);
+    let o = run_check(&report_path, &baseline, &["--json"]);
     assert_eq!(o.status.code(), Some(1));
     let gate: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("one JSON object");
     assert_eq!(gate["ok"], false);
@@ -255,7 +255,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
     other["suite"] = serde_json::json!("default");
     let other_path = dir.path().join("other.json");
     std::fs::write(&other_path, serde_json::to_string(&other).expect("JSON")).expect("write");
-    let o = gate(&report_path, &other_path, &[]);
+    let o = run_check(&report_path, &other_path, &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stdout(&o).contains("come from different runs")
@@ -264,7 +264,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
         "{}",
         stdout(&o)
     );
-    let o = gate(&report_path, &other_path, &["--json"]);
+    let o = run_check(&report_path, &other_path, &["--json"]);
     assert_eq!(o.status.code(), Some(1));
     let gate: serde_json::Value = serde_json::from_str(&stdout(&o)).expect("one JSON object");
     assert_eq!(gate["comparable"], false);
@@ -273,7 +273,7 @@ fn the_gate_passes_on_the_report_itself_and_fails_on_a_better_baseline() {
 }
 
 /// `diabench check --report REPORT --baseline BASELINE EXTRA…`.
-fn gate(report: &Path, baseline: &Path, extra: &[&str]) -> std::process::Output {
+fn run_check(report: &Path, baseline: &Path, extra: &[&str]) -> std::process::Output {
     let (r, b) = (report.to_string_lossy(), baseline.to_string_lossy());
     let mut args = vec!["check", "--report", &r, "--baseline", &b];
     args.extend_from_slice(extra);

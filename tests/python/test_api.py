@@ -212,6 +212,14 @@ class WithTheHarness(unittest.TestCase):
         self.tmp = Path(tempfile.mkdtemp())
         self.addCleanup(shutil.rmtree, self.tmp)
 
+    def another_seed(self) -> Path:
+        """The CI baseline as if made with another seed: not comparable with it."""
+        other = json.loads(BASELINE.read_text())
+        other["seed"] = 8
+        path = self.tmp / "other.json"
+        path.write_text(json.dumps(other))
+        return path
+
     def test_check_against_itself_and_a_better_baseline(self) -> None:
         same = diabench.check(BASELINE, BASELINE)
         self.assertTrue(same.ok and same.comparable)
@@ -230,11 +238,7 @@ class WithTheHarness(unittest.TestCase):
         self.assertTrue(all("accuracy" in r.text for r in gate.regressions))
         excess = [r.excess for r in gate.regressions if r.excess is not None]
         self.assertEqual(excess, sorted(excess, reverse=True))
-        other = json.loads(BASELINE.read_text())
-        other["seed"] = 8
-        path = self.tmp / "other.json"
-        path.write_text(json.dumps(other))
-        gate = diabench.check(BASELINE, path)
+        gate = diabench.check(BASELINE, self.another_seed())
         self.assertFalse(gate.comparable)
         self.assertEqual(gate.differences[0]["what"], "seed")
 
@@ -245,11 +249,7 @@ class WithTheHarness(unittest.TestCase):
         self.assertGreater(same.tally["unchanged"], 1000)
         self.assertTrue({k for k, v in same.tally.items() if v} <= {"unchanged"})
         self.assertIn("# diabench compare", same.markdown)
-        other = json.loads(BASELINE.read_text())
-        other["seed"] = 8
-        path = self.tmp / "other.json"
-        path.write_text(json.dumps(other))
-        apart = diabench.compare(BASELINE, path)
+        apart = diabench.compare(BASELINE, self.another_seed())
         self.assertFalse(apart.comparable)
         self.assertTrue(any("seed" in d for d in apart.not_comparable), apart.not_comparable)
         with self.assertRaises(diabench.HarnessError):
