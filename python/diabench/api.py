@@ -41,6 +41,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -500,24 +501,35 @@ def _json_or_none(path: Path) -> dict[str, Any] | None:
 def bench(suite: str | os.PathLike[str],
           predictors: Iterable[PredictorLike] | PredictorLike | None = None, *,
           out: str | os.PathLike[str], jobs: int | None = None, resume: bool = False,
-          ray: str | None = None, extra_args: Sequence[str] = (),
-          progress: bool = True) -> Report:
+          ray: str | None = None, end: float | None = None,
+          predict_timeout: float | None = None, task_timeout: float | None = None,
+          cache: bool = True, progress: bool = True) -> Report:
     """Runs a suite end to end (``diabench bench``) into ``out`` and returns its report.
     A run whose scenes partly failed (exit 3) still returns its report; read
     ``report.failed_runs``. ``ray``: ``--ray``'s address (``local``, ``auto`` or
     ``HOST:PORT``); on a cluster only predictors that ship (names, ``py:`` files, classes
-    of top-level module files, installed packages) are accepted."""
+    of top-level module files, installed packages) are accepted. ``end``,
+    ``predict_timeout``, ``task_timeout``: the flags of the same names; ``cache=False``
+    is ``--no-cache``. (Shards are the CLI's: ``diabench bench --shard`` and
+    ``diabench report``.)"""
     folder = _out_dir(out, "bench")
     predictor_args, roots = _predictor_args(predictors, folder, remote=ray not in (None, "local"))
     args = ["bench", "--suite", str(suite), "--out", str(folder), *predictor_args]
-    if jobs is not None:
-        args += ["--jobs", str(jobs)]
+    for flag, value in (("--jobs", jobs), ("--ray", ray), ("--end", end),
+                        ("--predict-timeout", predict_timeout),
+                        ("--task-timeout", task_timeout)):
+        if value is not None:
+            args += [flag, str(value)]
     if resume:
         args.append("--resume")
-    if ray is not None:
-        args += ["--ray", ray]
-    args += list(extra_args)
-    _harness(args, progress=progress, import_roots=roots, ok_codes=(0, 3))
+    if not cache:
+        args.append("--no-cache")
+    started = time.time()
+    done = _harness(args, progress=progress, import_roots=roots, ok_codes=(0, 3))
+    report = folder / "report.json"
+    if not report.exists() or report.stat().st_mtime < started - 1:
+        # Never hand back an earlier run's report from a reused folder.
+        raise HarnessError(done.args, done.returncode, f"{report}: the run wrote no report")
     return load_report(folder)
 
 

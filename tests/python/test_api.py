@@ -9,6 +9,7 @@ import io
 import os
 import json
 import shutil
+import subprocess
 import sys
 import tempfile
 import unittest
@@ -185,6 +186,31 @@ class Entries(unittest.TestCase):
             with self.subTest(p=p), self.assertRaises(diabench.PredictorError) as caught:
                 api._predictor_args([p], self.out, remote=True)
             self.assertIn("other nodes", str(caught.exception))
+
+    def test_bench_passes_its_settings_as_the_clis_flags_and_reads_a_fresh_report(self) -> None:
+        seen = []
+
+        def harness(args, **kwargs):
+            seen.append(list(args))
+            if "--resume" not in args:  # the second call writes no report
+                shutil.copy(BASELINE, self.out / "b" / "report.json")
+            return subprocess.CompletedProcess(args, 0, "", "")
+
+        real, api._harness = api._harness, harness
+        try:
+            report = diabench.bench("s.toml", ["cv"], out=self.out / "b", jobs=2, end=60,
+                                    predict_timeout=5, task_timeout=100, cache=False)
+            self.assertEqual(report.suite, "ci")
+            self.assertEqual(seen[0], ["bench", "--suite", "s.toml", "--out", str(self.out / "b"),
+                                       "--predictors", "cv", "--jobs", "2", "--end", "60",
+                                       "--predict-timeout", "5", "--task-timeout", "100",
+                                       "--no-cache"])
+            os.utime(self.out / "b" / "report.json", (0, 0))  # an earlier run's report
+            with self.assertRaises(diabench.HarnessError) as caught:
+                diabench.bench("s.toml", out=self.out / "b", resume=True)
+            self.assertIn("wrote no report", caught.exception.message)
+        finally:
+            api._harness = real
 
     def test_nothing_runs_when_a_predictor_or_an_argument_is_refused(self) -> None:
         class Local:
