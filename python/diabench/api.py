@@ -238,12 +238,11 @@ def _class_entry(cls: type, label: str, kwargs: Mapping[str, Any], out: Path) ->
     module, file = _importable(cls, f"class {cls.__name__}")
     root = _import_root(module, file)
     installed = root.name in _SITE_DIRS
-    if "." not in module and file.suffix == ".py" and not installed:
+    top_level_file = "." not in module and file.suffix == ".py" and not installed
+    if top_level_file or installed:
+        source = file if top_level_file else module
         tail = f":{_carry_file(out, f'{label}.kwargs.json', _json_bytes(kwargs))}" if kwargs else ""
-        return _Entry(f"{label}=py:{file}:{cls.__name__}{tail}", label, None, False)
-    if installed:
-        tail = f":{_carry_file(out, f'{label}.kwargs.json', _json_bytes(kwargs))}" if kwargs else ""
-        return _Entry(f"{label}=py:{module}:{cls.__name__}{tail}", label, None, False)
+        return _Entry(f"{label}=py:{source}:{cls.__name__}{tail}", label, None, False)
     carried = {
         "module": module,
         "name": cls.__name__,
