@@ -283,8 +283,7 @@ def _instance_entry(p: Any, label: str, out: Path) -> _Entry:
 def _entry(p: PredictorLike, out: Path) -> _Entry:
     """The ``--predictors`` entry of one predictor."""
     if isinstance(p, str):
-        label = p.split("=", 1)[0].strip() if "=" in p else p.split(":", 1)[0]
-        return _Entry(p, label, None, False)
+        return _Entry(p, _string_label(p), None, False)
     ref = p if isinstance(p, PredictorRef) else predictor(p)
     cls = ref.target if inspect.isclass(ref.target) else type(ref.target)
     label = ref.label or cls.__name__
@@ -296,6 +295,15 @@ def _entry(p: PredictorLike, out: Path) -> _Entry:
     if inspect.isclass(ref.target):
         return _class_entry(ref.target, label, ref.kwargs, out)
     return _instance_entry(ref.target, label, out)
+
+
+def _string_label(entry: str) -> str:
+    """The name the harness gives a ``--predictors`` string (``PredictorSpec::name``): its
+    label, a ``py:`` entry's class, else the kind before any ``:``."""
+    if "=" in entry:
+        return entry.split("=", 1)[0].strip()
+    parts = entry.strip().split(":")
+    return parts[2] if parts[0] == "py" and len(parts) > 2 else parts[0]
 
 
 def _check_label(label: str) -> None:

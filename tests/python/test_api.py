@@ -82,6 +82,12 @@ class Entries(unittest.TestCase):
     def test_names_and_strings_pass_through(self) -> None:
         self.assertEqual(self.entry("sgn"), ("sgn", None))
         self.assertEqual(self.entry("x=py:m.py:C"), ("x=py:m.py:C", None))
+        # Strings are named as the harness names them: two py: classes are two names,
+        # and a class object named like a py: string's class is one name twice.
+        args, _ = api._predictor_args(["py:a.py:A", "py:b.py:B", "sgn:/m"], self.out)
+        self.assertEqual(args[1], "py:a.py:A,py:b.py:B,sgn:/m")
+        with self.assertRaises(diabench.PredictorError):
+            api._predictor_args([f"py:{self.user.file}:Scaled", self.user.Scaled], self.out)
 
     def test_a_top_level_modules_class_goes_by_its_file(self) -> None:
         # The harness hashes the file into the cache key and ships it to Ray nodes.
