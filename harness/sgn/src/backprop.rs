@@ -345,9 +345,9 @@ pub struct Batch {
     offsets: Vec<usize>,
     steps: usize,
     /// [ΣN, H, F]
-    x: Vec<f32>,
+    x: Buf,
     /// [B, H, F]
-    x_ref: Vec<f32>,
+    x_ref: Buf,
     /// The inserted DIA, a node index within its graph. [B]
     class: Vec<usize>,
     /// Standardised (y_s1, y_s2, y_t). [B]

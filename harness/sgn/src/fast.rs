@@ -21,6 +21,7 @@ use nalgebra::{DMatrixView, DMatrixViewMut};
 use crate::data::Normalizer;
 use crate::model::Sgn;
 use crate::predictor::{Graph, checked_feature};
+use crate::scratch::Buf;
 
 /// A dense layer y = x·W + b, W stored row-major as [in, out] (burn's layout).
 #[derive(Debug, Clone)]
@@ -149,16 +150,16 @@ impl Dense {
     /// # Shapes
     /// - `x`: [rows, input] row-major; returns [rows, output] row-major.
     #[inline(always)]
-    pub(crate) fn forward(&self, x: &[f32], rows: usize) -> Vec<f32> {
+    pub(crate) fn forward(&self, x: &[f32], rows: usize) -> Buf {
         self.forward_with(Narrow, x, rows)
     }
 
     /// [`Dense::forward`] with the products of `kernel`.
     #[inline(always)]
-    fn forward_with(&self, kernel: impl Kernel, x: &[f32], rows: usize) -> Vec<f32> {
-        let mut y: Vec<f32> = Vec::with_capacity(rows * self.output);
-        for _ in 0..rows {
-            y.extend_from_slice(&self.bias);
+    fn forward_with(&self, kernel: impl Kernel, x: &[f32], rows: usize) -> Buf {
+        let mut y = Buf::overwritten(rows * self.output);
+        for row in y.chunks_exact_mut(self.output) {
+            row.copy_from_slice(&self.bias);
         }
         kernel.accumulate(self, x, rows, &mut y);
         y
@@ -192,7 +193,7 @@ impl Dense {
         let full_cols = out / TILE_COLS * TILE_COLS;
         let mut r0 = 0;
         // The tile's inputs transposed, [k][row], so the inner loop reads one chunk per k.
-        let mut xt = vec![0f32; k_in * TILE_ROWS];
+        let mut xt = Buf::zeroed(k_in * TILE_ROWS);
         while r0 + TILE_ROWS <= rows {
             for r in 0..TILE_ROWS {
                 for (k, v) in x[(r0 + r) * k_in..(r0 + r + 1) * k_in].iter().enumerate() {
@@ -271,7 +272,7 @@ impl FastGru {
     /// # Shapes
     /// - `x`: [rows, steps, input] row-major; returns the last hidden state [rows, hidden].
     #[inline(always)]
-    fn last_state(&self, kernel: impl Kernel, x: &[f32], rows: usize, steps: usize) -> Vec<f32> {
+    fn last_state(&self, kernel: impl Kernel, x: &[f32], rows: usize, steps: usize) -> Buf {
         // Input products of every step at once: [rows·steps, 3G].
         let gx = self.input.forward_with(kernel, x, rows * steps);
         self.recur(kernel, &gx, rows, steps)
@@ -280,10 +281,11 @@ impl FastGru {
     /// The recurrence over input products `gx` [rows, steps, 3G] already made (with b_x);
     /// returns the last hidden state [rows, hidden].
     #[inline(always)]
-    fn recur(&self, kernel: impl Kernel, gx: &[f32], rows: usize, steps: usize) -> Vec<f32> {
+    fn recur(&self, kernel: impl Kernel, gx: &[f32], rows: usize, steps: usize) -> Buf {
         let g = self.hidden;
-        let mut h = vec![0f32; rows * g];
-        let mut gh = vec![0f32; rows * 3 * g];
+        let mut h = Buf::zeroed(rows * g);
+        // Every row is set to the bias at each step before it is read.
+        let mut gh = Buf::overwritten(rows * 3 * g);
         for t in 0..steps {
             // h = 0 before the first step: its hidden product is the bias alone.
             for row in gh.chunks_exact_mut(3 * g) {
@@ -669,11 +671,11 @@ impl FastSgn {
         // Eqs. 5–7 per graph.
         let a = self.attention_width;
         let att_in = if self.uniform_attention {
-            Vec::new()
+            Buf::default()
         } else {
             self.att_in.forward_with(kernel, &enc, rows) // [ΣN, 2A]: left | right
         };
-        let mut aggregated = vec![0f32; rows * e];
+        let mut aggregated = Buf::zeroed(rows * e);
         let mut attention = Vec::with_capacity(graphs.len());
         for (bi, gr) in graphs.iter().enumerate() {
             let (o, n) = (offsets[bi], gr.nodes);
@@ -698,7 +700,8 @@ impl FastSgn {
         let ref_enc = self
             .enc2_reference
             .forward_with(kernel, &h_ref, graphs.len()); // [B, E]
-        let mut edge = vec![0f32; rows * e];
+        // Every node's row is copied in below before anything reads it.
+        let mut edge = Buf::overwritten(rows * e);
         for (bi, gr) in graphs.iter().enumerate() {
             for j in 0..gr.nodes {
                 edge[(offsets[bi] + j) * e..(offsets[bi] + j + 1) * e]
@@ -795,9 +798,9 @@ pub(crate) fn attention_scores(att_in: &[f32], w: &[f32], n: usize) -> Vec<f32> 
 /// The right halves of `att_in` ([n, 2A]) transposed to [A][k], k padded with zeros to
 /// a whole number of `lanes`-wide vectors; returns them and the padded width.
 #[inline(always)]
-fn right_halves_by_column(att_in: &[f32], a: usize, n: usize, lanes: usize) -> (Vec<f32>, usize) {
+fn right_halves_by_column(att_in: &[f32], a: usize, n: usize, lanes: usize) -> (Buf, usize) {
     let padded = n.div_ceil(lanes) * lanes;
-    let mut right = vec![0f32; a * padded];
+    let mut right = Buf::zeroed(a * padded);
     for k in 0..n {
         for (i, v) in att_in[k * 2 * a + a..(k + 1) * 2 * a].iter().enumerate() {
             right[i * padded + k] = *v;
@@ -852,8 +855,8 @@ pub(crate) mod wide {
     };
 
     use super::{
-        Dense, FastSgn, Forward, GEMM_ROWS, Graph, GraphOutput, Kernel, Normalizer, TANH_CLAMP,
-        TANH_P, TANH_Q,
+        Buf, Dense, FastSgn, Forward, GEMM_ROWS, Graph, GraphOutput, Kernel, Normalizer,
+        TANH_CLAMP, TANH_P, TANH_Q,
     };
 
     /// Proof that this CPU has every feature this module's functions are compiled for:
@@ -926,7 +929,7 @@ pub(crate) mod wide {
         let (k_in, out) = (layer.input, layer.output);
         let tiles = tiles(rows);
         // Each tile's inputs transposed, [k][row]: one base address for its broadcasts.
-        let mut xt = vec![0f32; k_in * rows];
+        let mut xt = Buf::zeroed(k_in * rows);
         for &(r0, r) in &tiles {
             let t = &mut xt[r0 * k_in..(r0 + r) * k_in];
             for (row, xs) in x[r0 * k_in..(r0 + r) * k_in].chunks_exact(k_in).enumerate() {
@@ -1120,27 +1123,33 @@ pub(crate) fn standardised(
     norm: &Normalizer,
     steps: usize,
     f: usize,
-) -> (Vec<f32>, Vec<f32>) {
+) -> (Buf, Buf) {
     let rows = graphs.iter().map(|g| g.nodes).sum::<usize>();
-    let mut x = Vec::with_capacity(rows * steps * f);
-    let mut x_ref = Vec::with_capacity(graphs.len() * steps * f);
+    // Both are written in full below, in order.
+    let mut x = Buf::overwritten(rows * steps * f);
+    let mut x_ref = Buf::overwritten(graphs.len() * steps * f);
+    let (mut at, mut at_ref) = (0, 0);
     for gr in graphs {
         if gr.nodes == 0 {
             // Keeps the reference rows aligned with the graphs.
-            x_ref.extend(std::iter::repeat_n(0.0, steps * f));
+            x_ref[at_ref..at_ref + steps * f].fill(0.0);
+            at_ref += steps * f;
         }
         for j in 0..gr.nodes {
             for t in 0..steps {
                 for k in 0..f {
                     let v =
                         (checked_feature(gr, j, t, k) - norm.feature_mean[k]) / norm.feature_std[k];
-                    x.push(v);
+                    x[at] = v;
+                    at += 1;
                     if j == 0 {
-                        x_ref.push(v);
+                        x_ref[at_ref] = v;
+                        at_ref += 1;
                     }
                 }
             }
         }
     }
+    debug_assert_eq!((at, at_ref), (x.len(), x_ref.len()));
     (x, x_ref)
 }

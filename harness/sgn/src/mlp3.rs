@@ -18,6 +18,7 @@ use crate::data::Normalizer;
 use crate::fast::Dense;
 use crate::model::{SgnConfig, SgnOutput};
 use crate::predictor::{Graph, Prediction, Predictor, checked_feature};
+use crate::scratch::Buf;
 
 /// Input slots (the paper's baselines saw a fixed number of candidates).
 pub const SLOTS: usize = 3;
@@ -157,11 +158,11 @@ impl Mlp3Predictor {
     /// The MLP's raw outputs for one graph: [3, 1 + 10M]. The input holds the model's
     /// last `history` steps (zeros where the graph has fewer).
     #[inline(always)]
-    fn forward(&self, graph: &Graph, slots: &[usize]) -> Vec<f32> {
+    fn forward(&self, graph: &Graph, slots: &[usize]) -> Buf {
         let norm = &self.normalizer;
         let features = norm.feature_mean.len();
         let per_slot = self.history * features;
-        let mut input = vec![0f32; SLOTS * per_slot + SLOTS];
+        let mut input = Buf::zeroed(SLOTS * per_slot + SLOTS);
         let skip = self.history.saturating_sub(graph.history);
         for (slot, &j) in slots.iter().enumerate() {
             for t in skip..self.history {
@@ -176,11 +177,11 @@ impl Mlp3Predictor {
         }
         let [l1, l2, l3] = &self.layers;
         let mut h = l1.forward(&input, 1);
-        for v in &mut h {
+        for v in h.iter_mut() {
             *v = v.max(0.0);
         }
         let mut h = l2.forward(&h, 1);
-        for v in &mut h {
+        for v in h.iter_mut() {
             *v = v.max(0.0);
         }
         l3.forward(&h, 1)

@@ -1,4 +1,5 @@
-//! Reused f32 buffers for the training step ([`crate::backprop`]).
+//! Reused f32 buffers for the training step ([`crate::backprop`]) and the inference
+//! forwards ([`crate::fast`], [`crate::mlp3`]).
 //!
 //! Why: a training step at batch 512 allocates tens of MB of tape and gradient
 //! buffers, and `vec![0.0; n]` on memory the allocator hands back from the step before
@@ -63,6 +64,14 @@ fn best_fit(pool: &mut Vec<Vec<f32>>, len: usize) -> Option<Vec<f32>> {
 impl From<Vec<f32>> for Buf {
     fn from(v: Vec<f32>) -> Self {
         Buf(v)
+    }
+}
+
+impl Clone for Buf {
+    fn clone(&self) -> Self {
+        let mut b = Self::overwritten(self.len());
+        b.copy_from_slice(self);
+        b
     }
 }
 

@@ -1191,3 +1191,54 @@ fn the_recipes_hold_the_papers_and_the_shipped_models_settings() {
         (true, 4)
     );
 }
+
+/// The inference forwards take their buffers from the same per-thread pool as training
+/// (`crate::scratch`): with a pool full of NaN they compute the bits a fresh thread
+/// computes (the SGN at both SIMD levels, every variant; the MLP3), so no buffer taken
+/// without clearing is read before it is written.
+#[test]
+fn inference_keeps_its_bits_with_reused_buffers() {
+    let _rng = rng_lock();
+    use crate::mlp3::{Mlp3Config, Mlp3Predictor};
+    use crate::predictor::Predictor;
+    let d = device();
+    let norm = skewed_norm([1.0, -2.0, 3.0], [2.0, 5.0, 1.5]);
+    let graphs = ragged_graphs();
+    let refs: Vec<&Graph> = graphs.iter().collect();
+    let on_a_thread = |poisoned: bool, run: &(dyn Fn() -> String + Sync)| {
+        std::thread::scope(|s| {
+            s.spawn(|| {
+                if poisoned {
+                    crate::scratch::fill_pool_for_tests(f32::NAN, 1 << 16);
+                }
+                run()
+            })
+            .join()
+            .expect("thread")
+        })
+    };
+    for variant in [Variant::Full, Variant::NoConcat, Variant::UniformAttention] {
+        let fast = crate::fast::FastSgn::from_model(&SgnConfig::new(variant).init(&d));
+        let run = || {
+            format!(
+                "{:?} {:?}",
+                fast.forward(&refs, &norm),
+                fast.forward_avx2(&refs[..4], &norm)
+            )
+        };
+        let fresh = on_a_thread(false, &run);
+        assert!(!fresh.contains("NaN"), "{variant:?}: the fresh forward is finite");
+        assert_eq!(on_a_thread(true, &run), fresh, "{variant:?}");
+    }
+    let config = SgnConfig::new(Variant::Full);
+    let model = Mlp3Config {
+        hidden: 32,
+        history: 2,
+    }
+    .init(&config, &d);
+    let mlp3 = Mlp3Predictor::new("mlp3", &model, 2, &norm, &config);
+    let run = || format!("{:?}", mlp3.predict(&graphs).expect("predict"));
+    let fresh = on_a_thread(false, &run);
+    assert!(!fresh.contains("NaN"), "the fresh MLP3 is finite");
+    assert_eq!(on_a_thread(true, &run), fresh, "MLP3");
+}
