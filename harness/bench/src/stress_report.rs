@@ -22,6 +22,10 @@ pub struct SearchRecord {
     pub reference: Option<String>,
     /// Every predictor scored in the loop, the prior among them.
     pub predictors: Vec<String>,
+    /// `--predictors` as given (with `py:` entries' files and classes), which `--replay`
+    /// loads again; empty in records written before it was kept (then `predictors`).
+    #[serde(default)]
+    pub predictor_list: String,
     pub threshold: f64,
     pub sampler: String,
     pub seed: u64,
@@ -524,6 +528,7 @@ mod tests {
             target: "sgn".into(),
             reference: None,
             predictors: vec!["sgn".into(), "prior".into()],
+            predictor_list: "sgn".into(),
             threshold: 0.5,
             sampler: "gp".into(),
             seed: 1,

@@ -300,6 +300,7 @@ fn new_record(
             .baseline(settings.reference.as_deref())
             .map(str::to_owned),
         predictors: names.iter().map(|n| (*n).to_owned()).collect(),
+        predictor_list: args.predictors.clone(),
         threshold: settings.plan.threshold,
         sampler: settings.sampler.to_string(),
         seed: args.seed,
@@ -586,6 +587,21 @@ fn say_batch(rec: &SearchRecord, batch: usize, threshold: f64) {
     );
 }
 
+/// The `--predictors` list a replay loads: the one the search was given (a Python
+/// predictor's `py:` entry names its file and class, which its label alone does not).
+fn replayed_predictors(rec: &SearchRecord) -> String {
+    if !rec.predictor_list.is_empty() {
+        return rec.predictor_list.clone();
+    }
+    let names: Vec<&str> = rec
+        .predictors
+        .iter()
+        .map(String::as_str)
+        .filter(|p| *p != bench::report::PRIOR)
+        .collect();
+    names.join(",")
+}
+
 /// Re-runs point `index` of a finished search from its spec file with the recorded
 /// predictors and settings, through the same path (no cache), and compares objectives.
 fn replay(args: &Args, json: &Path, index: usize) -> anyhow::Result<ExitCode> {
@@ -603,13 +619,7 @@ fn replay(args: &Args, json: &Path, index: usize) -> anyhow::Result<ExitCode> {
     let out = json.parent().unwrap_or(Path::new("."));
     let spec = scenario_gen::Spec::load(&out.join(&point.spec_file))?;
     let objective: Objective = rec.objective.parse().map_err(anyhow::Error::msg)?;
-    let predictors: Vec<&str> = rec
-        .predictors
-        .iter()
-        .map(String::as_str)
-        .filter(|p| *p != bench::report::PRIOR)
-        .collect();
-    let specs = scored(&predictors.join(","))?;
+    let specs = scored(&replayed_predictors(&rec))?;
     let suite = points_suite(rec.seed, vec![point_set(index, spec)]);
     let mut exec = args.exec.clone();
     exec.end = rec.end_s;
