@@ -59,6 +59,8 @@ __all__ = [
     "PredictorRef",
     "Regression",
     "RunResult",
+    "SearchPoint",
+    "SearchResult",
     "bench",
     "check",
     "compare",
@@ -66,6 +68,7 @@ __all__ = [
     "harness_command",
     "predictor",
     "run",
+    "search",
 ]
 
 #: A label the harness accepts (`--predictors LABEL=…`).
@@ -686,3 +689,146 @@ def compare(*reports: Report | str | os.PathLike[str], out: str | os.PathLike[st
         raw=raw,
         out=folder,
     )
+
+
+# --- stress search ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SearchPoint:
+    """One evaluated point of a search (an entry of search.json's ``evaluations``):
+    its parameter ``values`` (dimension name → value; the regulation among them), its
+    scenes, the objective pooled over them and per scene with a t ``interval`` over
+    scenes (None with one scene), whether it is a ``failure`` (objective ≥ threshold),
+    the ``errors`` of scenes that never validated (then no objective), the ``replay``
+    commands, and a ``mispredicted`` frame of the target (scene, vehicle, time, true and
+    predicted DIA) where one was found."""
+
+    index: int
+    batch: int
+    values: dict[str, Any]
+    objective: float | None
+    interval: tuple[float, float] | None
+    per_scene: list[float]
+    failure: bool
+    scenes: list[str]
+    errors: list[str]
+    replay: list[str]
+    mispredicted: dict[str, Any] | None
+    spec_file: str
+
+    @staticmethod
+    def _from_json(p: Mapping[str, Any]) -> SearchPoint:
+        interval = p.get("interval")
+        return SearchPoint(
+            index=int(p["index"]), batch=int(p["batch"]), values=dict(p["values"]),
+            objective=p.get("objective"),
+            interval=(float(interval[0]), float(interval[1])) if interval else None,
+            per_scene=[float(v) for v in p.get("per_scene", [])],
+            failure=bool(p["failure"]), scenes=list(p.get("scenes", [])),
+            errors=list(p.get("errors", [])), replay=list(p.get("replay", [])),
+            mispredicted=p.get("mispredicted"), spec_file=str(p["spec_file"]),
+        )
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """A finished ``diabench search`` (its OUT and search.json as ``record``): the points
+    in the order they were evaluated, the failures worst first, the per-dimension
+    breakdown, and :meth:`replay` to re-run one point and compare its objective."""
+
+    out: Path
+    record: dict[str, Any]
+
+    @property
+    def points(self) -> list[SearchPoint]:
+        return [SearchPoint._from_json(p) for p in self.record["evaluations"]]
+
+    @property
+    def failures(self) -> list[SearchPoint]:
+        """The failing points, worst (largest objective) first."""
+        failing = [p for p in self.points if p.failure]
+        return sorted(failing, key=lambda p: (-(p.objective or 0.0), p.index))
+
+    @property
+    def objective(self) -> str:
+        return str(self.record["objective"])
+
+    @property
+    def threshold(self) -> float:
+        return float(self.record["threshold"])
+
+    @property
+    def target(self) -> str:
+        return str(self.record["target"])
+
+    @property
+    def breakdown(self) -> list[dict[str, Any]]:
+        """Failure rates per dimension and value (or bin), with Wilson intervals."""
+        return list(self.record["breakdown"])
+
+    def table(self) -> list[dict[str, Any]]:
+        """One flat row per point: index, batch, every dimension's value, objective,
+        interval bounds, failure (for ``pandas.DataFrame(result.table())``)."""
+        rows = []
+        for p in self.points:
+            low, high = p.interval if p.interval else (None, None)
+            rows.append({"index": p.index, "batch": p.batch, **p.values,
+                         "objective": p.objective, "low": low, "high": high,
+                         "failure": p.failure})
+        return rows
+
+    def to_pandas(self) -> Any:
+        import pandas  # optional: only this method needs it
+
+        return pandas.DataFrame(self.table())
+
+    def replay(self, index: int, *, progress: bool = True) -> float | None:
+        """Re-runs point ``index`` from its spec without the cache (``diabench search
+        --replay``) and returns its objective; raises HarnessError if it differs from
+        the recorded one (the CLI's exit 1)."""
+        done = _harness(["search", "--replay", str(self.out / "search.json"),
+                         "--point", str(index)], progress=progress)
+        found = re.search(r"= (\S+) \(recorded", done.stdout)
+        if found is None:
+            raise HarnessError(done.args, done.returncode,
+                               f"unexpected replay output: {done.stdout.strip()}")
+        value = float(found.group(1))
+        return value if value == value else None  # NaN: no objective
+
+
+def search(space: str | os.PathLike[str],
+           predictors: Iterable[PredictorLike] | PredictorLike = "sgn", *,
+           out: str | os.PathLike[str], target: str | None = None,
+           objective: str | None = None, reference: str | None = None,
+           threshold: float | None = None, sampler: str | None = None,
+           budget: int | None = None, batch: int | None = None,
+           seeds_per_point: int | None = None, seed: int = 0, jobs: int | None = None,
+           ray: str | None = None, end: float | None = None, cache: bool = True,
+           progress: bool = True) -> SearchResult:
+    """Searches a space (``diabench search``; scenarios/search/ has one per family) for
+    points where ``target`` fails, into ``out``; returns its search.json as a
+    :class:`SearchResult`. Settings left None take the space's ``[search]`` table
+    (``objective``: error-rate, nll, skill-over-prior or gap-to-reference with
+    ``reference``; ``sampler``: random, halton, cross-entropy or gp). Predictors are
+    given as for :func:`bench`; ``target`` is a label among them (default: the space's,
+    else the first)."""
+    folder = _out_dir(out, "search")
+    predictor_args, roots = _predictor_args(predictors, folder, remote=ray not in (None, "local"))
+    args = ["search", "--space", str(space), "--out", str(folder), *predictor_args,
+            "--seed", str(seed)]
+    for flag, value in (("--target", target), ("--objective", objective),
+                        ("--reference", reference), ("--threshold", threshold),
+                        ("--sampler", sampler), ("--budget", budget), ("--batch", batch),
+                        ("--seeds-per-point", seeds_per_point), ("--jobs", jobs),
+                        ("--ray", ray), ("--end", end)):
+        if value is not None:
+            args.append(f"{flag}={value}")  # one word: a negative threshold is no flag
+    if not cache:
+        args.append("--no-cache")
+    started = time.time()
+    done = _harness(args, progress=progress, import_roots=roots)
+    record = folder / "search.json"
+    if not record.exists() or record.stat().st_mtime < started - 1:
+        raise HarnessError(done.args, done.returncode, f"{record}: the search wrote no search.json")
+    return SearchResult(folder, json.loads(record.read_text()))

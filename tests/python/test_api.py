@@ -36,6 +36,32 @@ class Scaled:
 """
 
 
+#: tests/search.rs's space: two regulations and one demand range of a T-intersection,
+#: two-minute scenes, four points (two batches of two) of cv's error rate.
+SEARCH_SPACE = """family = "t-intersection"
+regulations = ["yield", "stop"]
+duration_s = 120.0
+validate_s = 120.0
+min_interactions = 5
+
+[geometry]
+major_lanes = 1
+minor_lanes = 1
+turn_lanes = 0
+leg_length = 200.0
+
+[demand]
+major_rate = [250.0, 550.0]
+
+[search]
+objective = "error-rate"
+threshold = 0.5
+sampler = "cross-entropy"
+budget = 4
+batch = 2
+"""
+
+
 class UserCode:
     """A user's code outside any installed package, imported as a user would: a top-level
     module file `user_preds.py` and a package `userpkg/models.py`, each in a folder of
@@ -331,6 +357,38 @@ class WithTheHarness(unittest.TestCase):
                              {k: _same(v) for k, v in built_in.items()})
         with self.assertRaises(KeyError):
             result.scores("sgn")
+
+    def test_a_search_with_a_python_class_finds_what_the_built_in_finds_and_replays(self) -> None:
+        """diabench.search with the numpy ConstantVelocity as its target evaluates the same
+        points with the same objectives as the CLI's search of the built-in cv (the two
+        are the same predictor exactly), and replaying its worst point through the
+        recorded `py:` entry gives the recorded objective."""
+        space = self.tmp / "space.toml"
+        space.write_text(SEARCH_SPACE)
+        quiet = io.StringIO()
+        with contextlib.redirect_stderr(quiet):
+            found = diabench.search(space, diabench.predictor(ConstantVelocity, label="cv_py"),
+                                    out=self.tmp / "s", seed=3, jobs=2, progress=False)
+            builtin = diabench.search(space, "cv", out=self.tmp / "b", seed=3, jobs=2,
+                                      progress=False)
+        self.assertEqual(quiet.getvalue(), "")
+        self.assertEqual((found.target, found.objective, found.threshold),
+                         ("cv_py", "error-rate", 0.5))
+        self.assertEqual(len(found.points), 4)
+        self.assertEqual([(p.values, p.objective) for p in found.points],
+                         [(p.values, p.objective) for p in builtin.points])
+        self.assertTrue(all(p.objective is not None and 0.0 <= p.objective <= 1.0
+                            for p in found.points), found.table())
+        failing = [p.index for p in found.failures]
+        self.assertEqual(failing, found.record["failures"])
+        objectives = [p.objective for p in found.failures]
+        self.assertEqual(objectives, sorted(objectives, reverse=True), "worst first")
+        rows = found.table()
+        self.assertEqual(set(rows[0]) - {"index", "batch", "objective", "low", "high", "failure"},
+                         {"regulation", "demand.major_rate"})
+        worst = max(found.points, key=lambda p: p.objective or -1.0)
+        with contextlib.redirect_stderr(io.StringIO()):
+            self.assertEqual(found.replay(worst.index, progress=False), worst.objective)
 
     def test_a_failing_run_raises_with_the_harness_message(self) -> None:
         with self.assertRaises(diabench.HarnessError) as caught:
