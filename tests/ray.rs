@@ -1,4 +1,4 @@
-//! `bench --ray` on real Ray clusters on this machine: a head and a worker node on
+//! `bench --ray` (and `search --ray`) on real Ray clusters on this machine: a head and a worker node on
 //! 127.0.0.1 (started and stopped here), and a private `--ray local` one. Both give the
 //! local run's report; a task whose process is killed mid-run is retried; a second driver
 //! with `--resume` reuses what the first finished; an unreachable head fails fast.
@@ -203,6 +203,22 @@ fn ray_clusters_give_the_local_report_retry_a_killed_task_resume_stop_and_time_o
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("2 node(s), 2 CPU(s)"), "{}", stderr(&o));
     assert_same_as_local(&on_cluster, &local, "head + worker");
+
+    // A search runs its batches of points on the cluster: the same points with the same
+    // objectives as on the local pool.
+    let space = dir.path().join("space.toml");
+    std::fs::write(&space, crate::search::SPACE).expect("space");
+    let searched_locally = crate::search::search(&space, &dir.path().join("search-local"));
+    let on_ray = dir.path().join("search-ray");
+    let o = crate::search::run_search(&space, &on_ray, &["--ray", &cluster.address, "--seed", "3"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(on_ray.join("search.json")).expect("search.json");
+    let searched_on_ray: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    assert_eq!(
+        crate::search::found(&searched_on_ray),
+        crate::search::found(&searched_locally),
+        "search --ray"
+    );
 
     // Kill a task's scene worker mid-run: Ray runs the task again, nothing is lost.
     let long = long_scenes_suite(dir.path());

@@ -7,7 +7,7 @@ use std::path::Path;
 use diabench_tests::support::{diabench, stderr, stdout};
 
 /// Two regulations and one demand range of a T-intersection, scenes of two minutes.
-const SPACE: &str = r#"family = "t-intersection"
+pub(crate) const SPACE: &str = r#"family = "t-intersection"
 regulations = ["yield", "stop"]
 duration_s = 120.0
 validate_s = 120.0
@@ -31,7 +31,7 @@ batch = 2
 "#;
 
 /// `diabench search` of `space` for `cv` into `out`, with `more` arguments.
-fn run_search(space: &Path, out: &Path, more: &[&str]) -> std::process::Output {
+pub(crate) fn run_search(space: &Path, out: &Path, more: &[&str]) -> std::process::Output {
     let mut args = vec![
         "search",
         "--space",
@@ -45,7 +45,7 @@ fn run_search(space: &Path, out: &Path, more: &[&str]) -> std::process::Output {
     diabench(&args)
 }
 
-fn search(space: &Path, out: &Path) -> serde_json::Value {
+pub(crate) fn search(space: &Path, out: &Path) -> serde_json::Value {
     let run = run_search(space, out, &["--jobs", "2", "--seed", "3"]);
     assert!(run.status.success(), "{}", stderr(&run));
     let text = std::fs::read_to_string(out.join("search.json")).expect("search.json");
@@ -53,7 +53,7 @@ fn search(space: &Path, out: &Path) -> serde_json::Value {
 }
 
 /// What a search found, without where its OUT is (the replay commands name it).
-fn found(record: &serde_json::Value) -> Vec<(serde_json::Value, serde_json::Value, u64)> {
+pub(crate) fn found(record: &serde_json::Value) -> Vec<(serde_json::Value, serde_json::Value, u64)> {
     record["evaluations"]
         .as_array()
         .expect("evaluations")
