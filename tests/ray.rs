@@ -210,7 +210,11 @@ fn ray_clusters_give_the_local_report_retry_a_killed_task_resume_stop_and_time_o
     std::fs::write(&space, crate::search::SPACE).expect("space");
     let searched_locally = crate::search::search(&space, &dir.path().join("search-local"));
     let on_ray = dir.path().join("search-ray");
-    let o = crate::search::run_search(&space, &on_ray, &["--ray", &cluster.address, "--seed", "3"]);
+    let o =
+        crate::search::search_command(&space, &on_ray, &["--ray", &cluster.address, "--seed", "3"])
+            .envs(ray_env())
+            .output()
+            .expect("search");
     assert!(o.status.success(), "{}", stderr(&o));
     let text = std::fs::read_to_string(on_ray.join("search.json")).expect("search.json");
     let searched_on_ray: serde_json::Value = serde_json::from_str(&text).expect("JSON");

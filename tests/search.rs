@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use diabench_tests::support::{diabench, stderr, stdout};
+use diabench_tests::support::{diabench, diabench_bin, stderr, stdout};
 
 /// Two regulations and one demand range of a T-intersection, scenes of two minutes.
 pub(crate) const SPACE: &str = r#"family = "t-intersection"
@@ -30,19 +30,24 @@ budget = 4
 batch = 2
 "#;
 
-/// `diabench search` of `space` for `cv` into `out`, with `more` arguments.
+/// `diabench search` of `space` for `cv` into `out`, with `more` arguments, the cache off.
+pub(crate) fn search_command(space: &Path, out: &Path, more: &[&str]) -> std::process::Command {
+    let mut command = std::process::Command::new(diabench_bin());
+    command
+        .args(["search", "--space"])
+        .arg(space)
+        .args(["--predictors", "cv", "--out"])
+        .arg(out)
+        .args(more)
+        .env("DIABENCH_CACHE", "off");
+    command
+}
+
+/// [`search_command`], run.
 pub(crate) fn run_search(space: &Path, out: &Path, more: &[&str]) -> std::process::Output {
-    let mut args = vec![
-        "search",
-        "--space",
-        space.to_str().expect("utf-8"),
-        "--predictors",
-        "cv",
-        "--out",
-        out.to_str().expect("utf-8"),
-    ];
-    args.extend_from_slice(more);
-    diabench(&args)
+    search_command(space, out, more)
+        .output()
+        .expect("run diabench search")
 }
 
 pub(crate) fn search(space: &Path, out: &Path) -> serde_json::Value {
@@ -53,7 +58,9 @@ pub(crate) fn search(space: &Path, out: &Path) -> serde_json::Value {
 }
 
 /// What a search found, without where its OUT is (the replay commands name it).
-pub(crate) fn found(record: &serde_json::Value) -> Vec<(serde_json::Value, serde_json::Value, u64)> {
+pub(crate) fn found(
+    record: &serde_json::Value,
+) -> Vec<(serde_json::Value, serde_json::Value, u64)> {
     record["evaluations"]
         .as_array()
         .expect("evaluations")
