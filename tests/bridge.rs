@@ -330,3 +330,60 @@ fn a_session_uses_the_reader_the_environment_names() {
     assert_eq!(session.state_reader(), (StateReader::Python, None));
     session.close().expect("close");
 }
+
+/// The closed loop's controlled vehicles (issue 32): with SUMO's right-of-way check off
+/// (`closed_loop::SpeedMode::CONTROLLED`: car-following kept) and their speed held at
+/// 50 km/h, the vehicles from the stop-controlled minor road drive into the major road's
+/// traffic and SUMO reports the collisions (junction checks are on); the same ten
+/// minutes left to SUMO's model have none.
+#[test]
+fn vehicles_driven_without_the_right_of_way_collide_and_sumo_driven_ones_do_not() {
+    use closed_loop::SpeedMode;
+    use std::collections::BTreeSet;
+    let _sumo = support::sumo_lock();
+    let run = |controlled: bool| {
+        let mut session = SumoSession::start(&t_scene().with_seed(3)).expect("start");
+        let (mut minor, mut colliding) = (BTreeSet::new(), BTreeSet::new());
+        for _ in 0..6000 {
+            let departed: Vec<VehicleId> = session
+                .step()
+                .expect("step")
+                .departed
+                .iter()
+                .filter(|d| d.route.first().map(String::as_str) == Some("SC"))
+                .map(|d| d.id.clone())
+                .collect();
+            for id in departed {
+                if controlled {
+                    session
+                        .set_speed_mode(&id, SpeedMode::CONTROLLED.0)
+                        .expect("speed mode");
+                    session.set_speed(&id, 13.9).expect("speed");
+                }
+                minor.insert(id);
+            }
+            colliding.extend(session.colliding_vehicles().expect("collisions"));
+        }
+        session.close().expect("close");
+        (minor, colliding)
+    };
+    let (minor, by_sumo) = run(false);
+    assert!(
+        minor.len() >= 20,
+        "{} minor-road vehicles in 600 s",
+        minor.len()
+    );
+    assert!(
+        by_sumo.is_empty(),
+        "SUMO's own drivers collided: {by_sumo:?}"
+    );
+    let (controlled, collided) = run(true);
+    assert_eq!(
+        controlled, minor,
+        "the same vehicles depart either way (one seed)"
+    );
+    assert!(
+        collided.iter().any(|id| controlled.contains(id)),
+        "no controlled vehicle collided: {collided:?}"
+    );
+}

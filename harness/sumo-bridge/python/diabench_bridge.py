@@ -186,3 +186,21 @@ def _bench(args, warmup, steps):
 if __name__ == "__main__":
     # usage: diabench_bridge.py WARMUP STEPS SUMO_ARG...
     _bench(sys.argv[3:], int(sys.argv[1]), int(sys.argv[2]))
+
+
+# Closed loop (the `closed-loop` crate): the harness drives some vehicles' speed.
+
+
+def set_speed_mode(vehicle, mode):
+    """SUMO's speed-mode bits for the vehicle (bit 3 off: no right of way at junctions)."""
+    libsumo.vehicle.setSpeedMode(vehicle, mode)
+
+
+def set_speed(vehicle, speed):
+    """The vehicle's speed from the next step on; -1 hands it back to SUMO's model."""
+    libsumo.vehicle.setSpeed(vehicle, speed)
+
+
+def colliding_vehicles():
+    """The ids of the vehicles SUMO found in a collision this step."""
+    return list(libsumo.simulation.getCollidingVehiclesIDList())

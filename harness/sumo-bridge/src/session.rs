@@ -291,6 +291,33 @@ impl SumoSession {
         })
     }
 
+    /// Sets SUMO's speed-mode bits of a vehicle (`vehicle.setSpeedMode`): a closed-loop
+    /// controlled vehicle keeps its car-following but not the right of way
+    /// (`closed_loop::SpeedMode`).
+    pub fn set_speed_mode(&self, vehicle: &VehicleId, mode: i32) -> Result<(), BridgeError> {
+        self.query("vehicle.setSpeedMode", |m| {
+            m.call_method1("set_speed_mode", (vehicle.as_str(), mode))
+                .map(drop)
+        })
+    }
+
+    /// Sets a vehicle's speed from the next step on (`vehicle.setSpeed`); a negative
+    /// speed hands it back to SUMO's own model.
+    pub fn set_speed(&self, vehicle: &VehicleId, speed: f64) -> Result<(), BridgeError> {
+        self.query("vehicle.setSpeed", |m| {
+            m.call_method1("set_speed", (vehicle.as_str(), speed))
+                .map(drop)
+        })
+    }
+
+    /// The vehicles SUMO found colliding in the last step (junction checks are on).
+    pub fn colliding_vehicles(&self) -> Result<Vec<VehicleId>, BridgeError> {
+        let ids: Vec<String> = self.query("simulation.getCollidingVehiclesIDList", |m| {
+            m.call_method0("colliding_vehicles")?.extract()
+        })?;
+        Ok(ids.into_iter().map(VehicleId::new).collect())
+    }
+
     /// One query into the bridge module. A failed query (an unknown id) is the caller's
     /// mistake, not a broken simulation, so the session stays healthy.
     fn query<T>(
