@@ -1227,7 +1227,10 @@ fn inference_keeps_its_bits_with_reused_buffers() {
             )
         };
         let fresh = on_a_thread(false, &run);
-        assert!(!fresh.contains("NaN"), "{variant:?}: the fresh forward is finite");
+        assert!(
+            !fresh.contains("NaN"),
+            "{variant:?}: the fresh forward is finite"
+        );
         assert_eq!(on_a_thread(true, &run), fresh, "{variant:?}");
     }
     let config = SgnConfig::new(Variant::Full);
