@@ -269,7 +269,10 @@ def connect(address: str, cpus: int):
         import ray
     except ImportError:
         fail(f"Ray is not installed in {sys.prefix} (run `make ray`)")
-    options = dict(log_to_driver=False, logging_level="WARNING", configure_logging=True)
+    # Any: Ray's own annotations type each keyword apart, which a dict of mixed values
+    # cannot meet (mypy checks them where Ray is installed).
+    options: dict[str, Any] = dict(log_to_driver=False, logging_level="WARNING",
+                                   configure_logging=True)
     if address not in ("local", "auto"):
         check_reachable(address)
     try:
