@@ -6,29 +6,18 @@ use std::path::Path;
 
 use diabench_tests::support::{diabench, diabench_bin, stderr, stdout};
 
-/// Two regulations and one demand range of a T-intersection, scenes of two minutes.
-pub(crate) const SPACE: &str = r#"family = "t-intersection"
-regulations = ["yield", "stop"]
-duration_s = 120.0
-validate_s = 120.0
-min_interactions = 5
+/// Two regulations and one demand range of a T-intersection, scenes of two minutes
+/// (shared with the Python API's search test).
+pub(crate) const SPACE: &str = include_str!("small-search.toml");
 
-[geometry]
-major_lanes = 1
-minor_lanes = 1
-turn_lanes = 0
-leg_length = 200.0
-
-[demand]
-major_rate = [250.0, 550.0]
-
-[search]
-objective = "error-rate"
-threshold = 0.5
-sampler = "cross-entropy"
-budget = 4
-batch = 2
-"#;
+/// "line N" of the first line of [`SPACE`] that holds `text`.
+fn line_of(text: &str) -> String {
+    let n = SPACE
+        .lines()
+        .position(|l| l.contains(text))
+        .expect("in SPACE");
+    format!("line {}", n + 1)
+}
 
 /// `diabench search` of `space` for `cv` into `out`, with `more` arguments, the cache off.
 pub(crate) fn search_command(space: &Path, out: &Path, more: &[&str]) -> std::process::Command {
@@ -159,15 +148,21 @@ fn a_small_search_writes_its_outputs_and_every_point_replays_exactly() {
 fn bad_spaces_exit_1_naming_the_file_line_and_field() {
     let dir = tempfile::tempdir().expect("tempdir");
     for (bad, wanted) in [
-        (SPACE.replace("[250.0, 550.0]", "[550.0, 250.0]"), "line 14"),
-        (SPACE.replace("leg_length", "leg_lenght"), "leg_lenght"),
+        (
+            SPACE.replace("[250.0, 550.0]", "[550.0, 250.0]"),
+            line_of("major_rate = "),
+        ),
+        (
+            SPACE.replace("leg_length", "leg_lenght"),
+            "leg_lenght".to_owned(),
+        ),
         (
             SPACE.replace("\"stop\"]", "\"zipper\"]"),
-            "line 2: field `regulations`",
+            format!("{}: field `regulations`", line_of("regulations = ")),
         ),
         (
             SPACE.replace("sampler = \"cross-entropy\"", "sampler = \"annealing\""),
-            "annealing",
+            "annealing".to_owned(),
         ),
     ] {
         let space = dir.path().join("bad.toml");
@@ -177,7 +172,7 @@ fn bad_spaces_exit_1_naming_the_file_line_and_field() {
         let err = stderr(&run);
         assert_eq!(run.status.code(), Some(1), "{err}");
         assert!(
-            err.contains("bad.toml") && err.contains(wanted),
+            err.contains("bad.toml") && err.contains(&wanted),
             "{wanted}: {err}"
         );
         assert!(!out.exists(), "nothing is written for a bad space");

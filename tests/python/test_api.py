@@ -38,28 +38,7 @@ class Scaled:
 
 #: tests/search.rs's space: two regulations and one demand range of a T-intersection,
 #: two-minute scenes, four points (two batches of two) of cv's error rate.
-SEARCH_SPACE = """family = "t-intersection"
-regulations = ["yield", "stop"]
-duration_s = 120.0
-validate_s = 120.0
-min_interactions = 5
-
-[geometry]
-major_lanes = 1
-minor_lanes = 1
-turn_lanes = 0
-leg_length = 200.0
-
-[demand]
-major_rate = [250.0, 550.0]
-
-[search]
-objective = "error-rate"
-threshold = 0.5
-sampler = "cross-entropy"
-budget = 4
-batch = 2
-"""
+SEARCH_SPACE = (ROOT / "tests" / "small-search.toml").read_text()
 
 
 class UserCode:

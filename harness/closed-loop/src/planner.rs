@@ -18,6 +18,7 @@
 //! [`PlannerConfig::stop_margin`] before P.
 
 use extract::{BoundaryKind, Dia, Frame};
+use predict_api::normal::cdf as normal_cdf;
 use predict_api::{Gaussian3, Prediction};
 use serde::Serialize;
 
@@ -137,24 +138,6 @@ fn p_time_within(mixture: &[Gaussian3], t: f64) -> f64 {
         })
         .sum();
     (p / total).clamp(0.0, 1.0)
-}
-
-/// Φ(z), the standard normal CDF, from erfc (W. J. Cody's rational form via
-/// Numerical Recipes' `erfcc`, |error| < 1.2e-7: far inside any threshold here).
-fn normal_cdf(z: f64) -> f64 {
-    let x = -z / std::f64::consts::SQRT_2;
-    let t = 1.0 / (1.0 + 0.5 * x.abs());
-    let poly = -x * x - 1.265_512_23
-        + t * (1.000_023_68
-            + t * (0.374_091_96
-                + t * (0.096_784_18
-                    + t * (-0.186_288_06
-                        + t * (0.278_868_07
-                            + t * (-1.135_203_98
-                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
-    let erfc = t * poly.exp();
-    let erfc = if x >= 0.0 { erfc } else { 2.0 - erfc };
-    0.5 * erfc
 }
 
 /// The probability that X (its frame `other` and the predictor's answer for it) passes P
@@ -463,13 +446,10 @@ mod tests {
     }
 
     #[test]
-    fn times_to_the_point_and_the_normal_cdf() {
+    fn times_to_the_point() {
         assert!((time_to_point(20.0, 10.0, 0.0) - 2.0).abs() < 1e-12);
         // From standstill at 2 m/s²: 20 = t² → t = √20.
         assert!((time_to_point(20.0, 0.0, 2.0) - 20f64.sqrt()).abs() < 1e-12);
         assert_eq!(time_to_point(20.0, 0.0, 0.0), f64::INFINITY);
-        for (z, phi) in [(0.0, 0.5), (1.0, 0.841_344_746), (-1.96, 0.024_997_895)] {
-            assert!((normal_cdf(z) - phi).abs() < 2e-7, "{z}");
-        }
     }
 }

@@ -83,6 +83,8 @@ pub const FEATURE_NAMES: [&str; 10] = {
 };
 
 /// Indices of the Table I features in [`FEATURES`].
+pub mod normal;
+
 pub mod feature {
     pub const L: usize = 0;
     pub const THETA: usize = 1;
