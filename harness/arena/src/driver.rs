@@ -55,8 +55,9 @@ pub struct RunCounts {
 /// vehicles remain and none has advanced for `standstill_limit_s`, see
 /// [`sim_api::standstill`]; `RunCounts::deadlock` then says so): every step the extractor
 /// reads the snapshot, `observe` sees the snapshot and the live simulation (to ask it
-/// questions), then `consume` gets the step's frames, labels and events; the extractor's
-/// last labels (`finish`) go to `consume` too. `progress` is called every 50 steps with
+/// questions), then `consume` gets the step's frames, labels and events and the
+/// simulation again (a closed loop acts on it: its commands take effect from the next
+/// step); the extractor's last labels (`finish`) go to `consume` too. `progress` is called every 50 steps with
 /// the simulated seconds.
 pub fn drive<S: Simulation>(
     sim: &mut S,
@@ -64,7 +65,7 @@ pub fn drive<S: Simulation>(
     end: f64,
     standstill_limit_s: f64,
     mut observe: impl FnMut(&Extractor, &StepSnapshot, &S) -> anyhow::Result<()>,
-    mut consume: impl FnMut(&Extractor, &StepOutput) -> anyhow::Result<()>,
+    mut consume: impl FnMut(&Extractor, &StepOutput, &S) -> anyhow::Result<()>,
     mut progress: impl FnMut(f64),
 ) -> anyhow::Result<(LoopTiming, RunCounts)> {
     anyhow::ensure!(
@@ -91,7 +92,7 @@ pub fn drive<S: Simulation>(
         let output = extractor.step(snapshot);
         let t2 = Instant::now();
         observe(extractor, snapshot, sim)?;
-        consume(extractor, &output)?;
+        consume(extractor, &output, sim)?;
         let t3 = Instant::now();
         timing.steps += 1;
         timing.simulated_s = snapshot.time;
@@ -125,7 +126,7 @@ pub fn drive<S: Simulation>(
     let t0 = Instant::now();
     let last = extractor.finish();
     let t1 = Instant::now();
-    consume(extractor, &last)?;
+    consume(extractor, &last, sim)?;
     timing.extraction_s += (t1 - t0).as_secs_f64();
     timing.consumer_s += t1.elapsed().as_secs_f64();
     timing.wall_s = started.elapsed().as_secs_f64();

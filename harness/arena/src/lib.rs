@@ -23,7 +23,7 @@ mod store;
 pub use driver::{LoopTiming, RunCounts, drive};
 pub use graph::graph_of;
 pub use inputs::{InputSampler, MAX_ROWS, SAMPLE_EVERY_STEPS};
-pub use scorer::{Scored, Scorer, ScoringStages};
+pub use scorer::{Scored, Scorer, ScoringStages, ask};
 pub use store::{FrameKey, PredictionStore, frame_key};
 
 #[cfg(test)]

@@ -436,6 +436,32 @@ fn event_frames<'o>(out: &'o StepOutput, list: &[EventFrame]) -> Vec<&'o Labelle
         .collect()
 }
 
+/// One predictor's answers for a step's frames, in their order, checked as the scorer
+/// checks them (one prediction per frame, one probability per node): what a closed loop's
+/// planner reads.
+pub fn ask(
+    predictor: &dyn Predictor,
+    ex: &Extractor,
+    out: &StepOutput,
+) -> anyhow::Result<Vec<Prediction>> {
+    if out.frames.is_empty() {
+        return Ok(Vec::new());
+    }
+    let graphs: Vec<Graph> = out.frames.iter().map(|f| graph_of(f)).collect();
+    let infos = predictor.wants_frame_info().then(|| frame_infos(ex, out));
+    let batch = Batch {
+        graphs: &graphs,
+        frames: infos.as_deref(),
+    };
+    let name = predictor.name();
+    let time = out.frames[0].time;
+    let predictions = predictor
+        .predict_batch(&batch)
+        .map_err(|e| anyhow::anyhow!("predictor `{name}` at t = {time:.1} s: {e}"))?;
+    check_sizes(name, &graphs, &predictions)?;
+    Ok(predictions)
+}
+
 /// Who and when each frame of the step is about, for predictors that ask.
 fn frame_infos(ex: &Extractor, out: &StepOutput) -> Vec<FrameInfo> {
     out.frames

@@ -120,7 +120,7 @@ fn score_within(
         1e9,
         MIN_STANDSTILL_S,
         |_, _, _| Ok(()),
-        |ex, out| {
+        |ex, out, _| {
             scorer.on_step(ex, out)?;
             held_at_most = held_at_most.max(scorer.store().len());
             Ok(())
@@ -420,7 +420,7 @@ fn drive_trace(steps: Vec<StepSnapshot>) -> anyhow::Result<(crate::RunCounts, u6
         3600.0,
         MIN_STANDSTILL_S,
         |_, _, _| Ok(()),
-        |_, _| Ok(()),
+        |_, _, _| Ok(()),
         |_| {},
     )?;
     Ok((counts, timing.steps))
