@@ -86,7 +86,8 @@ pub struct VehicleOutcome {
 
 #[derive(Debug, Clone)]
 struct Tracked {
-    point: (f64, f64),
+    /// Its conflict point, once known (its first topological active point).
+    point: Option<(f64, f64)>,
     departed: f64,
     free_flow_s: f64,
     arrived: Option<f64>,
@@ -111,13 +112,12 @@ fn point_key(p: (f64, f64)) -> (u64, u64) {
 }
 
 impl Outcomes {
-    /// A controlled vehicle departed at `time`: scored at `point` (its conflict point),
-    /// against `free_flow_s`.
-    pub fn track(&mut self, id: &str, time: f64, point: (f64, f64), free_flow_s: f64) {
+    /// A controlled vehicle departed at `time`; its delay is against `free_flow_s`.
+    pub fn track(&mut self, id: &str, time: f64, free_flow_s: f64) {
         self.tracked.insert(
             id.to_owned(),
             Tracked {
-                point,
+                point: None,
                 departed: time,
                 free_flow_s,
                 arrived: None,
@@ -130,9 +130,19 @@ impl Outcomes {
         );
     }
 
+    /// The point where a controlled vehicle's PET is measured (the first topological
+    /// point it approaches; the first one given counts).
+    pub fn conflict_point(&mut self, id: &str, point: (f64, f64)) {
+        if let Some(t) = self.tracked.get_mut(id) {
+            t.point.get_or_insert(point);
+        }
+    }
+
     /// One step: every vehicle in the network, and the ids SUMO reported colliding.
     pub fn observe(&mut self, time: f64, vehicles: &[Observed<'_>], colliding: &[&str]) {
-        let points: Vec<(f64, f64)> = self.tracked.values().map(|t| t.point).collect();
+        let mut points: Vec<(f64, f64)> = self.tracked.values().filter_map(|t| t.point).collect();
+        points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        points.dedup();
         for v in vehicles {
             for &p in &points {
                 if footprint_holds(v, p) {
@@ -158,7 +168,7 @@ impl Outcomes {
                 .filter(|o| o.id != v.id && !self.tracked.contains_key(o.id))
                 .filter(|o| o.accel < -HARD_BRAKE && near((o.x, o.y), here))
                 .count();
-            let at_point = near(here, t.point);
+            let at_point = t.point.is_some_and(|p| near(here, p));
             let t = self.tracked.get_mut(v.id).expect("tracked");
             if at_point && braking_near > 0 {
                 t.hard_brakes += 1;
@@ -190,9 +200,9 @@ impl Outcomes {
         self.tracked
             .iter()
             .map(|(id, t)| {
-                let (kx, ky) = point_key(t.point);
-                let own = self.passages.get(&(kx, ky, id.clone())).copied();
-                let pet_s = own.and_then(|own| {
+                let pet_s = t.point.and_then(|point| {
+                    let (kx, ky) = point_key(point);
+                    let own = self.passages.get(&(kx, ky, id.clone())).copied()?;
                     self.passages
                         .range((kx, ky, String::new())..)
                         .take_while(|((x, y, _), _)| (*x, *y) == (kx, ky))
@@ -311,7 +321,8 @@ mod tests {
     /// t = 0; the uncontrolled `m` drives north through it at 10 m/s, `offset` s later.
     fn crossing(offset: f64) -> Vec<VehicleOutcome> {
         let mut o = Outcomes::default();
-        o.track("c", 0.0, (0.0, 0.0), 3.0);
+        o.track("c", 0.0, 3.0);
+        o.conflict_point("c", (0.0, 0.0));
         for step in 0..=60 {
             let t = f64::from(step) * 0.1;
             let c = east("c", -20.0 + 10.0 * t, 0.0);
@@ -342,7 +353,9 @@ mod tests {
     #[test]
     fn standing_for_a_minute_is_a_deadlock_and_hard_braking_nearby_is_imposed() {
         let mut o = Outcomes::default();
-        o.track("c", 0.0, (0.0, 0.0), 10.0);
+        o.track("c", 0.0, 10.0);
+        o.conflict_point("c", (0.0, 0.0));
+        o.conflict_point("c", (50.0, 0.0)); // the first point counts
         for step in 0..=700 {
             let t = f64::from(step) * 0.1;
             let c = east("c", -5.0, 0.0);

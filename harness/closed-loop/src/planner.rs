@@ -46,7 +46,7 @@ impl Default for PlannerConfig {
             threshold: 0.5,
             start_accel: 2.0,
             clearance_s: 1.5,
-            stop_decel: 4.0,
+            stop_decel: 2.5,
             stop_margin: 1.0,
         }
     }
@@ -442,7 +442,7 @@ mod tests {
         assert_eq!(speed_command(&config, &stop, 3.0, 1.0), Some(0.0));
         // Close: the braking curve's speed.
         let near = speed_command(&config, &stop, 10.0, 3.0).expect("a speed");
-        assert!((near - (2.0f64 * 4.0 * 2.0).sqrt()).abs() < 1e-12, "{near}");
+        assert!((near - (2.0f64 * 2.5 * 2.0).sqrt()).abs() < 1e-12, "{near}");
     }
 
     #[test]

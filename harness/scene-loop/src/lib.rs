@@ -15,6 +15,7 @@ use extract::{ExtractConfig, Extractor, StepOutput};
 use sim_api::StepSnapshot;
 use sumo_bridge::{SimInput, StartOptions, StateFields, SumoSession};
 
+pub mod closed;
 pub mod dir;
 pub mod speed;
 
@@ -113,8 +114,32 @@ pub fn run_observed(
     end: f64,
     seed: Option<u64>,
     config: ExtractConfig,
-    mut observe: impl FnMut(&Extractor, &StepSnapshot, &SumoSession) -> anyhow::Result<()>,
+    observe: impl FnMut(&Extractor, &StepSnapshot, &SumoSession) -> anyhow::Result<()>,
     mut consume: impl FnMut(&Extractor, &StepOutput) -> anyhow::Result<()>,
+) -> anyhow::Result<(LoopTiming, RunCounts, Extractor)> {
+    run_inner(scene, end, seed, config, observe, |ex, out, _| {
+        consume(ex, out)
+    })
+}
+
+/// [`run`], with `act` given the live session too after each step's frames: a closed
+/// loop sets controlled vehicles' speeds through it (effective from the next step).
+pub fn run_acting(
+    scene: &Scene,
+    end: f64,
+    config: ExtractConfig,
+    act: impl FnMut(&Extractor, &StepOutput, &SumoSession) -> anyhow::Result<()>,
+) -> anyhow::Result<(LoopTiming, RunCounts, Extractor)> {
+    run_inner(scene, end, None, config, |_, _, _| Ok(()), act)
+}
+
+fn run_inner(
+    scene: &Scene,
+    end: f64,
+    seed: Option<u64>,
+    config: ExtractConfig,
+    mut observe: impl FnMut(&Extractor, &StepSnapshot, &SumoSession) -> anyhow::Result<()>,
+    mut consume: impl FnMut(&Extractor, &StepOutput, &SumoSession) -> anyhow::Result<()>,
 ) -> anyhow::Result<(LoopTiming, RunCounts, Extractor)> {
     anyhow::ensure!(
         end.is_finite() && end > 0.0,
@@ -154,7 +179,7 @@ pub fn run_observed(
         end,
         standstill_limit_s,
         |ex, snapshot, sim| observe(ex, snapshot, sim),
-        |ex, out| consume(ex, out),
+        |ex, out, sim| consume(ex, out, sim),
         |simulated| {
             if report_progress {
                 eprintln!("{PROGRESS_PREFIX}{simulated:.1}");
