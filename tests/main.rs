@@ -11,6 +11,9 @@
 //!   independent reader and with hand counts; broken files give positioned errors.
 //! - `bridge`     — libsumo in-process: start/step/read/close, determinism, restart, and
 //!   typed errors (missing net, bad route, unknown vehicle, a second session).
+//! - `closed_loop` — `run --closed-loop`: on a hand-built conflict a predictor saying
+//!   "passes ahead" stops the planner, a wrong "passes behind" goes (PET < 1 s, hard
+//!   braking imposed); deterministic; SUMO's drivers collide with nobody on the CI scenes.
 //! - `compare`    — `diabench compare` on CI-suite reports: a report against itself (no
 //!   differences, the same bytes twice), another suite (exit 1 naming it), a model change
 //!   (only its rows, paired intervals), the golden baseline (no runs: no intervals),
@@ -60,6 +63,7 @@
 mod bench;
 mod bridge;
 mod cli;
+mod closed_loop;
 mod compare;
 mod deadlock;
 mod export;

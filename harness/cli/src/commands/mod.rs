@@ -12,6 +12,7 @@ mod bench_map;
 mod bench_model;
 mod bench_scene;
 mod check;
+mod closed_loop;
 mod compare;
 mod doctor;
 mod export;

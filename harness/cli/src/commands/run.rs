@@ -14,14 +14,14 @@ use scene_loop::{LoopTiming, RunCounts};
 pub struct Args {
     /// Scenario folder (generated, or any folder with a .sumocfg).
     #[arg(long)]
-    scenario: PathBuf,
+    pub(super) scenario: PathBuf,
     /// Output folder.
     #[arg(long)]
-    out: PathBuf,
+    pub(super) out: PathBuf,
     /// Simulated seconds at most: the run ends earlier when the network empties (the
     /// whole demand has then driven through).
     #[arg(long, default_value_t = 3600.0)]
-    end: f64,
+    pub(super) end: f64,
     /// SUMO's random seed (default: the scenario configuration's).
     #[arg(long)]
     seed: Option<u64>,
@@ -33,7 +33,28 @@ pub struct Args {
     /// With predictors: the most seconds one may take on one step's batch (slower fails
     /// the run, naming it and the time).
     #[arg(long, default_value_t = super::DEFAULT_PREDICT_TIMEOUT_S, value_parser = super::positive_number)]
-    predict_timeout: f64,
+    pub(super) predict_timeout: f64,
+    /// Closed loop: a seeded share of the vehicles (`--control-every`) is driven by the
+    /// gap-acceptance planner on each of `--predictors` in turn (one simulation each, the
+    /// same vehicles), after a reference run where SUMO drives them; writes
+    /// closed_loop.json (outcomes per controlled vehicle) and prints the table.
+    #[arg(long, requires = "predictors")]
+    pub(super) closed_loop: bool,
+    /// Closed loop: the planner's thresholds (a comma list is a sweep, one run each).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.5",
+        requires = "closed_loop"
+    )]
+    pub(super) threshold: Vec<f64>,
+    /// Closed loop: about one vehicle in this many is controlled.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..), requires = "closed_loop")]
+    pub(super) control_every: u32,
+    /// Closed loop: only departures from these edges may be controlled (e.g. the minor
+    /// approaches); default: every edge.
+    #[arg(long, value_delimiter = ',', requires = "closed_loop")]
+    pub(super) control_from: Vec<String>,
 }
 
 /// The loop with predictors: events.jsonl as without, plus metrics.json (the scene's
@@ -126,6 +147,9 @@ struct TimingFile<'a> {
 
 pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let scene = scene_loop::open(&args.scenario)?;
+    if let (true, Some(list)) = (args.closed_loop, &args.predictors) {
+        return super::closed_loop::run(&scene, list, args);
+    }
     if let Some(list) = &args.predictors {
         return run_with_predictors(args, &scene, list);
     }
