@@ -95,6 +95,17 @@ fn a_predictor_saying_ahead_stops_the_planner_and_a_wrong_behind_goes_into_the_c
         assert_eq!(r["counts"]["teleports"], 0);
         assert_eq!(r["vehicles"][0]["deadlocked"], false);
     }
+    // The reference run scores the predictors open loop (the prior joins them); with two
+    // predictors there is no rank correlation to give.
+    let scored: Vec<&str> = runs[0]["open_loop"]
+        .as_array()
+        .expect("open-loop scores")
+        .iter()
+        .map(|o| o["predictor"].as_str().expect("name"))
+        .collect();
+    assert_eq!(scored, ["PassesAhead", "PassesBehind", "prior"]);
+    assert_eq!(record["agreement"][0]["threshold"], 0.5);
+    assert_eq!(record["agreement"][0]["rho"], serde_json::Value::Null);
     let minor = |r: &serde_json::Value| r["vehicles"][0].clone();
     let (by_sumo, stopped, went) = (minor(&runs[0]), minor(&runs[1]), minor(&runs[2]));
     // SUMO's own driver stops at the stop sign and lets the major vehicle by.
@@ -131,7 +142,7 @@ fn closed_loop_runs_are_deterministic_and_sumos_drivers_collide_with_nobody_on_t
     let dir = tempfile::tempdir().expect("tempdir");
     for (i, scene) in support::scenes().iter().enumerate() {
         let out = dir.path().join(format!("s{i}"));
-        let args = ["--predictors", "uniform", "--end", "120"];
+        let args = ["--predictors", "uniform,cv,nearest", "--end", "120"];
         let record = closed_loop(scene, &out, &args);
         let runs = record["runs"].as_array().expect("runs");
         let reference = &runs[0];
@@ -146,6 +157,12 @@ fn closed_loop_runs_are_deterministic_and_sumos_drivers_collide_with_nobody_on_t
         for r in runs {
             assert_eq!(r["counts"]["teleports"], 0, "{}", scene.display());
         }
+        // Three predictors: a rank correlation, or none where nothing spreads.
+        let rho = &record["agreement"][0]["rho"];
+        assert!(
+            rho.is_null() || rho.as_f64().is_some_and(|r| (-1.0..=1.0).contains(&r)),
+            "{rho}"
+        );
         if i == 0 {
             let again = closed_loop(scene, &dir.path().join("again"), &args);
             assert_eq!(

@@ -150,12 +150,18 @@ pub fn mispredicted(runs: &[&RunResult], target: &str) -> Option<Mispredicted> {
 /// A predictor's sums over the interactive frames of these runs, every horizon bin
 /// pooled (not the per-event cells, which count events rather than frames).
 pub fn interactive_sums(runs: &[&RunResult], predictor: &str) -> Sums {
+    interactive_sums_of(runs.iter().flat_map(|r| &r.cells), predictor)
+}
+
+/// [`interactive_sums`] over any cells (one scene's scoring, say).
+pub fn interactive_sums_of<'a>(
+    cells: impl IntoIterator<Item = &'a (crate::metrics::Cell, Sums)>,
+    predictor: &str,
+) -> Sums {
     let mut sums = Sums::default();
-    for run in runs {
-        for (cell, s) in &run.cells {
-            if cell.predictor == predictor && cell.interactive && cell.horizon != "event" {
-                sums.merge(s);
-            }
+    for (cell, s) in cells {
+        if cell.predictor == predictor && cell.interactive && cell.horizon != "event" {
+            sums.merge(s);
         }
     }
     sums

@@ -3,7 +3,8 @@
 //! gap-acceptance [`planner`] reads a predictor's answers about the vehicles that conflict
 //! with a controlled vehicle at its active point and decides whether it goes or stops;
 //! [`outcome`] scores what then happened per controlled vehicle (collisions,
-//! post-encroachment time, hard braking imposed on others, delay, deadlock).
+//! post-encroachment time, hard braking imposed on others, delay, deadlock);
+//! [`agreement`] ranks open-loop skill against closed-loop safety across predictors.
 //!
 //! Pure: the simulation is reached through the caller (the speed commands are returned,
 //! not sent), so every decision and score here is unit-tested on hand-built frames.
@@ -16,6 +17,7 @@
 //! - **passes ahead**: a conflicting vehicle inserts into a DIA, on the controlled
 //!   vehicle's path, that lies ahead of the controlled vehicle.
 
+pub mod agreement;
 pub mod control;
 pub mod outcome;
 pub mod planner;

@@ -32,8 +32,9 @@ use crate::{LoopTiming, RunCounts, Scene};
 
 /// What drives the controlled vehicles.
 pub enum Driver<'p> {
-    /// SUMO's own model: the reference.
-    Sumo,
+    /// SUMO's own model: the reference, in which these predictors are scored open loop
+    /// (the prior among them, for the skill).
+    Sumo(&'p [Box<dyn Predictor>]),
     /// The planner on this predictor's answers.
     Planner(&'p dyn Predictor, PlannerConfig),
 }
@@ -41,7 +42,7 @@ pub enum Driver<'p> {
 impl std::fmt::Debug for Driver<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Driver::Sumo => f.write_str("Sumo"),
+            Driver::Sumo(p) => f.debug_tuple("Sumo").field(&p.len()).finish(),
             Driver::Planner(p, c) => f.debug_tuple("Planner").field(&p.name()).field(c).finish(),
         }
     }
@@ -61,9 +62,22 @@ pub struct ClosedRun {
     pub vehicles: Vec<VehicleOutcome>,
     /// Planner decisions over all steps and controlled vehicles.
     pub decisions: Decisions,
+    /// The reference run's open-loop scores of the predictors (empty for a planner run).
+    pub open_loop: Vec<OpenLoop>,
     pub counts: RunCounts,
     pub simulated_s: f64,
     pub wall_s: f64,
+}
+
+/// One predictor's open-loop score in the reference run, on interactive frames.
+#[derive(Debug, Clone, Serialize)]
+pub struct OpenLoop {
+    pub predictor: String,
+    pub frames: u64,
+    /// Top-1 accuracy.
+    pub accuracy: Option<f64>,
+    /// Its accuracy minus the prior's (the skill every report leads with).
+    pub skill_over_prior: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Default, Serialize)]
@@ -97,11 +111,45 @@ pub fn run_closed(
     // The outcome scorer reads positions and headings (footprints at the conflict point).
     scene.fields = StateFields::ALL;
     let mut state = LoopState::default();
+    let mut scorer = match driver {
+        Driver::Sumo(predictors) if !predictors.is_empty() => Some(arena::Scorer::new(
+            predictors,
+            &scene.regulation,
+            config.labelling_delay(),
+        )),
+        _ => None,
+    };
     let (timing, counts, _) = crate::run_acting(&scene, end, config, |ex, out, session| {
+        if let Some(scorer) = scorer.as_mut() {
+            scorer.on_step(ex, out)?;
+        }
         state.step(ex, out, session, rule, driver, &net)
     })
     .with_context(|| format!("scene {} in closed loop", scene.id))?;
-    Ok(state.finish(&scene, rule, driver, timing, counts))
+    let open_loop = scorer.map_or_else(Vec::new, |s| open_loop_scores(&s.finish().cells));
+    Ok(state.finish(&scene, rule, driver, timing, counts, open_loop))
+}
+
+/// Each predictor's interactive-frame accuracy and its gain over the prior's.
+fn open_loop_scores(cells: &[(bench::Cell, bench::Sums)]) -> Vec<OpenLoop> {
+    let names: BTreeSet<&str> = cells.iter().map(|(c, _)| c.predictor.as_str()).collect();
+    let accuracy = |name: &str| {
+        let s = bench::stress::interactive_sums_of(cells, name);
+        (s.frames > 0).then(|| (s.top1 / s.frames as f64, s.frames))
+    };
+    let prior = accuracy(bench::report::PRIOR).map(|(a, _)| a);
+    names
+        .into_iter()
+        .map(|name| {
+            let (acc, frames) = accuracy(name).map_or((None, 0), |(a, f)| (Some(a), f));
+            OpenLoop {
+                predictor: name.to_owned(),
+                frames,
+                accuracy: acc,
+                skill_over_prior: acc.zip(prior).map(|(a, p)| a - p),
+            }
+        })
+        .collect()
 }
 
 #[derive(Default)]
@@ -250,10 +298,11 @@ impl LoopState {
         driver: &Driver<'_>,
         timing: LoopTiming,
         counts: RunCounts,
+        open_loop: Vec<OpenLoop>,
     ) -> ClosedRun {
         let vehicles = self.outcomes.finish();
         let (name, planner) = match driver {
-            Driver::Sumo => ("sumo".to_owned(), None),
+            Driver::Sumo(_) => ("sumo".to_owned(), None),
             Driver::Planner(p, c) => (p.name().to_owned(), Some(*c)),
         };
         ClosedRun {
@@ -266,6 +315,7 @@ impl LoopState {
             summary: Summary::of(&vehicles),
             vehicles,
             decisions: self.decisions,
+            open_loop,
             counts,
             simulated_s: timing.simulated_s,
             wall_s: timing.wall_s,
