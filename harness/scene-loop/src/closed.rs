@@ -162,6 +162,9 @@ struct LoopState {
     /// Controlled vehicles whose conflict point is recorded.
     with_point: BTreeSet<String>,
     decisions: Decisions,
+    /// The time of the last step handled: the loop hands the extractor's final labels
+    /// over with the last step's snapshot again, which must not count twice.
+    last_time: Option<f64>,
 }
 
 impl LoopState {
@@ -176,6 +179,10 @@ impl LoopState {
     ) -> anyhow::Result<()> {
         let snapshot = session.snapshot();
         let time = snapshot.time;
+        if self.last_time == Some(time) {
+            return Ok(());
+        }
+        self.last_time = Some(time);
         for d in &snapshot.departed {
             self.lengths.insert(d.id.as_str().to_owned(), d.length);
             let first = d.route.first().map_or("", String::as_str);
@@ -283,7 +290,7 @@ impl LoopState {
             }
         }
         for id in self.held.difference(&held_now) {
-            if !held_now.contains(id) && states.contains_key(id.as_str()) {
+            if states.contains_key(id.as_str()) {
                 session.set_speed(&VehicleId::new(id.as_str()), -1.0)?;
             }
         }
