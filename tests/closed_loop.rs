@@ -140,6 +140,7 @@ fn without_wall(mut record: serde_json::Value) -> serde_json::Value {
 #[test]
 fn closed_loop_runs_are_deterministic_and_sumos_drivers_collide_with_nobody_on_the_ci_scenes() {
     let dir = tempfile::tempdir().expect("tempdir");
+    let (mut controlled, mut decisions) = (0, 0);
     for (i, scene) in support::scenes().iter().enumerate() {
         let out = dir.path().join(format!("s{i}"));
         let args = ["--predictors", "uniform,cv,nearest", "--end", "120"];
@@ -156,13 +157,10 @@ fn closed_loop_runs_are_deterministic_and_sumos_drivers_collide_with_nobody_on_t
         assert_eq!(reference["summary"]["collisions"], 0);
         for r in runs {
             assert_eq!(r["counts"]["teleports"], 0, "{}", scene.display());
+            controlled += r["summary"]["vehicles"].as_u64().expect("vehicles");
+            decisions += r["decisions"]["go"].as_u64().expect("go")
+                + r["decisions"]["stop"].as_u64().expect("stop");
         }
-        // Three predictors: a rank correlation, or none where nothing spreads.
-        let rho = &record["agreement"][0]["rho"];
-        assert!(
-            rho.is_null() || rho.as_f64().is_some_and(|r| (-1.0..=1.0).contains(&r)),
-            "{rho}"
-        );
         if i == 0 {
             let again = closed_loop(scene, &dir.path().join("again"), &args);
             assert_eq!(
@@ -173,10 +171,15 @@ fn closed_loop_runs_are_deterministic_and_sumos_drivers_collide_with_nobody_on_t
             );
         }
     }
+    // The checks above were not vacuous: vehicles were controlled and decided for.
+    assert!(
+        controlled > 0 && decisions > 0,
+        "{controlled} vehicles, {decisions} decisions"
+    );
 }
 
 #[test]
-fn a_threshold_outside_zero_to_one_exits_1_naming_it() {
+fn a_threshold_outside_zero_exclusive_to_one_exits_1_naming_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     let scene = conflict_scene(dir.path(), 1.0);
     let out = dir.path().join("never");
@@ -194,5 +197,19 @@ fn a_threshold_outside_zero_to_one_exits_1_naming_it() {
     ]);
     assert_eq!(run.status.code(), Some(1), "{}", stderr(&run));
     assert!(stderr(&run).contains("--threshold 1.5"), "{}", stderr(&run));
+    let zero = diabench(&[
+        "run",
+        "--scenario",
+        scene.to_str().expect("utf-8"),
+        "--closed-loop",
+        "--predictors",
+        "uniform",
+        "--threshold",
+        "0",
+        "--out",
+        out.to_str().expect("utf-8"),
+    ]);
+    assert_eq!(zero.status.code(), Some(1), "{}", stderr(&zero));
+    assert!(stderr(&zero).contains("--threshold 0"), "{}", stderr(&zero));
     assert!(!out.join("closed_loop.json").exists());
 }

@@ -437,12 +437,13 @@ fn event_frames<'o>(out: &'o StepOutput, list: &[EventFrame]) -> Vec<&'o Labelle
 }
 
 /// One predictor's answers for a step's frames, in their order, checked as the scorer
-/// checks them (one prediction per frame, one probability per node): what a closed loop's
-/// planner reads.
+/// checks them (one prediction per frame, one probability per node, within `limit`
+/// seconds): what a closed loop's planner reads.
 pub fn ask(
     predictor: &dyn Predictor,
     ex: &Extractor,
     out: &StepOutput,
+    limit: Option<f64>,
 ) -> anyhow::Result<Vec<Prediction>> {
     if out.frames.is_empty() {
         return Ok(Vec::new());
@@ -455,9 +456,17 @@ pub fn ask(
     };
     let name = predictor.name();
     let time = out.frames[0].time;
+    let started = Instant::now();
     let predictions = predictor
         .predict_batch(&batch)
         .map_err(|e| anyhow::anyhow!("predictor `{name}` at t = {time:.1} s: {e}"))?;
+    let took = started.elapsed().as_secs_f64();
+    if let Some(limit) = limit.filter(|&limit| took > limit) {
+        anyhow::bail!(
+            "predictor `{name}` took {took:.2} s on the batch of {} frames at t = {time:.1} s, over the --predict-timeout of {limit} s",
+            graphs.len()
+        );
+    }
     check_sizes(name, &graphs, &predictions)?;
     Ok(predictions)
 }

@@ -37,15 +37,16 @@ pub fn spearman(xs: &[f64], ys: &[f64]) -> Option<f64> {
     (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
 }
 
-/// Closed-loop safety of one run's controlled vehicles: 1 − the share that collided or
-/// passed their conflict point with a PET under 1.5 s (`None` without vehicles).
+/// Closed-loop safety of one run's controlled vehicles: 1 − the share that collided,
+/// passed their conflict point with a PET under 1.5 s, or deadlocked (a planner that
+/// freezes traffic is not safe; `None` without vehicles).
 pub fn safety(outcomes: &[crate::VehicleOutcome]) -> Option<f64> {
     if outcomes.is_empty() {
         return None;
     }
     let unsafe_ = outcomes
         .iter()
-        .filter(|o| o.collided || o.pet_s.is_some_and(|p| p < 1.5))
+        .filter(|o| o.collided || o.deadlocked || o.pet_s.is_some_and(|p| p < 1.5))
         .count();
     Some(1.0 - unsafe_ as f64 / outcomes.len() as f64)
 }

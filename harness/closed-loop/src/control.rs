@@ -37,10 +37,11 @@ pub struct SpeedMode(pub i32);
 
 impl SpeedMode {
     /// Safe speed to the leader (bit 0), maximum acceleration (1) and deceleration (2),
-    /// and braking for red lights (4) are kept; the right of way at intersections
-    /// (bit 3) is not, so a bad "go" can drive into a conflicting vehicle. Red lights are
+    /// and braking for red lights (4) are kept; the right of way is dropped both for foes
+    /// approaching the junction (bit 3 off) and for foes already inside it (bit 5 on:
+    /// "disregard"), so a bad "go" can drive into a conflicting vehicle. Red lights are
     /// kept because the planner decides gaps, not signals.
-    pub const CONTROLLED: SpeedMode = SpeedMode(0b1_0111);
+    pub const CONTROLLED: SpeedMode = SpeedMode(0b11_0111);
     /// SUMO's default (every check on): a vehicle handed back.
     pub const SUMO: SpeedMode = SpeedMode(0b1_1111);
 
@@ -50,6 +51,11 @@ impl SpeedMode {
 
     pub fn regards_safe_speed(self) -> bool {
         self.0 & 0b1 != 0
+    }
+
+    /// Whether it yields to foes already inside the junction (bit 5 clear).
+    pub fn regards_foes_inside_junctions(self) -> bool {
+        self.0 & 0b10_0000 == 0
     }
 }
 
@@ -96,6 +102,8 @@ mod tests {
     fn a_controlled_vehicle_keeps_its_leader_and_red_lights_but_not_the_right_of_way() {
         let m = SpeedMode::CONTROLLED;
         assert!(m.regards_safe_speed() && !m.regards_right_of_way());
+        assert!(!m.regards_foes_inside_junctions());
         assert!(SpeedMode::SUMO.regards_right_of_way());
+        assert!(SpeedMode::SUMO.regards_foes_inside_junctions());
     }
 }

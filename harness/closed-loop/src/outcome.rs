@@ -4,9 +4,12 @@
 //! - **collision**: SUMO reported a collision it took part in (junction checks on);
 //! - **post-encroachment time** (PET) at its conflict point: the time between one
 //!   vehicle's footprint leaving the point and the next one's reaching it, the smallest
-//!   over the vehicles that crossed the point before or after it (0 when the two
-//!   footprints held the point at once);
-//! - **hard braking imposed**: steps in which another (uncontrolled) vehicle within
+//!   over the vehicles of *other approaches* that crossed the point before or after it
+//!   (its own leader and follower are its stream, not conflicts; 0 when two footprints
+//!   held the point at once). A second pass of the same point by one vehicle extends
+//!   its one passage;
+//! - **hard braking imposed**: vehicle-steps (0.1 s each) in which another
+//!   (uncontrolled) vehicle within
 //!   [`NEAR_M`] of it braked harder than [`HARD_BRAKE`] while it was within [`NEAR_M`] of
 //!   its conflict point (an attribution by proximity: SUMO does not say why a driver
 //!   braked);
@@ -34,6 +37,9 @@ pub const FOOTPRINT_WIDTH: f64 = 1.8;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Observed<'a> {
     pub id: &'a str,
+    /// Its approach (the caller's choice: the first edge of its route): vehicles of one
+    /// approach are one stream, not each other's conflicts.
+    pub approach: &'a str,
     pub x: f64,
     pub y: f64,
     pub heading_deg: f64,
@@ -57,6 +63,13 @@ pub fn footprint_holds(v: &Observed<'_>, point: (f64, f64)) -> bool {
 pub struct Passage {
     pub enter: f64,
     pub leave: f64,
+}
+
+/// A [`Passage`] and the approach the vehicle came by.
+#[derive(Debug, Clone, PartialEq)]
+struct Crossing {
+    passage: Passage,
+    approach: String,
 }
 
 /// The PET between two passages of one point: the gap between one leaving and the other
@@ -103,7 +116,7 @@ struct Tracked {
 pub struct Outcomes {
     tracked: BTreeMap<String, Tracked>,
     /// (point, vehicle) → its passage of the point; every vehicle's, for the PETs.
-    passages: BTreeMap<(u64, u64, String), Passage>,
+    passages: BTreeMap<(u64, u64, String), Crossing>,
 }
 
 fn point_key(p: (f64, f64)) -> (u64, u64) {
@@ -149,10 +162,13 @@ impl Outcomes {
                     let (kx, ky) = point_key(p);
                     self.passages
                         .entry((kx, ky, v.id.to_owned()))
-                        .and_modify(|pass| pass.leave = time)
-                        .or_insert(Passage {
-                            enter: time,
-                            leave: time,
+                        .and_modify(|c| c.passage.leave = time)
+                        .or_insert(Crossing {
+                            passage: Passage {
+                                enter: time,
+                                leave: time,
+                            },
+                            approach: v.approach.to_owned(),
                         });
                 }
             }
@@ -202,12 +218,12 @@ impl Outcomes {
             .map(|(id, t)| {
                 let pet_s = t.point.and_then(|point| {
                     let (kx, ky) = point_key(point);
-                    let own = self.passages.get(&(kx, ky, id.clone())).copied()?;
+                    let own = self.passages.get(&(kx, ky, id.clone()))?;
                     self.passages
                         .range((kx, ky, String::new())..)
                         .take_while(|((x, y, _), _)| (*x, *y) == (kx, ky))
-                        .filter(|((_, _, other), _)| other != id)
-                        .map(|(_, &p)| post_encroachment_time(own, p))
+                        .filter(|((_, _, other), c)| other != id && c.approach != own.approach)
+                        .map(|(_, c)| post_encroachment_time(own.passage, c.passage))
                         .min_by(f64::total_cmp)
                 });
                 VehicleOutcome {
@@ -234,6 +250,8 @@ pub struct Summary {
     pub hard_brakes_imposed: u32,
     /// Mean delay of the vehicles that arrived, s.
     pub mean_delay_s: Option<f64>,
+    /// Vehicles still in the network when the run ended (no delay: not in the mean).
+    pub not_arrived: usize,
     pub deadlocks: usize,
 }
 
@@ -253,6 +271,7 @@ impl Summary {
             hard_brakes_imposed: outcomes.iter().map(|o| o.hard_brakes_imposed).sum(),
             mean_delay_s: (!delays.is_empty())
                 .then(|| delays.iter().sum::<f64>() / delays.len() as f64),
+            not_arrived: outcomes.iter().filter(|o| o.delay_s.is_none()).count(),
             deadlocks: outcomes.iter().filter(|o| o.deadlocked).count(),
         }
     }
@@ -266,6 +285,7 @@ mod tests {
     fn east(id: &str, x: f64, accel: f64) -> Observed<'_> {
         Observed {
             id,
+            approach: "west",
             x,
             y: 0.0,
             heading_deg: 90.0,
@@ -278,6 +298,7 @@ mod tests {
     fn north(id: &str, y: f64) -> Observed<'_> {
         Observed {
             id,
+            approach: "south",
             x: 0.0,
             y,
             heading_deg: 0.0,
@@ -348,6 +369,27 @@ mod tests {
         assert_eq!(together[0].pet_s, Some(0.0));
         let s = Summary::of(&[later[0].clone(), close[0].clone()]);
         assert_eq!((s.pet_below_1s, s.pet_below_1_5s), (Some(0.5), Some(0.5)));
+    }
+
+    #[test]
+    fn the_controlled_vehicles_own_follower_is_not_a_conflict() {
+        let mut o = Outcomes::default();
+        o.track("c", 0.0, 3.0);
+        o.conflict_point("c", (0.0, 0.0));
+        for step in 0..=60 {
+            let t = f64::from(step) * 0.1;
+            // A follower of the same approach 0.8 s behind.
+            let (c, f) = (
+                east("c", -20.0 + 10.0 * t, 0.0),
+                east("f", -28.0 + 10.0 * t, 0.0),
+            );
+            o.observe(t, &[c, f], &[]);
+        }
+        assert_eq!(
+            o.finish()[0].pet_s,
+            None,
+            "nobody of another approach crossed"
+        );
     }
 
     #[test]

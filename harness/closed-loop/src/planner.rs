@@ -164,7 +164,8 @@ pub fn p_passes_ahead(
             p_dia * p_time_within(mixture, within_s)
         })
         .sum();
-    p.clamp(0.0, 1.0)
+    // An answer that is not a number says nothing safe: count it as passing ahead.
+    if p.is_nan() { 1.0 } else { p.clamp(0.0, 1.0) }
 }
 
 /// The planner's decision for controlled vehicle `ego` (its frame, speed in m/s) given
@@ -195,13 +196,15 @@ pub fn decide(
 }
 
 /// The speed to set for a decision, m/s; `None` hands the speed back to SUMO's
-/// car-following. A stop holds E's speed while it is still far and then follows the
-/// braking curve v = √(2·b·d) of [`PlannerConfig::stop_decel`] to stand `stop_margin`
-/// before P (SUMO's car-following may still ask for less, behind a leader).
+/// car-following. A stop caps E's speed by the braking curve v = √(2·b·d) of
+/// [`PlannerConfig::stop_decel`] that stands `stop_margin` before P, and by `max_speed`
+/// (its lane's limit): far away it drives on, near it brakes, and a vehicle that stopped
+/// short creeps up (SUMO's car-following may still ask for less, behind a leader; a
+/// late stop asks for more than b, which SUMO caps at the vehicle's own decel).
 pub fn speed_command(
     config: &PlannerConfig,
     decision: &Decision,
-    speed: f64,
+    max_speed: f64,
     distance: f64,
 ) -> Option<f64> {
     match decision {
@@ -209,7 +212,7 @@ pub fn speed_command(
         Decision::Stop { .. } => {
             let room = (distance - config.stop_margin).max(0.0);
             let profile = (2.0 * config.stop_decel * room).sqrt();
-            Some(profile.min(speed.max(0.0)))
+            Some(profile.min(max_speed.max(0.0)))
         }
     }
 }
@@ -364,6 +367,19 @@ mod tests {
     }
 
     #[test]
+    fn an_answer_that_is_not_a_number_stops_the_planner() {
+        let (ego, x) = conflict();
+        let nan = Prediction {
+            probs: vec![0.0, f64::NAN, 0.0],
+            mixtures: vec![],
+        };
+        assert!(matches!(
+            decide(&PlannerConfig::default(), &ego.seen(), 8.0, &[(x.seen(), &nan)]),
+            Decision::Stop { p_ahead, .. } if p_ahead == 1.0
+        ));
+    }
+
+    #[test]
     fn the_threshold_is_where_the_decision_flips() {
         let (ego, x) = conflict();
         let answer = Prediction {
@@ -435,13 +451,13 @@ mod tests {
             vehicle: MAJOR,
             p_ahead: 1.0,
         };
-        assert_eq!(speed_command(&config, &Decision::Go, 10.0, 30.0), None);
-        // Far away: E keeps its speed (it does not speed up either).
-        assert_eq!(speed_command(&config, &stop, 10.0, 100.0), Some(10.0));
+        assert_eq!(speed_command(&config, &Decision::Go, 13.9, 30.0), None);
+        // Far away: at most the lane's limit.
+        assert_eq!(speed_command(&config, &stop, 13.9, 100.0), Some(13.9));
         // At the margin: stand.
-        assert_eq!(speed_command(&config, &stop, 3.0, 1.0), Some(0.0));
-        // Close: the braking curve's speed.
-        let near = speed_command(&config, &stop, 10.0, 3.0).expect("a speed");
+        assert_eq!(speed_command(&config, &stop, 13.9, 1.0), Some(0.0));
+        // Close: the braking curve's speed (also for a vehicle that stopped short).
+        let near = speed_command(&config, &stop, 13.9, 3.0).expect("a speed");
         assert!((near - (2.0f64 * 2.5 * 2.0).sqrt()).abs() < 1e-12, "{near}");
     }
 

@@ -35,15 +35,16 @@ pub enum Driver<'p> {
     /// SUMO's own model: the reference, in which these predictors are scored open loop
     /// (the prior among them, for the skill).
     Sumo(&'p [Box<dyn Predictor>]),
-    /// The planner on this predictor's answers.
-    Planner(&'p dyn Predictor, PlannerConfig),
+    /// The planner on this predictor's answers; the most seconds it may take on one
+    /// step's batch (`--predict-timeout`).
+    Planner(&'p dyn Predictor, PlannerConfig, Option<f64>),
 }
 
 impl std::fmt::Debug for Driver<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Driver::Sumo(p) => f.debug_tuple("Sumo").field(&p.len()).finish(),
-            Driver::Planner(p, c) => f.debug_tuple("Planner").field(&p.name()).field(c).finish(),
+            Driver::Planner(p, c, _) => f.debug_tuple("Planner").field(&p.name()).field(c).finish(),
         }
     }
 }
@@ -162,6 +163,10 @@ struct LoopState {
     /// Controlled vehicles whose conflict point is recorded.
     with_point: BTreeSet<String>,
     decisions: Decisions,
+    /// Each vehicle's first route edge: its approach (a generated scene's legs are one
+    /// edge each from the boundary to the junction), which makes it one stream with the
+    /// vehicles behind and ahead of it there (not conflicts for the PET).
+    approaches: BTreeMap<String, String>,
     /// The time of the last step handled: the loop hands the extractor's final labels
     /// over with the last step's snapshot again, which must not count twice.
     last_time: Option<f64>,
@@ -186,6 +191,8 @@ impl LoopState {
         for d in &snapshot.departed {
             self.lengths.insert(d.id.as_str().to_owned(), d.length);
             let first = d.route.first().map_or("", String::as_str);
+            self.approaches
+                .insert(d.id.as_str().to_owned(), first.to_owned());
             if rule.controls(d.id.as_str(), first) {
                 if matches!(driver, Driver::Planner(..)) {
                     session.set_speed_mode(&d.id, SpeedMode::CONTROLLED.0)?;
@@ -200,8 +207,8 @@ impl LoopState {
             self.held.remove(id.as_str());
         }
         self.record_conflict_points(ex, out);
-        if let Driver::Planner(predictor, planner) = driver {
-            let predictions = arena::ask(*predictor, ex, out)?;
+        if let Driver::Planner(predictor, planner, limit) = driver {
+            let predictions = arena::ask(*predictor, ex, out, *limit)?;
             self.plan(ex, out, &predictions, session, planner, net)?;
         }
         let observed: Vec<Observed<'_>> = snapshot
@@ -209,6 +216,10 @@ impl LoopState {
             .iter()
             .map(|v| Observed {
                 id: v.id.as_str(),
+                approach: self
+                    .approaches
+                    .get(v.id.as_str())
+                    .map_or("", String::as_str),
                 x: v.x,
                 y: v.y,
                 heading_deg: v.heading_deg,
@@ -276,7 +287,10 @@ impl LoopState {
             let decision = decide(planner, &Seen::from(&**f), state.speed, &conflicting);
             let vehicle = VehicleId::new(id);
             let stop_at = f.active.distance.min(entry);
-            match speed_command(planner, &decision, state.speed, stop_at) {
+            let limit = net
+                .lane(state.lane.as_str())
+                .map_or(state.speed, |l| l.speed);
+            match speed_command(planner, &decision, limit, stop_at) {
                 Some(v) => {
                     session.set_speed(&vehicle, v)?;
                     held_now.insert(id.to_owned());
@@ -310,7 +324,7 @@ impl LoopState {
         let vehicles = self.outcomes.finish();
         let (name, planner) = match driver {
             Driver::Sumo(_) => ("sumo".to_owned(), None),
-            Driver::Planner(p, c) => (p.name().to_owned(), Some(*c)),
+            Driver::Planner(p, c, _) => (p.name().to_owned(), Some(*c)),
         };
         ClosedRun {
             scene: scene.id.clone(),

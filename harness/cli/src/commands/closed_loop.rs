@@ -34,6 +34,8 @@ struct Agreement {
     predictors: Vec<String>,
     skill: Vec<Option<f64>>,
     safety: Vec<Option<f64>>,
+    /// The predictors with both a skill and a safety: what ρ ranks.
+    n: usize,
     rho: Option<f64>,
 }
 
@@ -41,14 +43,18 @@ pub fn run(scene: &scene_loop::Scene, list: &str, args: &Args) -> anyhow::Result
     if let Some(bad) = args
         .threshold
         .iter()
-        .find(|t| !(t.is_finite() && (0.0..=1.0).contains(*t)))
+        .find(|t| !(t.is_finite() && **t > 0.0 && **t <= 1.0))
     {
-        anyhow::bail!("--threshold {bad}: a planner threshold is a probability in [0, 1]");
+        anyhow::bail!(
+            "--threshold {bad}: a planner threshold is a probability in (0, 1] (at 0 every vehicle sharing the point would stop it)"
+        );
     }
     let specs = roster::PredictorSpec::parse_list(list)?;
     let planned: Vec<String> = specs.iter().map(|p| p.name().to_owned()).collect();
     // Scored open loop in the reference run: the prior joins them for the skill.
     let predictors = roster::load_all(&roster::with_prior(specs))?;
+    // The scene's layout seed (0 for an external scene): every run of it controls the
+    // same vehicles.
     let rule = ControlRule {
         seed: scene.layout_seed.unwrap_or(0),
         every: args.control_every,
@@ -71,7 +77,7 @@ pub fn run(scene: &scene_loop::Scene, list: &str, args: &Args) -> anyhow::Result
                 threshold,
                 ..PlannerConfig::default()
             };
-            let driver = Driver::Planner(predictor.as_ref(), planner);
+            let driver = Driver::Planner(predictor.as_ref(), planner, Some(args.predict_timeout));
             runs.push(run_closed(scene, args.end, config, &rule, &driver)?);
         }
     }
@@ -101,7 +107,7 @@ pub fn run(scene: &scene_loop::Scene, list: &str, args: &Args) -> anyhow::Result
         println!(
             "open-loop skill vs closed-loop safety at threshold {:.2}, Spearman ρ over {} predictors: {}",
             a.threshold,
-            a.predictors.len(),
+            a.n,
             a.rho.map_or(
                 "n/a (fewer than 3 predictors, or no spread)".into(),
                 |r| format!("{r:.2}")
@@ -137,6 +143,7 @@ fn agreement(runs: &[ClosedRun], planned: &[String], threshold: f64) -> Agreemen
         predictors: planned.to_vec(),
         skill,
         safety,
+        n: xs.len(),
         rho: closed_loop::agreement::spearman(&xs, &ys),
     }
 }
@@ -145,7 +152,7 @@ fn agreement(runs: &[ClosedRun], planned: &[String], threshold: f64) -> Agreemen
 fn table(runs: &[ClosedRun]) -> String {
     let share = |v: Option<f64>| v.map_or("n/a".into(), |v| format!("{:.1} %", 100.0 * v));
     let mut s = String::from(
-        "| driver | open-loop skill | threshold | controlled | collisions | PET < 1 s | PET < 1.5 s | hard braking imposed | mean delay | deadlocks | go / stop steps |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| driver | open-loop skill | threshold | controlled | collisions | PET < 1 s | PET < 1.5 s | hard-braking steps imposed | mean delay (arrived) | not arrived | deadlocks | go / stop steps |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let skill = |name: &str| {
         runs[0]
@@ -158,7 +165,7 @@ fn table(runs: &[ClosedRun]) -> String {
     for r in runs {
         let m = &r.summary;
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} |\n",
             r.driver,
             skill(&r.driver),
             r.planner
@@ -169,6 +176,7 @@ fn table(runs: &[ClosedRun]) -> String {
             share(m.pet_below_1_5s),
             m.hard_brakes_imposed,
             m.mean_delay_s.map_or("n/a".into(), |d| format!("{d:.1} s")),
+            m.not_arrived,
             m.deadlocks,
             r.decisions.go,
             r.decisions.stop,
