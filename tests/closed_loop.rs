@@ -183,33 +183,21 @@ fn a_threshold_outside_zero_exclusive_to_one_exits_1_naming_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     let scene = conflict_scene(dir.path(), 1.0);
     let out = dir.path().join("never");
-    let run = diabench(&[
-        "run",
-        "--scenario",
-        scene.to_str().expect("utf-8"),
-        "--closed-loop",
-        "--predictors",
-        "uniform",
-        "--threshold",
-        "0.5,1.5",
-        "--out",
-        out.to_str().expect("utf-8"),
-    ]);
-    assert_eq!(run.status.code(), Some(1), "{}", stderr(&run));
-    assert!(stderr(&run).contains("--threshold 1.5"), "{}", stderr(&run));
-    let zero = diabench(&[
-        "run",
-        "--scenario",
-        scene.to_str().expect("utf-8"),
-        "--closed-loop",
-        "--predictors",
-        "uniform",
-        "--threshold",
-        "0",
-        "--out",
-        out.to_str().expect("utf-8"),
-    ]);
-    assert_eq!(zero.status.code(), Some(1), "{}", stderr(&zero));
-    assert!(stderr(&zero).contains("--threshold 0"), "{}", stderr(&zero));
-    assert!(!out.join("closed_loop.json").exists());
+    for (thresholds, named) in [("0.5,1.5", "--threshold 1.5"), ("0", "--threshold 0")] {
+        let run = diabench(&[
+            "run",
+            "--scenario",
+            scene.to_str().expect("utf-8"),
+            "--closed-loop",
+            "--predictors",
+            "uniform",
+            "--threshold",
+            thresholds,
+            "--out",
+            out.to_str().expect("utf-8"),
+        ]);
+        assert_eq!(run.status.code(), Some(1), "{}", stderr(&run));
+        assert!(stderr(&run).contains(named), "{}", stderr(&run));
+        assert!(!out.join("closed_loop.json").exists());
+    }
 }
