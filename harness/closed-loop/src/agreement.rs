@@ -1,41 +1,9 @@
 //! Does a better open-loop predictor make the planner safer? The rank correlation of
 //! open-loop skill with closed-loop safety across predictors (issue 32, item 4).
 
-/// Ranks 1..n of `xs`, ties sharing the mean of their ranks.
-fn ranks(xs: &[f64]) -> Vec<f64> {
-    let mut order: Vec<usize> = (0..xs.len()).collect();
-    order.sort_by(|&a, &b| xs[a].total_cmp(&xs[b]));
-    let mut ranks = vec![0.0; xs.len()];
-    let mut i = 0;
-    while i < order.len() {
-        let mut j = i;
-        while j + 1 < order.len() && xs[order[j + 1]] == xs[order[i]] {
-            j += 1;
-        }
-        let mean = (i + j) as f64 / 2.0 + 1.0;
-        for &k in &order[i..=j] {
-            ranks[k] = mean;
-        }
-        i = j + 1;
-    }
-    ranks
-}
-
-/// Spearman's ρ of paired values (the Pearson correlation of their ranks, ties at mean
-/// ranks); `None` with fewer than three pairs, a non-finite value, or a side whose
-/// values are all equal (no ranking to correlate).
-pub fn spearman(xs: &[f64], ys: &[f64]) -> Option<f64> {
-    if xs.len() != ys.len() || xs.len() < 3 || xs.iter().chain(ys).any(|v| !v.is_finite()) {
-        return None;
-    }
-    let (rx, ry) = (ranks(xs), ranks(ys));
-    let n = rx.len() as f64;
-    let (mx, my) = (rx.iter().sum::<f64>() / n, ry.iter().sum::<f64>() / n);
-    let cov: f64 = rx.iter().zip(&ry).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let vx: f64 = rx.iter().map(|a| (a - mx).powi(2)).sum();
-    let vy: f64 = ry.iter().map(|b| (b - my).powi(2)).sum();
-    (vx > 0.0 && vy > 0.0).then(|| cov / (vx * vy).sqrt())
-}
+/// Spearman's ρ (ties at mean ranks; `None` with fewer than three pairs, a non-finite
+/// value or no spread): the report's one implementation, from `bench::shift`.
+pub use bench::shift::spearman;
 
 /// Closed-loop safety of one run's controlled vehicles: 1 − the share that collided,
 /// passed their conflict point with a PET under 1.5 s, or deadlocked (a planner that

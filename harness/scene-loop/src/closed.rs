@@ -98,16 +98,16 @@ fn free_flow_s(net: &sumo_net::Net, route: &[String]) -> f64 {
         .sum()
 }
 
-/// Runs `scene` for `end` simulated seconds with the vehicles `rule` picks driven by
-/// `driver`.
+/// Runs `scene` (its network `net`, parsed once by the caller for all its runs) for
+/// `end` simulated seconds with the vehicles `rule` picks driven by `driver`.
 pub fn run_closed(
     scene: &Scene,
+    net: &sumo_net::Net,
     end: f64,
     config: ExtractConfig,
     rule: &ControlRule,
     driver: &Driver<'_>,
 ) -> anyhow::Result<ClosedRun> {
-    let net = sumo_net::Net::from_file(&scene.net)?;
     let mut scene = scene.clone();
     // The outcome scorer reads positions and headings (footprints at the conflict point).
     scene.fields = StateFields::ALL;
@@ -124,7 +124,7 @@ pub fn run_closed(
         if let Some(scorer) = scorer.as_mut() {
             scorer.on_step(ex, out)?;
         }
-        state.step(ex, out, session, rule, driver, &net)
+        state.step(ex, out, session, rule, driver, net)
     })
     .with_context(|| format!("scene {} in closed loop", scene.id))?;
     let open_loop = scorer.map_or_else(Vec::new, |s| open_loop_scores(&s.finish().cells));

@@ -61,8 +61,11 @@ pub fn run(scene: &scene_loop::Scene, list: &str, args: &Args) -> anyhow::Result
         approaches: args.control_from.clone(),
     };
     let config = ExtractConfig::default();
+    // Parsed once for all the runs (free-flow times, lane limits, junction entries).
+    let net = sumo_net::Net::from_file(&scene.net)?;
     let mut runs = vec![run_closed(
         scene,
+        &net,
         args.end,
         config,
         &rule,
@@ -78,7 +81,7 @@ pub fn run(scene: &scene_loop::Scene, list: &str, args: &Args) -> anyhow::Result
                 ..PlannerConfig::default()
             };
             let driver = Driver::Planner(predictor.as_ref(), planner, Some(args.predict_timeout));
-            runs.push(run_closed(scene, args.end, config, &rule, &driver)?);
+            runs.push(run_closed(scene, &net, args.end, config, &rule, &driver)?);
         }
     }
     std::fs::create_dir_all(&args.out)?;
@@ -117,20 +120,23 @@ pub fn run(scene: &scene_loop::Scene, list: &str, args: &Args) -> anyhow::Result
     Ok(ExitCode::SUCCESS)
 }
 
+/// A predictor's open-loop skill over the prior, as the reference run (the first)
+/// scored it.
+fn open_loop_skill(runs: &[ClosedRun], name: &str) -> Option<f64> {
+    runs[0]
+        .open_loop
+        .iter()
+        .find(|o| o.predictor == name)
+        .and_then(|o| o.skill_over_prior)
+}
+
 fn agreement(runs: &[ClosedRun], planned: &[String], threshold: f64) -> Agreement {
-    let skill_of = |name: &str| {
-        runs[0]
-            .open_loop
-            .iter()
-            .find(|o| o.predictor == name)
-            .and_then(|o| o.skill_over_prior)
-    };
     let safety_of = |name: &str| {
         runs.iter()
             .find(|r| r.driver == name && r.planner.is_some_and(|p| p.threshold == threshold))
             .and_then(|r| closed_loop::agreement::safety(&r.vehicles))
     };
-    let skill: Vec<Option<f64>> = planned.iter().map(|n| skill_of(n)).collect();
+    let skill: Vec<Option<f64>> = planned.iter().map(|n| open_loop_skill(runs, n)).collect();
     let safety: Vec<Option<f64>> = planned.iter().map(|n| safety_of(n)).collect();
     let pairs: Vec<(f64, f64)> = skill
         .iter()
@@ -154,14 +160,8 @@ fn table(runs: &[ClosedRun]) -> String {
     let mut s = String::from(
         "| driver | open-loop skill | threshold | controlled | collisions | PET < 1 s | PET < 1.5 s | hard-braking steps imposed | mean delay (arrived) | not arrived | deadlocks | go / stop steps |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let skill = |name: &str| {
-        runs[0]
-            .open_loop
-            .iter()
-            .find(|o| o.predictor == name)
-            .and_then(|o| o.skill_over_prior)
-            .map_or("—".into(), |v| format!("{v:+.3}"))
-    };
+    let skill =
+        |name: &str| open_loop_skill(runs, name).map_or("—".into(), |v| format!("{v:+.3}"));
     for r in runs {
         let m = &r.summary;
         s.push_str(&format!(
